@@ -1,0 +1,97 @@
+cmake_minimum_required(VERSION 3.18)
+project(verletpp VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# scikit-build-core sets SKBUILD to "2", which is not a boolean: test whether it is defined.
+if(DEFINED SKBUILD)
+  set(_verletpp_python_default ON)
+  set(_verletpp_tests_default OFF)
+else()
+  set(_verletpp_python_default OFF)
+  set(_verletpp_tests_default ${PROJECT_IS_TOP_LEVEL})
+endif()
+option(VERLETPP_PYTHON "Build the Python module verletpp._core" ${_verletpp_python_default})
+option(VERLETPP_TESTS "Build the C++ tests (ctest)" ${_verletpp_tests_default})
+option(VERLETPP_NATIVE "Tune for this CPU (-march=native); never for a distributed wheel" OFF)
+
+# Eigen: the system's first; PyPI's cmeel-eigen (a build requirement) as the fallback.
+find_package(Eigen3 3.4 CONFIG QUIET)
+if(NOT Eigen3_FOUND)
+  find_package(Python COMPONENTS Interpreter QUIET)
+  set(_cmeel_hints "")
+  if(Python_EXECUTABLE)
+    execute_process(COMMAND "${Python_EXECUTABLE}" -c "import sys; print(';'.join(p + '/cmeel.prefix' for p in sys.path if p))"
+                    OUTPUT_VARIABLE _cmeel_hints OUTPUT_STRIP_TRAILING_WHITESPACE)
+  endif()
+  find_package(Eigen3 3.4 CONFIG REQUIRED HINTS ${_cmeel_hints})
+endif()
+message(STATUS "verletpp: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
+
+find_package(OpenMP COMPONENTS CXX)
+include(GNUInstallDirs)
+
+add_library(verletpp STATIC
+  cpp/src/broadphase_grid.cpp
+  cpp/src/collide_colliders.cpp
+  cpp/src/collide_particles.cpp
+  cpp/src/colliders.cpp
+  cpp/src/integrate.cpp
+  cpp/src/settings.cpp
+  cpp/src/solve_constraints.cpp
+  cpp/src/state_hash.cpp
+  cpp/src/world.cpp
+  cpp/src/world_constraints.cpp
+  cpp/src/world_particles.cpp
+  cpp/src/world_setup.cpp
+)
+add_library(verletpp::verletpp ALIAS verletpp)
+set_target_properties(verletpp PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(verletpp PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(verletpp PUBLIC Eigen3::Eigen)
+if(OpenMP_CXX_FOUND)
+  target_link_libraries(verletpp PUBLIC OpenMP::OpenMP_CXX)
+endif()
+if(MSVC)
+  target_compile_options(verletpp PRIVATE /W4)
+else()
+  target_compile_options(verletpp PRIVATE -Wall -Wextra -Wno-unknown-pragmas)
+endif()
+if(VERLETPP_NATIVE)
+  target_compile_options(verletpp PRIVATE -march=native)
+endif()
+
+if(VERLETPP_PYTHON)
+  find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core cpp/bindings/module.cpp)
+  target_link_libraries(_core PRIVATE verletpp)
+  install(TARGETS _core DESTINATION verletpp)
+else()
+  # A plain CMake build installs the C++ library for embedding: headers, the static
+  # library and an exported package config (find_package(verletpp CONFIG)).
+  include(CMakePackageConfigHelpers)
+  install(TARGETS verletpp EXPORT verletppTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY cpp/include/verletpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT verletppTargets NAMESPACE verletpp:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/verletpp)
+  configure_package_config_file(cmake/verletppConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/verletppConfig.cmake
+                                INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/verletpp)
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/verletppConfigVersion.cmake
+                                   COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/verletppConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/verletppConfigVersion.cmake
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/verletpp)
+endif()
+
+if(VERLETPP_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()

@@ -1,0 +1,335 @@
+// verletpp._core: the pybind11 layer. Arrays arrive already shaped and typed by the
+// Python package (python/verletpp/world.py); values are validated again by the engine,
+// which throws std::invalid_argument (ValueError) or std::out_of_range (IndexError)
+// before changing anything.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "verletpp/world.h"
+
+namespace py = pybind11;
+using namespace verletpp;
+
+namespace {
+
+template <typename T> using Array = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+template <typename T> std::size_t rows_of(const Array<T>& a) { return a.ndim() == 0 ? 1 : static_cast<std::size_t>(a.shape(0)); }
+
+template <typename T> void require_length(const Array<T>& a, std::size_t n, const char* name) {
+  if (static_cast<std::size_t>(a.size()) != n)
+    throw std::invalid_argument(std::string(name) + " must have " + std::to_string(n) + " entries, got " + std::to_string(a.size()));
+}
+
+/// An (N, width) view of engine memory, kept alive by (and invalidated with) the world.
+template <typename T>
+py::array view(std::vector<T>& data, std::size_t rows, std::size_t width, py::handle owner, bool writeable) {
+  std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(rows)}, strides{static_cast<py::ssize_t>(width * sizeof(T))};
+  if (width > 1) {
+    shape.push_back(static_cast<py::ssize_t>(width));
+    strides.push_back(sizeof(T));
+  }
+  static T empty{};
+  py::array a(py::dtype::of<T>(), shape, strides, data.empty() ? &empty : data.data(), owner);
+  if (!writeable) a.attr("flags").attr("writeable") = false;
+  return a;
+}
+
+WorldSettings settings_from(py::dict d) {
+  WorldSettings s;
+  if (d.contains("gravity")) {
+    auto g = d["gravity"].cast<std::vector<float>>();
+    s.gravity = {0.0f, 0.0f, 0.0f};
+    for (std::size_t k = 0; k < g.size() && k < 3; ++k) s.gravity[k] = g[k];
+  }
+  if (d.contains("substeps")) s.substeps = d["substeps"].cast<int>();
+  if (d.contains("iterations")) s.iterations = d["iterations"].cast<int>();
+  if (d.contains("threads")) s.threads = d["threads"].cast<int>();
+  if (d.contains("damping")) s.damping = d["damping"].cast<float>();
+  if (d.contains("cell_size")) s.cell_size = d["cell_size"].cast<float>();
+  if (d.contains("restitution_threshold")) s.restitution_threshold = d["restitution_threshold"].cast<float>();
+  if (d.contains("max_push_speed")) s.max_push_speed = d["max_push_speed"].cast<float>();
+  if (d.contains("broadphase")) {
+    const std::string b = d["broadphase"].cast<std::string>();
+    if (b == "grid") s.broadphase = Broadphase::Grid;
+    else if (b == "brute_force") s.broadphase = Broadphase::BruteForce;
+    else throw std::invalid_argument("broadphase must be 'grid' or 'brute_force', got '" + b + "'");
+  }
+  s.validate();
+  return s;
+}
+
+template <int D> py::dict settings_dict(const WorldSettings& s) {
+  py::dict d;
+  d["gravity"] = std::vector<float>(s.gravity.begin(), s.gravity.begin() + D);
+  d["substeps"] = s.substeps;
+  d["iterations"] = s.iterations;
+  d["threads"] = s.threads;
+  d["damping"] = s.damping;
+  d["cell_size"] = s.cell_size;
+  d["restitution_threshold"] = s.restitution_threshold;
+  d["max_push_speed"] = s.max_push_speed;
+  d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
+  return d;
+}
+
+py::dict stats_dict(const FrameStats& s) {
+  py::dict d, t;
+  d["particles"] = s.particles;
+  d["constraints"] = s.constraints;
+  d["colliders"] = s.colliders;
+  d["contacts"] = s.contacts;
+  d["collider_contacts"] = s.collider_contacts;
+  d["contacts_all_substeps"] = s.contacts_all_substeps;
+  d["grid_cells"] = s.grid_cells;
+  d["broken_constraints"] = s.broken_constraints;
+  d["substeps"] = s.substeps;
+  d["threads"] = s.threads;
+  t["integrate"] = s.time.integrate_ms;
+  t["broadphase"] = s.time.broadphase_ms;
+  t["collide_particles"] = s.time.collide_particles_ms;
+  t["solve_constraints"] = s.time.solve_constraints_ms;
+  t["collide_colliders"] = s.time.collide_colliders_ms;
+  t["total"] = s.time.total_ms;
+  d["time_ms"] = t;
+  return d;
+}
+
+template <int D> Vec<D> vec(const Array<float>& a, const char* name) {
+  if (a.size() != D) throw std::invalid_argument(std::string(name) + " must have " + std::to_string(D) + " components, got " + std::to_string(a.size()));
+  Vec<D> v;
+  for (int k = 0; k < D; ++k) v[k] = a.data()[k];
+  return v;
+}
+
+template <int D> py::dict collider_dict(const Collider<D>& c) {
+  auto list = [](const Vec<D>& v) { return std::vector<float>(v.data(), v.data() + D); };
+  py::dict d;
+  d["material"] = c.material;
+  switch (c.type) {
+    case ShapeType::Box:
+      d["type"] = "box", d["center"] = list(c.center), d["half_extents"] = list(c.half_extents);
+      break;
+    case ShapeType::OrientedBox: {
+      d["type"] = "oriented_box", d["center"] = list(c.center), d["half_extents"] = list(c.half_extents);
+      std::vector<std::vector<float>> r(D, std::vector<float>(D));
+      for (int i = 0; i < D; ++i)
+        for (int j = 0; j < D; ++j) r[i][j] = c.rotation(i, j);
+      d["rotation"] = r;
+      break;
+    }
+    case ShapeType::Sphere:
+      d["type"] = "sphere", d["center"] = list(c.center), d["radius"] = c.radius;
+      break;
+    case ShapeType::Capsule:
+      d["type"] = "capsule", d["start"] = list(c.center), d["end"] = list(c.axis_end), d["radius"] = c.radius;
+      break;
+    case ShapeType::HalfPlane:
+      d["type"] = "half_plane", d["point"] = list(c.center), d["normal"] = list(c.normal);
+      break;
+  }
+  return d;
+}
+
+template <int D> void bind_world(py::module_& m, const char* name) {
+  using W = World<D>;
+  py::class_<W> cls(m, name, "The C++ world; use verletpp.World, which validates and documents every argument.");
+  cls.def(py::init([](py::dict settings) { return new W(settings_from(settings)); }), py::arg("settings"))
+      .def_property_readonly_static("dim", [](py::object) { return D; })
+      .def("settings", [](const W& w) { return settings_dict<D>(w.settings()); })
+      .def("set_settings", [](W& w, py::dict d) {
+        py::dict merged = settings_dict<D>(w.settings());
+        for (auto item : d) merged[item.first] = item.second;
+        w.set_settings(settings_from(merged));
+      })
+      .def("add_material", [](W& w, float friction, float restitution) { return w.add_material(Material{friction, restitution}); })
+      .def("materials", [](const W& w) {
+        std::vector<std::pair<float, float>> out;
+        for (const Material& mat : w.materials()) out.emplace_back(mat.friction, mat.restitution);
+        return out;
+      })
+      .def("add_particles", [](W& w, Array<float> x, Array<float> r, Array<float> inv_m, Array<std::uint32_t> mat,
+                               std::optional<Array<float>> v) {
+        const std::size_t n = rows_of(r);
+        require_length(x, n * D, "positions");
+        require_length(inv_m, n, "inverse_mass");
+        require_length(mat, n, "material");
+        if (v) require_length(*v, n * D, "velocities");
+        return w.add_particles(n, x.data(), r.data(), inv_m.data(), mat.data(), v ? v->data() : nullptr);
+      })
+      .def("remove_particles", [](W& w, Array<std::int64_t> ids) { w.remove_particles(ids.data(), ids.size()); })
+      .def("rows", [](const W& w, Array<std::int64_t> ids, const char* argument) {
+        Array<std::int64_t> out(ids.size());
+        for (py::ssize_t k = 0; k < ids.size(); ++k)
+          out.mutable_data()[k] = static_cast<std::int64_t>(w.particle_row(ids.data()[k], argument));
+        return out;
+      })
+      .def("ids", [](const W& w) { return Array<std::int64_t>(w.particles().ids.ids().size(), w.particles().ids.ids().data()); })
+      .def("count", [](const W& w) { return w.particles().size(); })
+      .def("positions", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().position, w.particles().size(), D, self, true);
+      })
+      .def("previous_positions", [](py::object self) {
+        W& w = self.cast<W&>();
+        w.refresh_previous_positions();
+        return view(w.particles().previous_position, w.particles().size(), D, self, false);
+      })
+      .def("displacements", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().displacement, w.particles().size(), D, self, false);
+      })
+      .def("radii", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().radius, w.particles().size(), 1, self, false);
+      })
+      .def("inverse_masses", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().inverse_mass, w.particles().size(), 1, self, false);
+      })
+      .def("particle_materials", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().material, w.particles().size(), 1, self, false);
+      })
+      .def("collision_groups", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().collision_group, w.particles().size(), 1, self, false);
+      })
+      .def("collision_masks", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view(w.particles().collision_mask, w.particles().size(), 1, self, false);
+      })
+      .def("velocities", [](const W& w) {
+        Array<float> out({static_cast<py::ssize_t>(w.particles().size()), static_cast<py::ssize_t>(D)});
+        w.get_velocities(out.mutable_data());
+        return out;
+      })
+      .def("set_velocities", [](W& w, Array<std::int64_t> ids, Array<float> v) {
+        require_length(v, ids.size() * D, "velocities");
+        w.set_velocities(ids.data(), ids.size(), v.data());
+      })
+      .def("set_collision_filter", [](W& w, Array<std::int64_t> ids, Array<std::uint32_t> group, Array<std::uint32_t> mask) {
+        require_length(group, ids.size(), "group");
+        require_length(mask, ids.size(), "mask");
+        w.set_collision_filter(ids.data(), ids.size(), group.data(), mask.data());
+      })
+      .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
+                                          Array<float> compliance, Array<float> break_strain) {
+        const std::size_t n = a.size();
+        require_length(b, n, "b");
+        if (rest) require_length(*rest, n, "rest_length");
+        require_length(compliance, n, "compliance");
+        require_length(break_strain, n, "break_strain");
+        return w.add_distance_constraints(n, a.data(), b.data(), rest ? rest->data() : nullptr, compliance.data(), break_strain.data());
+      })
+      .def("distance_constraints", [](const W& w) {
+        // (ids, a ids, b ids, rest, compliance, break_strain) as arrays: a copy, rows move on removal.
+        const DistanceConstraints& c = w.distance_constraints();
+        const std::size_t n = c.size();
+        Array<std::int64_t> id(n), a(n), b(n);
+        Array<float> rest(n), compliance(n), strain(n);
+        for (std::size_t k = 0; k < n; ++k) {
+          id.mutable_data()[k] = c.ids.id_of(k);
+          a.mutable_data()[k] = w.particles().ids.id_of(c.a[k]);
+          b.mutable_data()[k] = w.particles().ids.id_of(c.b[k]);
+          rest.mutable_data()[k] = c.rest_length[k];
+          compliance.mutable_data()[k] = c.compliance[k];
+          strain.mutable_data()[k] = c.break_strain[k];
+        }
+        return py::make_tuple(id, a, b, rest, compliance, strain);
+      })
+      .def("distance_constraint_rows", [](const W& w) {
+        const DistanceConstraints& c = w.distance_constraints();
+        Array<std::int32_t> out({static_cast<py::ssize_t>(c.size()), py::ssize_t{2}});
+        for (std::size_t k = 0; k < c.size(); ++k) out.mutable_data()[2 * k] = c.a[k], out.mutable_data()[2 * k + 1] = c.b[k];
+        return out;
+      })
+      .def("broken_constraints", [](const W& w) {
+        const auto& broken = w.broken_constraints();
+        Array<std::int64_t> ids(broken.size());
+        Array<float> strain(broken.size());
+        for (std::size_t k = 0; k < broken.size(); ++k) ids.mutable_data()[k] = broken[k].id, strain.mutable_data()[k] = broken[k].strain;
+        return py::make_tuple(ids, strain);
+      })
+      .def("add_box", [](W& w, Array<float> center, Array<float> half, std::uint32_t material) {
+        Collider<D> c;
+        c.type = ShapeType::Box, c.center = vec<D>(center, "center"), c.half_extents = vec<D>(half, "half_extents"), c.material = material;
+        return w.add_collider(c);
+      })
+      .def("add_oriented_box", [](W& w, Array<float> center, Array<float> half, Array<float> rotation, std::uint32_t material) {
+        Collider<D> c;
+        c.type = ShapeType::OrientedBox, c.center = vec<D>(center, "center"), c.half_extents = vec<D>(half, "half_extents");
+        if (rotation.size() != D * D) throw std::invalid_argument("rotation must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
+        for (int i = 0; i < D; ++i)
+          for (int j = 0; j < D; ++j) c.rotation(i, j) = rotation.data()[i * D + j];
+        c.material = material;
+        return w.add_collider(c);
+      })
+      .def("add_sphere", [](W& w, Array<float> center, float radius, std::uint32_t material) {
+        Collider<D> c;
+        c.type = ShapeType::Sphere, c.center = vec<D>(center, "center"), c.radius = radius, c.material = material;
+        return w.add_collider(c);
+      })
+      .def("add_capsule", [](W& w, Array<float> start, Array<float> end, float radius, std::uint32_t material) {
+        Collider<D> c;
+        c.type = ShapeType::Capsule, c.center = vec<D>(start, "start"), c.axis_end = vec<D>(end, "end"), c.radius = radius, c.material = material;
+        return w.add_collider(c);
+      })
+      .def("add_half_plane", [](W& w, Array<float> point, Array<float> normal, std::uint32_t material) {
+        Collider<D> c;
+        c.type = ShapeType::HalfPlane, c.center = vec<D>(point, "point"), c.normal = vec<D>(normal, "normal"), c.material = material;
+        return w.add_collider(c);
+      })
+      .def("colliders", [](const W& w) {
+        py::list out;
+        for (const Collider<D>& c : w.colliders()) out.append(collider_dict<D>(c));
+        return out;
+      })
+      .def("collider_distance", [](const W& w, Array<float> points, std::int64_t index) {
+        // Signed distance of each point to collider `index`, or to the union of all (-1).
+        const std::size_t n = points.size() / D;
+        Array<float> out(n);
+        const auto& cs = w.colliders();
+        if (index >= static_cast<std::int64_t>(cs.size()) || index < -1) throw std::out_of_range("collider index " + std::to_string(index) + " out of range");
+        for (std::size_t i = 0; i < n; ++i) {
+          const Vec<D> p = row<D>(points.data(), i);
+          float best = std::numeric_limits<float>::infinity();
+          for (std::size_t k = 0; k < cs.size(); ++k)
+            if (index < 0 || static_cast<std::int64_t>(k) == index) best = std::min(best, distance<D>(cs[k], p));
+          out.mutable_data()[i] = best;
+        }
+        return out;
+      })
+      .def("collider_gradient", [](const W& w, Array<float> points, std::int64_t index) {
+        const std::size_t n = points.size() / D;
+        const auto& cs = w.colliders();
+        if (index >= static_cast<std::int64_t>(cs.size()) || index < 0) throw std::out_of_range("collider index " + std::to_string(index) + " out of range");
+        Array<float> out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(D)});
+        for (std::size_t i = 0; i < n; ++i) row<D>(out.mutable_data(), i) = gradient<D>(cs[index], row<D>(points.data(), i));
+        return out;
+      })
+      .def("step", &W::step, py::arg("dt"), py::arg("frames"), py::call_guard<py::gil_scoped_release>())
+      .def("find_contacts", [](W& w, const std::string& method) {
+        const auto pairs = w.find_contacts(method == "brute_force" ? Broadphase::BruteForce : Broadphase::Grid);
+        Array<std::int64_t> out({static_cast<py::ssize_t>(pairs.size()), py::ssize_t{2}});
+        for (std::size_t k = 0; k < pairs.size(); ++k) out.mutable_data()[2 * k] = pairs[k].first, out.mutable_data()[2 * k + 1] = pairs[k].second;
+        return out;
+      })
+      .def("stats", [](const W& w) { return stats_dict(w.stats()); })
+      .def("state_hash", &W::state_hash)
+      .def("substep_dt", &W::substep_dt);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "verletpp's C++ engine (use the verletpp package, not this module directly).";
+  bind_world<2>(m, "World2");
+  bind_world<3>(m, "World3");
+#ifdef _OPENMP
+  m.attr("openmp") = true;
+#else
+  m.attr("openmp") = false;
+#endif
+}

@@ -1,0 +1,45 @@
+#pragma once
+/// Uniform grid broadphase, rebuilt every substep with a counting sort.
+#include <cstdint>
+#include <vector>
+
+#include "verletpp/math.h"
+
+namespace verletpp {
+
+/// Cells cover the particles' bounding box, so particles anywhere (no preset bounds)
+/// collide correctly. The cell edge is at least the largest diameter, so every
+/// overlapping pair lies in the same or in adjacent cells. Cells are numbered x-major
+/// (x slowest), so one x column of cells is one contiguous range of sorted particles:
+/// the collision stage colours columns even/odd to run them in parallel.
+template <int D> struct Grid {
+  Vec<D> origin = Vec<D>::Zero();
+  float inverse_cell = 1.0f;
+  float cell_size = 1.0f;
+  Eigen::Matrix<std::int32_t, D, 1> dims = Eigen::Matrix<std::int32_t, D, 1>::Ones();
+  std::int64_t cell_count = 1;
+
+  std::vector<std::uint32_t> cell_of;      // particle row -> cell
+  std::vector<std::uint32_t> cell_begin;   // cell -> first slot in `sorted` (cell_count + 1)
+  std::vector<std::uint32_t> sorted;       // slot -> particle row, by cell then row
+  std::vector<std::uint32_t> thread_counts;
+
+  /// Particles per column of cells along x (the colouring unit of the collision stage).
+  std::int64_t cells_per_column() const { return cell_count / dims[0]; }
+};
+
+/// The particles' collision state copied into grid order, so the pair loops read
+/// contiguous memory; written back after the collision stage.
+template <int D> struct SortedParticles {
+  std::vector<float> position, displacement, radius, inverse_mass;
+  std::vector<std::uint32_t> material, collision_group, collision_mask;
+};
+
+/// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest
+/// diameter); `requested` overrides it when larger. The cell count is capped near 2N
+/// (by growing the cell) so that a few far-away particles cannot blow up memory.
+template <int D>
+void build_grid(Grid<D>& grid, const float* position, std::size_t count, float min_cell_size,
+                float requested, int threads);
+
+}  // namespace verletpp

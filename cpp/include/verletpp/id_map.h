@@ -1,0 +1,69 @@
+#pragma once
+/// Stable integer ids over rows that move when earlier rows are removed.
+#include <cstdint>
+#include <vector>
+
+namespace verletpp {
+
+/// Rows are stored densely; ids are handed out in increasing order and never reused.
+/// Removal compacts the rows while keeping their relative order, so memory order (and
+/// with it every solve order) stays a function of the data alone.
+class IdMap {
+ public:
+  /// Appends `count` rows and returns the first new id.
+  std::int64_t append(std::size_t count) {
+    const std::int64_t first = static_cast<std::int64_t>(index_of_id_.size());
+    for (std::size_t k = 0; k < count; ++k) {
+      index_of_id_.push_back(static_cast<std::int64_t>(id_of_row_.size()));
+      id_of_row_.push_back(first + static_cast<std::int64_t>(k));
+    }
+    return first;
+  }
+  /// Row of `id`, or -1 when the id was never issued or was removed.
+  std::int64_t index_of(std::int64_t id) const {
+    if (id < 0 || id >= static_cast<std::int64_t>(index_of_id_.size())) return -1;
+    return index_of_id_[static_cast<std::size_t>(id)];
+  }
+  std::int64_t id_of(std::size_t row) const { return id_of_row_[row]; }
+  const std::vector<std::int64_t>& ids() const { return id_of_row_; }
+  std::size_t size() const { return id_of_row_.size(); }
+  std::int64_t issued() const { return static_cast<std::int64_t>(index_of_id_.size()); }
+
+  /// Drops the rows with keep[row] == false. Returns old row -> new row (-1 if dropped),
+  /// which the caller applies to its own arrays and to anything that stores rows.
+  std::vector<std::int64_t> compact(const std::vector<bool>& keep) {
+    std::vector<std::int64_t> remap(id_of_row_.size(), -1);
+    std::size_t next = 0;
+    for (std::size_t row = 0; row < id_of_row_.size(); ++row) {
+      const std::int64_t id = id_of_row_[row];
+      if (keep[row]) {
+        remap[row] = static_cast<std::int64_t>(next);
+        id_of_row_[next] = id;
+        index_of_id_[static_cast<std::size_t>(id)] = static_cast<std::int64_t>(next);
+        ++next;
+      } else {
+        index_of_id_[static_cast<std::size_t>(id)] = -1;
+      }
+    }
+    id_of_row_.resize(next);
+    return remap;
+  }
+
+ private:
+  std::vector<std::int64_t> id_of_row_;
+  std::vector<std::int64_t> index_of_id_;
+};
+
+/// Keeps the entries of a per-row array whose remap entry is not -1 (in place, order kept).
+template <typename T, typename Remap>
+void compact_rows(std::vector<T>& values, const Remap& remap, std::size_t width = 1) {
+  std::size_t next = 0;
+  for (std::size_t row = 0; row < remap.size(); ++row) {
+    if (remap[row] < 0) continue;
+    for (std::size_t k = 0; k < width; ++k) values[next * width + k] = values[row * width + k];
+    ++next;
+  }
+  values.resize(next * width);
+}
+
+}  // namespace verletpp

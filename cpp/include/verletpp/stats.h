@@ -1,0 +1,34 @@
+#pragma once
+/// Counts and timings of the last frame.
+#include <cstdint>
+
+namespace verletpp {
+
+struct StageTimes {
+  double integrate_ms = 0.0;
+  double broadphase_ms = 0.0;
+  double collide_particles_ms = 0.0;
+  double solve_constraints_ms = 0.0;
+  double collide_colliders_ms = 0.0;
+  double total_ms = 0.0;
+};
+
+struct FrameStats {
+  std::int64_t particles = 0;
+  std::int64_t constraints = 0;
+  std::int64_t colliders = 0;
+  /// Particle-particle contacts resolved in the last substep of the frame.
+  std::int64_t contacts = 0;
+  /// Particle-collider contacts resolved in the last substep of the frame.
+  std::int64_t collider_contacts = 0;
+  /// Particle-particle contacts summed over all substeps of the frame.
+  std::int64_t contacts_all_substeps = 0;
+  std::int64_t grid_cells = 0;
+  std::int64_t broken_constraints = 0;
+  int substeps = 0;
+  int threads = 0;
+  /// Wall time per stage, summed over the frame's substeps.
+  StageTimes time;
+};
+
+}  // namespace verletpp

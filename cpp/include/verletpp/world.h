@@ -1,0 +1,110 @@
+#pragma once
+/// The world: particles, constraints and colliders, advanced one frame at a time.
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "verletpp/broadphase_grid.h"
+#include "verletpp/colliders.h"
+#include "verletpp/constraints.h"
+#include "verletpp/material.h"
+#include "verletpp/particles.h"
+#include "verletpp/settings.h"
+#include "verletpp/stats.h"
+
+namespace verletpp {
+
+/// A distance constraint that broke during the last frame.
+struct BrokenConstraint {
+  std::int64_t id;
+  float strain;  // |length - rest| / rest when it broke
+};
+
+/// Every add_* validates all of its input before changing anything: on error it throws
+/// (std::invalid_argument, or std::out_of_range for unknown ids) and the world is unchanged.
+template <int D> class World {
+ public:
+  static constexpr int dimension = D;
+
+  explicit World(const WorldSettings& settings = WorldSettings{});
+
+  const WorldSettings& settings() const { return settings_; }
+  void set_settings(const WorldSettings& settings);
+
+  /// Returns the new material's index; material 0 (no friction, no restitution) always exists.
+  std::uint32_t add_material(const Material& material);
+  const std::vector<Material>& materials() const { return materials_; }
+
+  /// Adds `count` particles. positions: count x D; velocities: count x D in m/s or null for
+  /// rest. inverse_masses: 0 = kinematic. Returns the id of the first (ids are consecutive).
+  std::int64_t add_particles(std::size_t count, const float* positions, const float* radii,
+                             const float* inverse_masses, const std::uint32_t* materials,
+                             const float* velocities = nullptr);
+  /// Removes particles and every constraint attached to them; other ids stay valid.
+  void remove_particles(const std::int64_t* ids, std::size_t count);
+  /// Row of a particle id; throws std::out_of_range naming `argument` for an unknown id.
+  std::size_t particle_row(std::int64_t id, const char* argument = "id") const;
+
+  /// Velocities in m/s, count x D (derived from the per-substep displacement).
+  void get_velocities(float* out) const;
+  void set_velocities(const std::int64_t* ids, std::size_t count, const float* velocities);
+  void set_collision_filter(const std::int64_t* ids, std::size_t count, const std::uint32_t* group,
+                            const std::uint32_t* mask);
+
+  /// Adds distance constraints between particle ids a[k], b[k]. rest_lengths null = current
+  /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
+  std::int64_t add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
+                                        const float* rest_lengths, const float* compliances,
+                                        const float* break_strains);
+
+  /// Adds a static collider (validated, bounds computed) and returns its index.
+  std::int64_t add_collider(const Collider<D>& collider);
+  const std::vector<Collider<D>>& colliders() const { return colliders_; }
+
+  /// Advances `frames` frames of length dt, each `substeps` substeps of the four stages.
+  void step(float dt, int frames = 1);
+
+  /// Overlapping pairs (rows, a < b, sorted) at the current positions, without solving,
+  /// found with the grid or by brute force; the two must agree.
+  std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts(Broadphase method);
+
+  /// 64-bit FNV-1a over the bits of every position, previous position and displacement.
+  std::uint64_t state_hash() const;
+
+  const FrameStats& stats() const { return stats_; }
+  /// Constraints that broke during the last frame, in the order they broke.
+  const std::vector<BrokenConstraint>& broken_constraints() const { return broken_; }
+  Particles<D>& particles() { return particles_; }
+  const Particles<D>& particles() const { return particles_; }
+  const DistanceConstraints& distance_constraints() const { return distance_; }
+  /// Substep length used by the last frame (or the one the next frame will assume).
+  float substep_dt() const { return substep_dt_; }
+  /// Recomputes previous_position = position - displacement (after the user moved particles).
+  void refresh_previous_positions();
+
+ private:
+  void substep(float h);
+  void rebuild_contact_materials();
+  void remove_broken_constraints();
+  void remove_constraint_rows(const std::vector<bool>& keep);
+  int thread_count() const;
+
+  WorldSettings settings_;
+  Particles<D> particles_;
+  DistanceConstraints distance_;
+  std::vector<Collider<D>> colliders_;
+  std::vector<Material> materials_;
+  std::vector<ContactMaterial> contact_materials_;  // materials_.size()^2, row-major
+  Grid<D> grid_;
+  SortedParticles<D> sorted_;
+  FrameStats stats_;
+  std::vector<BrokenConstraint> broken_;
+  float substep_dt_;
+  float max_radius_ = 0.0f;
+};
+
+// Member functions are instantiated for D = 2 and 3 in the .cpp files that define them.
+using World2 = World<2>;
+using World3 = World<3>;
+
+}  // namespace verletpp

@@ -1,0 +1,121 @@
+// Broadphase: counting sort of particles into a uniform grid over their bounding box.
+#include <cmath>
+#include <limits>
+
+#include "parallel.h"
+#include "verletpp/broadphase_grid.h"
+
+namespace verletpp {
+namespace {
+
+// Headroom on the cell edge: cell coordinates are rounded, and a pair at exactly one
+// diameter must never land two cells apart.
+constexpr double kCellMargin = 1.0 + 1e-4;
+
+template <int D> void bounding_box(const float* x, std::int64_t n, int threads, Vec<D>& lo, Vec<D>& hi) {
+  lo.setConstant(std::numeric_limits<float>::infinity());
+  hi.setConstant(-std::numeric_limits<float>::infinity());
+  for (int k = 0; k < D; ++k) {
+    float a = lo[k], b = hi[k];
+    // min and max are exact, so the reduction order cannot change the result.
+#pragma omp parallel for schedule(static) reduction(min : a) reduction(max : b) num_threads(threads_for(n, threads))
+    for (std::int64_t i = 0; i < n; ++i) {
+      a = std::min(a, x[i * D + k]);
+      b = std::max(b, x[i * D + k]);
+    }
+    lo[k] = a;
+    hi[k] = b;
+  }
+}
+
+}  // namespace
+
+template <int D>
+void build_grid(Grid<D>& grid, const float* position, std::size_t count, float min_cell_size,
+                float requested, int threads) {
+  const std::int64_t n = static_cast<std::int64_t>(count);
+  Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
+  if (n > 0) bounding_box<D>(position, n, threads, lo, hi);
+
+  double cell = std::max<double>(min_cell_size, requested) * kCellMargin;
+  if (!(cell > 0.0)) cell = 1.0;
+  // Grow the cell until the count fits the cap: coarser cells are still correct.
+  const double cap = std::max<double>(64.0, 2.0 * static_cast<double>(n));
+  for (;;) {
+    double cells = 1.0;
+    for (int k = 0; k < D; ++k) cells *= std::floor((double(hi[k]) - double(lo[k])) / cell) + 1.0;
+    if (cells <= cap) break;
+    cell *= std::pow(cells / cap, 1.0 / D) * 1.001;
+  }
+  grid.origin = lo;
+  grid.cell_size = static_cast<float>(cell);
+  grid.inverse_cell = static_cast<float>(1.0 / cell);
+  grid.cell_count = 1;
+  for (int k = 0; k < D; ++k) {
+    grid.dims[k] = static_cast<std::int32_t>(std::floor((double(hi[k]) - double(lo[k])) / cell)) + 1;
+    grid.cell_count *= grid.dims[k];
+  }
+  const std::int64_t cells = grid.cell_count;
+  const double inverse = 1.0 / cell;
+
+  const int nt = threads_for(count, threads);
+  grid.cell_of.resize(count);
+  grid.sorted.resize(count);
+  grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);
+  grid.thread_counts.assign(static_cast<std::size_t>(cells) * nt, 0);
+  std::vector<std::uint64_t> block_start(static_cast<std::size_t>(nt) + 1, 0);
+
+  // Stable parallel counting sort: thread t owns particles [begin_t, end_t) and counts them
+  // into its own histogram; slots are then laid out cell by cell, thread by thread, so the
+  // order (cell, then row) is the same for any number of threads.
+#pragma omp parallel num_threads(nt)
+  {
+#ifdef _OPENMP
+    const int t = omp_get_thread_num();
+    const int team = omp_get_num_threads();
+#else
+    const int t = 0, team = 1;
+#endif
+    const std::int64_t begin = n * t / team, end = n * (t + 1) / team;
+    std::uint32_t* counts = grid.thread_counts.data() + static_cast<std::size_t>(cells) * t;
+    for (std::int64_t i = begin; i < end; ++i) {
+      std::int64_t c = 0;
+      for (int k = 0; k < D; ++k) {
+        std::int64_t q = static_cast<std::int64_t>((double(position[i * D + k]) - double(lo[k])) * inverse);
+        q = std::min<std::int64_t>(std::max<std::int64_t>(q, 0), grid.dims[k] - 1);
+        c = c * grid.dims[k] + q;
+      }
+      grid.cell_of[i] = static_cast<std::uint32_t>(c);
+      ++counts[c];
+    }
+#pragma omp barrier
+    // Exclusive scan over (cell, thread), in blocks of cells: each thread sums its block,
+    // then offsets it by the totals of the blocks before it.
+    const std::int64_t cb = cells * t / team, ce = cells * (t + 1) / team;
+    std::uint64_t block_total = 0;
+    for (std::int64_t c = cb; c < ce; ++c)
+      for (int u = 0; u < team; ++u) block_total += grid.thread_counts[static_cast<std::size_t>(cells) * u + c];
+    block_start[t + 1] = block_total;
+#pragma omp barrier
+#pragma omp single
+    for (int u = 0; u < team; ++u) block_start[u + 1] += block_start[u];
+    std::uint64_t running = block_start[t];
+    for (std::int64_t c = cb; c < ce; ++c) {
+      grid.cell_begin[static_cast<std::size_t>(c)] = static_cast<std::uint32_t>(running);
+      for (int u = 0; u < team; ++u) {
+        std::uint32_t& slot = grid.thread_counts[static_cast<std::size_t>(cells) * u + c];
+        const std::uint32_t here = slot;
+        slot = static_cast<std::uint32_t>(running);
+        running += here;
+      }
+    }
+#pragma omp barrier
+    for (std::int64_t i = begin; i < end; ++i) grid.sorted[counts[grid.cell_of[i]]++] = static_cast<std::uint32_t>(i);
+  }
+  grid.cell_begin[static_cast<std::size_t>(cells)] = static_cast<std::uint32_t>(n);
+}
+
+template void build_grid<2>(Grid<2>&, const float*, std::size_t, float, float, int);
+template void build_grid<3>(Grid<3>&, const float*, std::size_t, float, float, int);
+
+}  // namespace verletpp

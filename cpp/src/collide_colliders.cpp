@@ -1,0 +1,47 @@
+// Stage 4: static collisions against signed distance fields.
+#include "contact.h"
+#include "parallel.h"
+#include "stages.h"
+
+namespace verletpp {
+
+// Each particle is handled on its own (colliders are static), so the loop is
+// element-wise and thread-count independent. Colliders are visited in the order they
+// were added; a particle in a corner is pushed out of each in turn.
+template <int D>
+std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collider<D>>& colliders,
+                               const ContactContext& context, int threads) {
+  if (colliders.empty()) return 0;
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  float* x = particles.position.data();
+  float* d = particles.displacement.data();
+  std::int64_t contacts = 0;
+#pragma omp parallel for schedule(static) reduction(+ : contacts) num_threads(threads_for(n, threads))
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (particles.inverse_mass[i] <= 0.0f) continue;
+    const float r = particles.radius[i];
+    auto xi = row<D>(x, i);
+    auto di = row<D>(d, i);
+    for (const Collider<D>& c : colliders) {
+      if (((xi.array() < c.bounds_min.array() - r) || (xi.array() > c.bounds_max.array() + r)).any()) continue;
+      const Vec<D> p = xi;
+      const float distance = verletpp::distance<D>(c, p);
+      if (distance >= r) continue;
+      const Vec<D> n = gradient<D>(c, p);
+      // The collider is static: the relative displacement is the particle's own.
+      const ContactResponse<D> response = contact_response<D>(Vec<D>(di), n, r - distance,
+                                                              context.pair(particles.material[i], c.material),
+                                                              context.restitution_threshold, context.push_limit);
+      xi += response.correction;
+      di += response.correction;
+      if (response.has_velocity_change) di += response.velocity_change;
+      ++contacts;
+    }
+  }
+  return contacts;
+}
+
+template std::int64_t collide_colliders<2>(Particles<2>&, const std::vector<Collider<2>>&, const ContactContext&, int);
+template std::int64_t collide_colliders<3>(Particles<3>&, const std::vector<Collider<3>>&, const ContactContext&, int);
+
+}  // namespace verletpp

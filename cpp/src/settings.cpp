@@ -1,0 +1,23 @@
+#include "verletpp/settings.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace verletpp {
+
+void WorldSettings::validate() const {
+  for (int k = 0; k < 3; ++k)
+    if (!std::isfinite(gravity[k])) throw std::invalid_argument("gravity must be finite, got component " + std::to_string(k) + " = " + std::to_string(gravity[k]));
+  if (substeps < 1) throw std::invalid_argument("substeps must be >= 1, got " + std::to_string(substeps));
+  if (iterations < 0) throw std::invalid_argument("iterations must be >= 0, got " + std::to_string(iterations));
+  if (threads < 0) throw std::invalid_argument("threads must be >= 0 (0 = all), got " + std::to_string(threads));
+  if (!std::isfinite(damping) || damping < 0.0f) throw std::invalid_argument("damping must be finite and >= 0, got " + std::to_string(damping));
+  if (!std::isfinite(cell_size) || cell_size < 0.0f) throw std::invalid_argument("cell_size must be finite and >= 0 (0 = auto), got " + std::to_string(cell_size));
+  if (!std::isfinite(restitution_threshold) || restitution_threshold < 0.0f)
+    throw std::invalid_argument("restitution_threshold must be finite and >= 0, got " + std::to_string(restitution_threshold));
+  if (std::isnan(max_push_speed) || max_push_speed < 0.0f)
+    throw std::invalid_argument("max_push_speed must be >= 0 (inf = unlimited), got " + std::to_string(max_push_speed));
+}
+
+}  // namespace verletpp

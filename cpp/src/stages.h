@@ -1,0 +1,62 @@
+#pragma once
+// The four stages of a substep, each a plain function over the world's arrays.
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "verletpp/broadphase_grid.h"
+#include "verletpp/colliders.h"
+#include "verletpp/constraints.h"
+#include "verletpp/material.h"
+#include "verletpp/particles.h"
+
+namespace verletpp {
+
+/// Material pair table and restitution threshold, as the contact loops need them.
+struct ContactContext {
+  const ContactMaterial* table = nullptr;
+  std::uint32_t material_count = 1;
+  float restitution_threshold = 0.0f;  // displacement units: speed * h
+  float push_limit = 0.0f;             // displacement units: max_push_speed * h
+  const ContactMaterial& pair(std::uint32_t a, std::uint32_t b) const {
+    return table[a * material_count + b];
+  }
+};
+
+/// Stage 1: d = damping * d + g h^2; x += d for dynamic particles, x += d for kinematic ones.
+template <int D>
+void integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_factor, int threads);
+
+/// Stage 2 with the grid: returns the number of contacts resolved.
+template <int D>
+std::int64_t collide_particles_grid(Particles<D>& particles, const Grid<D>& grid,
+                                    SortedParticles<D>& sorted, const ContactContext& context,
+                                    int threads);
+
+/// Stage 2 by brute force over all pairs (a < b): the O(n^2) reference.
+template <int D>
+std::int64_t collide_particles_brute_force(Particles<D>& particles, const ContactContext& context);
+
+/// Overlapping pairs (rows, a < b) without solving.
+template <int D>
+std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid(const Particles<D>& particles,
+                                                                      const Grid<D>& grid);
+template <int D>
+std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles);
+
+/// Stage 3: `iterations` XPBD passes over the distance constraints in colour order.
+template <int D>
+void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, float h,
+                                int iterations, int threads);
+
+/// (row, strain) of constraints strained past their break_strain, rows ascending.
+template <int D>
+std::vector<std::pair<std::int64_t, float>> strained_past_breaking(const Particles<D>& particles,
+                                                 const DistanceConstraints& constraints);
+
+/// Stage 4: pushes particles out of every collider; returns the number of contacts.
+template <int D>
+std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collider<D>>& colliders,
+                               const ContactContext& context, int threads);
+
+}  // namespace verletpp

@@ -1,0 +1,89 @@
+// The frame: `substeps` repetitions of the four stages. Nothing else lives here.
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "parallel.h"
+#include "stages.h"
+#include "verletpp/world.h"
+
+namespace verletpp {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double elapsed_ms(Clock::time_point& since) {
+  const Clock::time_point now = Clock::now();
+  const double ms = std::chrono::duration<double, std::milli>(now - since).count();
+  since = now;
+  return ms;
+}
+
+}  // namespace
+
+template <int D> void World<D>::step(float dt, int frames) {
+  if (!std::isfinite(dt) || dt <= 0.0f) throw std::invalid_argument("dt must be a finite number > 0, got " + std::to_string(dt));
+  if (frames < 0) throw std::invalid_argument("frames must be >= 0, got " + std::to_string(frames));
+  const float h = dt / static_cast<float>(settings_.substeps);
+  // Displacements are velocity * h: keep the velocity when h changes.
+  if (h != substep_dt_) {
+    const float scale = h / substep_dt_;
+    for (float& v : particles_.displacement) v *= scale;
+    substep_dt_ = h;
+  }
+  for (int frame = 0; frame < frames; ++frame) {
+    const Clock::time_point start = Clock::now();
+    stats_ = FrameStats{};
+    broken_.clear();
+    for (int s = 0; s < settings_.substeps; ++s) substep(h);
+    refresh_previous_positions();
+    stats_.particles = static_cast<std::int64_t>(particles_.size());
+    stats_.constraints = static_cast<std::int64_t>(distance_.size());
+    stats_.colliders = static_cast<std::int64_t>(colliders_.size());
+    stats_.grid_cells = settings_.broadphase == Broadphase::Grid ? grid_.cell_count : 0;
+    stats_.broken_constraints = static_cast<std::int64_t>(broken_.size());
+    stats_.substeps = settings_.substeps;
+    stats_.threads = thread_count();
+    stats_.time.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  }
+}
+
+template <int D> void World<D>::substep(float h) {
+  const int threads = thread_count();
+  const ContactContext context{contact_materials_.data(), static_cast<std::uint32_t>(materials_.size()),
+                               settings_.restitution_threshold * h, settings_.max_push_speed * h};
+  Vec<D> gravity;
+  for (int k = 0; k < D; ++k) gravity[k] = settings_.gravity[k];
+  Clock::time_point t = Clock::now();
+
+  integrate<D>(particles_, gravity * (h * h), std::exp(-settings_.damping * h), threads);
+  stats_.time.integrate_ms += elapsed_ms(t);
+
+  std::int64_t contacts = 0;
+  if (settings_.broadphase == Broadphase::Grid) {
+    build_grid<D>(grid_, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,
+                  threads);
+    stats_.time.broadphase_ms += elapsed_ms(t);
+    contacts = collide_particles_grid<D>(particles_, grid_, sorted_, context, threads);
+  } else {
+    contacts = collide_particles_brute_force<D>(particles_, context);
+  }
+  stats_.contacts = contacts;
+  stats_.contacts_all_substeps += contacts;
+  stats_.time.collide_particles_ms += elapsed_ms(t);
+
+  solve_distance_constraints<D>(particles_, distance_, h, settings_.iterations, threads);
+  remove_broken_constraints();
+  stats_.time.solve_constraints_ms += elapsed_ms(t);
+
+  stats_.collider_contacts = collide_colliders<D>(particles_, colliders_, context, threads);
+  stats_.time.collide_colliders_ms += elapsed_ms(t);
+}
+
+template void World<2>::step(float, int);
+template void World<3>::step(float, int);
+template void World<2>::substep(float);
+template void World<3>::substep(float);
+
+}  // namespace verletpp

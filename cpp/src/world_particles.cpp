@@ -1,0 +1,130 @@
+// Adding, removing and editing particles.
+#include <algorithm>
+#include <stdexcept>
+
+#include "stages.h"
+#include "validate.h"
+#include "verletpp/world.h"
+
+namespace verletpp {
+
+template <int D>
+std::int64_t World<D>::add_particles(std::size_t count, const float* positions, const float* radii,
+                                     const float* inverse_masses, const std::uint32_t* materials,
+                                     const float* velocities) {
+  for (std::size_t i = 0; i < count; ++i) {
+    for (int k = 0; k < D; ++k) require_finite(positions[i * D + k], element("positions", i));
+    require_positive(radii[i], element("radius", i));
+    require_finite_at_least(inverse_masses[i], 0.0f, element("inverse_mass", i));
+    require(materials[i] < materials_.size(), element("material", i) + " must name an existing material (0.." +
+                                                  std::to_string(materials_.size() - 1) + "), got " +
+                                                  std::to_string(materials[i]));
+    if (velocities)
+      for (int k = 0; k < D; ++k) require_finite(velocities[i * D + k], element("velocities", i));
+  }
+  Particles<D>& p = particles_;
+  p.position.insert(p.position.end(), positions, positions + count * D);
+  p.previous_position.insert(p.previous_position.end(), positions, positions + count * D);
+  const std::size_t first = p.displacement.size();
+  p.displacement.resize(first + count * D, 0.0f);
+  if (velocities)
+    for (std::size_t k = 0; k < count * D; ++k) p.displacement[first + k] = velocities[k] * substep_dt_;
+  p.radius.insert(p.radius.end(), radii, radii + count);
+  p.inverse_mass.insert(p.inverse_mass.end(), inverse_masses, inverse_masses + count);
+  p.material.insert(p.material.end(), materials, materials + count);
+  p.collision_group.resize(p.radius.size(), 1u);
+  p.collision_mask.resize(p.radius.size(), ~0u);
+  for (std::size_t i = 0; i < count; ++i) max_radius_ = std::max(max_radius_, radii[i]);
+  if (velocities) refresh_previous_positions();
+  distance_.order_dirty = true;
+  return p.ids.append(count);
+}
+
+template <int D> std::size_t World<D>::particle_row(std::int64_t id, const char* argument) const {
+  const std::int64_t row = particles_.ids.index_of(id);
+  if (row < 0) throw std::out_of_range(std::string(argument) + ": no particle with id " + std::to_string(id));
+  return static_cast<std::size_t>(row);
+}
+
+template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::size_t count) {
+  std::vector<bool> keep(particles_.size(), true);
+  for (std::size_t k = 0; k < count; ++k) keep[particle_row(ids[k], element("ids", k).c_str())] = false;
+  Particles<D>& p = particles_;
+  const std::vector<std::int64_t> remap = p.ids.compact(keep);
+  compact_rows(p.position, remap, D);
+  compact_rows(p.displacement, remap, D);
+  compact_rows(p.previous_position, remap, D);
+  compact_rows(p.radius, remap);
+  compact_rows(p.inverse_mass, remap);
+  compact_rows(p.material, remap);
+  compact_rows(p.collision_group, remap);
+  compact_rows(p.collision_mask, remap);
+  max_radius_ = p.radius.empty() ? 0.0f : *std::max_element(p.radius.begin(), p.radius.end());
+  // Constraints follow their particles; those that lost an end go with them.
+  std::vector<bool> keep_constraint(distance_.size());
+  for (std::size_t k = 0; k < distance_.size(); ++k) {
+    const std::int64_t a = remap[distance_.a[k]], b = remap[distance_.b[k]];
+    keep_constraint[k] = a >= 0 && b >= 0;
+    distance_.a[k] = static_cast<std::int32_t>(a);
+    distance_.b[k] = static_cast<std::int32_t>(b);
+  }
+  remove_constraint_rows(keep_constraint);
+}
+
+template <int D> void World<D>::get_velocities(float* out) const {
+  const float inverse_h = 1.0f / substep_dt_;
+  for (std::size_t k = 0; k < particles_.displacement.size(); ++k) out[k] = particles_.displacement[k] * inverse_h;
+}
+
+template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::size_t count, const float* velocities) {
+  std::vector<std::size_t> rows(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    rows[k] = particle_row(ids[k], element("ids", k).c_str());
+    for (int c = 0; c < D; ++c) require_finite(velocities[k * D + c], element("velocities", k));
+  }
+  for (std::size_t k = 0; k < count; ++k)
+    for (int c = 0; c < D; ++c) particles_.displacement[rows[k] * D + c] = velocities[k * D + c] * substep_dt_;
+  refresh_previous_positions();
+}
+
+template <int D>
+void World<D>::set_collision_filter(const std::int64_t* ids, std::size_t count, const std::uint32_t* group,
+                                    const std::uint32_t* mask) {
+  std::vector<std::size_t> rows(count);
+  for (std::size_t k = 0; k < count; ++k) rows[k] = particle_row(ids[k], element("ids", k).c_str());
+  for (std::size_t k = 0; k < count; ++k) {
+    particles_.collision_group[rows[k]] = group[k];
+    particles_.collision_mask[rows[k]] = mask[k];
+  }
+}
+
+template <int D> void World<D>::refresh_previous_positions() {
+  Particles<D>& p = particles_;
+  p.previous_position.resize(p.position.size());
+  for (std::size_t k = 0; k < p.position.size(); ++k) p.previous_position[k] = p.position[k] - p.displacement[k];
+}
+
+template <int D>
+std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase method) {
+  if (method == Broadphase::BruteForce) return find_contacts_brute_force<D>(particles_);
+  build_grid<D>(grid_, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,
+                thread_count());
+  return find_contacts_grid<D>(particles_, grid_);
+}
+
+#define VERLETPP_INSTANTIATE(D)                                                                                 \
+  template std::int64_t World<D>::add_particles(std::size_t, const float*, const float*, const float*,          \
+                                                const std::uint32_t*, const float*);                            \
+  template std::size_t World<D>::particle_row(std::int64_t, const char*) const;                                 \
+  template void World<D>::remove_particles(const std::int64_t*, std::size_t);                                   \
+  template void World<D>::get_velocities(float*) const;                                                         \
+  template void World<D>::set_velocities(const std::int64_t*, std::size_t, const float*);                       \
+  template void World<D>::set_collision_filter(const std::int64_t*, std::size_t, const std::uint32_t*,          \
+                                               const std::uint32_t*);                                           \
+  template void World<D>::refresh_previous_positions();                                                         \
+  template std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase);
+VERLETPP_INSTANTIATE(2)
+VERLETPP_INSTANTIATE(3)
+#undef VERLETPP_INSTANTIATE
+
+}  // namespace verletpp

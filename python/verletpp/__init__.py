@@ -1,0 +1,12 @@
+"""verletpp: a fast, stable position-based (Verlet) particle engine with a C++ core.
+
+>>> import verletpp as vp
+>>> world = vp.World(dim=2)
+>>> ids = world.add_particles([[0.0, 1.0]], radius=0.1)
+>>> world.step(1 / 60, frames=60)
+"""
+
+from .world import World
+
+__version__ = "0.1.0"
+__all__ = ["World", "__version__"]

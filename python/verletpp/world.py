@@ -1,0 +1,412 @@
+"""The World: particles, constraints and colliders advanced by the C++ engine."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from . import _core
+from ._validate import float_array, int_array, require
+
+_DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
+_SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "damping", "cell_size",
+                  "restitution_threshold", "max_push_speed", "broadphase")
+
+
+class World:
+    """A 2D or 3D Verlet particle world.
+
+    One frame of ``step`` runs ``substeps`` substeps of: Verlet integration with gravity,
+    particle-particle collisions (uniform grid, or brute force as a reference), constraint
+    solving (``iterations`` passes), and collisions with static SDF colliders.
+
+    Args:
+        dim: 2 or 3.
+        gravity: acceleration, ``dim`` components (default ``-9.81`` along y).
+        substeps: substeps per frame (>= 1).
+        iterations: constraint passes per substep (>= 0).
+        threads: OpenMP threads, 0 for all. Results are bit-identical for any value.
+        damping: linear damping rate in 1/s (>= 0).
+        cell_size: broadphase cell edge, 0 for automatic (largest diameter).
+        restitution_threshold: normal speed (m/s) below which contacts do not bounce.
+        max_push_speed: fastest separating speed (m/s) that removing an overlap may cause, so
+            spawned or squeezed overlaps do not launch particles; ``math.inf`` is plain Verlet.
+        broadphase: ``"grid"`` or ``"brute_force"`` (the O(n^2) reference).
+
+    Particle ids are stable: they never change when other particles are removed. Arrays such
+    as :attr:`positions` list particles by row; :attr:`ids` gives the id of each row.
+    """
+
+    def __init__(self, dim: int = 2, gravity: Sequence[float] | None = None, substeps: int = 8,
+                 iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
+                 restitution_threshold: float = 0.5, max_push_speed: float = 3.0,
+                 broadphase: str = "grid") -> None:
+        if dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+        self._dim = dim
+        settings = self._checked_settings(dict(
+            gravity=_DEFAULT_GRAVITY[dim] if gravity is None else gravity, substeps=substeps,
+            iterations=iterations, threads=threads, damping=damping, cell_size=cell_size,
+            restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
+            broadphase=broadphase))
+        self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
+        self._callbacks: list[Callable[["World"], None]] = []
+
+    # ----------------------------------------------------------------- settings
+    @property
+    def dim(self) -> int:
+        """2 or 3."""
+        return self._dim
+
+    @property
+    def settings(self) -> dict:
+        """The current settings as a dict (a copy; change them with :meth:`set_settings`)."""
+        return self._core.settings()
+
+    def set_settings(self, **changes) -> None:
+        """Changes some settings, e.g. ``world.set_settings(substeps=16)``; validated first."""
+        unknown = set(changes) - set(_SETTING_NAMES)
+        if unknown:
+            raise ValueError(f"unknown setting(s) {sorted(unknown)}; known: {list(_SETTING_NAMES)}")
+        merged = self.settings
+        merged.update(changes)
+        self._core.set_settings(self._checked_settings(merged))
+
+    def _checked_settings(self, s: dict) -> dict:
+        s = dict(s)
+        s["gravity"] = [float(g) for g in float_array(s["gravity"], "gravity", (self._dim,))]
+        for name, low in (("substeps", 1), ("iterations", 0), ("threads", 0)):
+            value = s[name]
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise TypeError(f"{name} must be an integer, got {value!r}")
+            if value < low:
+                raise ValueError(f"{name} must be >= {low}, got {value}")
+            s[name] = int(value)
+        for name in ("damping", "cell_size", "restitution_threshold"):
+            value = float(s[name])
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {s[name]!r}")
+            s[name] = value
+        push = float(s["max_push_speed"])
+        if math.isnan(push) or push < 0:
+            raise ValueError(f"max_push_speed must be >= 0 (inf = unlimited), got {s['max_push_speed']!r}")
+        s["max_push_speed"] = push
+        if s["broadphase"] not in ("grid", "brute_force"):
+            raise ValueError(f"broadphase must be 'grid' or 'brute_force', got {s['broadphase']!r}")
+        return s
+
+    # ---------------------------------------------------------------- materials
+    def add_material(self, friction: float = 0.0, restitution: float = 0.0) -> int:
+        """Adds a material and returns its index. Material 0 (no friction, no bounce) always exists.
+
+        A contact uses the geometric mean of its two sides' friction and the larger restitution.
+        """
+        friction, restitution = float(friction), float(restitution)
+        require(math.isfinite(friction) and friction >= 0, "friction", "be finite and >= 0", friction)
+        require(math.isfinite(restitution) and 0 <= restitution <= 1, "restitution", "be in [0, 1]", restitution)
+        return int(self._core.add_material(friction, restitution))
+
+    @property
+    def materials(self) -> list[tuple[float, float]]:
+        """(friction, restitution) of every material, by index."""
+        return self._core.materials()
+
+    def _material_index(self, material, name: str = "material", shape: tuple = ()) -> np.ndarray:
+        index = int_array(0 if material is None else material, name, shape, dtype=np.int64)
+        count = len(self._core.materials())
+        require((index >= 0) & (index < count), name, f"name an existing material (0..{count - 1})", index)
+        return index.astype(np.uint32)
+
+    # ---------------------------------------------------------------- particles
+    def add_particles(self, positions, radius=0.25, mass=None, *, density: float = 1.0, kinematic=False,
+                      material=None, velocities=None) -> np.ndarray:
+        """Adds particles and returns their ids (int64, consecutive).
+
+        Args:
+            positions: (N, dim) array, or one (dim,) point.
+            radius: scalar or (N,) array, > 0.
+            mass: scalar or (N,) array, > 0; None gives density * area (2D) or volume (3D).
+            density: used when mass is None.
+            kinematic: bool or (N,) bools; kinematic particles ignore gravity, contacts and
+                constraints and move by their own velocity (set with :meth:`set_velocities`).
+            material: material index, scalar or (N,).
+            velocities: (N, dim) initial velocities in m/s; None for rest.
+
+        Nothing is added if any argument is invalid.
+        """
+        x = float_array(positions, "positions", (None, self._dim) if np.ndim(positions) != 1 else (self._dim,))
+        x = x.reshape(-1, self._dim)
+        n = x.shape[0]
+        r = float_array(radius, "radius", (n,))
+        require(r > 0, "radius", "be > 0", r)
+        kin = np.asarray(kinematic)
+        if kin.dtype != bool:
+            raise TypeError(f"kinematic must be a bool or an array of bools, got dtype {kin.dtype}")
+        kin = np.broadcast_to(kin, (n,)) if kin.shape != (n,) else kin
+        if mass is None:
+            density = float(density)
+            require(math.isfinite(density) and density > 0, "density", "be finite and > 0", density)
+            volume = math.pi * r.astype(np.float64) ** 2 if self._dim == 2 else 4.0 / 3.0 * math.pi * r.astype(np.float64) ** 3
+            m = density * volume
+        else:
+            m = float_array(mass, "mass", (n,)).astype(np.float64)
+            require(m > 0, "mass", "be > 0 (use kinematic=True for immovable particles)", m)
+        inverse_mass = np.where(kin, 0.0, 1.0 / m).astype(np.float32)
+        mat = self._material_index(material, "material", (n,))
+        v = None if velocities is None else float_array(velocities, "velocities", (n, self._dim))
+        first = self._core.add_particles(x, r, inverse_mass, mat, v)
+        return np.arange(first, first + n, dtype=np.int64)
+
+    def remove_particles(self, ids) -> None:
+        """Removes particles (and their constraints). Other ids stay valid; rows shift up."""
+        self._core.remove_particles(int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1))
+
+    def __len__(self) -> int:
+        return int(self._core.count())
+
+    @property
+    def count(self) -> int:
+        """Number of particles."""
+        return len(self)
+
+    @property
+    def ids(self) -> np.ndarray:
+        """Id of each row (int64 copy)."""
+        return self._core.ids()
+
+    def rows(self, ids, argument: str = "ids") -> np.ndarray:
+        """Rows of the given ids; IndexError naming `argument` for an unknown id."""
+        return self._core.rows(int_array(ids, argument, (None,) if np.ndim(ids) else ()).reshape(-1), argument)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(N, dim) float32 view of the positions, writable (writing teleports, keeping velocity).
+
+        The view is owned by the world and invalidated by adding or removing particles:
+        take a fresh one after either.
+        """
+        return self._core.positions()
+
+    @property
+    def previous_positions(self) -> np.ndarray:
+        """(N, dim) read-only float32 view: position one substep ago (position - displacement).
+
+        Refreshed on every access and after every frame.
+        """
+        return self._core.previous_positions()
+
+    @property
+    def displacements(self) -> np.ndarray:
+        """(N, dim) read-only view of the per-substep displacement, the engine's velocity state."""
+        return self._core.displacements()
+
+    @property
+    def radii(self) -> np.ndarray:
+        """(N,) read-only float32 view of the radii."""
+        return self._core.radii()
+
+    @property
+    def inverse_masses(self) -> np.ndarray:
+        """(N,) read-only float32 view; 0 marks kinematic particles."""
+        return self._core.inverse_masses()
+
+    @property
+    def masses(self) -> np.ndarray:
+        """(N,) float64 copy; inf for kinematic particles."""
+        w = self.inverse_masses.astype(np.float64)
+        with np.errstate(divide="ignore"):
+            return np.where(w > 0, 1.0 / w, np.inf)
+
+    @property
+    def kinematic(self) -> np.ndarray:
+        """(N,) bool copy."""
+        return self.inverse_masses == 0
+
+    @property
+    def particle_materials(self) -> np.ndarray:
+        """(N,) read-only uint32 view of each particle's material index."""
+        return self._core.particle_materials()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(N, dim) float32 copy of the velocities in m/s."""
+        return self._core.velocities()
+
+    def set_velocities(self, velocities, ids=None) -> None:
+        """Sets velocities (m/s) of the given ids (all particles when ids is None)."""
+        ids = self.ids if ids is None else int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
+        v = float_array(velocities, "velocities", (len(ids), self._dim))
+        self._core.set_velocities(ids, v)
+
+    def set_collision_filter(self, ids, group=1, mask=0xFFFFFFFF) -> None:
+        """Sets collision bits: particles a, b collide when (group_a & mask_b) and (group_b & mask_a)."""
+        ids = int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
+        g = int_array(group, "group", (len(ids),), dtype=np.uint32)
+        m = int_array(mask, "mask", (len(ids),), dtype=np.uint32)
+        self._core.set_collision_filter(ids, g, m)
+
+    # -------------------------------------------------------------- constraints
+    def add_distance_constraints(self, pairs, rest_length=None, compliance=0.0, break_strain=None) -> np.ndarray:
+        """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
+
+        Args:
+            pairs: (M, 2) particle ids.
+            rest_length: scalar or (M,), >= 0; None keeps the current distances.
+            compliance: inverse stiffness in m/N, scalar or (M,); 0 is rigid.
+            break_strain: |length - rest| / rest at which a constraint breaks (removed and
+                reported in :attr:`broken_constraints`); None never breaks.
+        """
+        p = int_array(pairs, "pairs", (None, 2))
+        m = p.shape[0]
+        if m:
+            self.rows(p[:, 0], "pairs[:, 0]")
+            self.rows(p[:, 1], "pairs[:, 1]")
+            same = p[:, 0] == p[:, 1]
+            require(~same, "pairs", "join two different particles (a constraint joins a particle to itself)", p[:, 0])
+        rest = None
+        if rest_length is not None:
+            rest = float_array(rest_length, "rest_length", (m,))
+            require(rest >= 0, "rest_length", "be >= 0", rest)
+        c = float_array(compliance, "compliance", (m,))
+        require(c >= 0, "compliance", "be >= 0", c)
+        b = np.zeros(m, np.float32) if break_strain is None else float_array(break_strain, "break_strain", (m,))
+        require(b >= 0, "break_strain", "be >= 0", b)
+        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b)
+        return np.arange(first, first + m, dtype=np.int64)
+
+    @property
+    def distance_constraints(self) -> dict:
+        """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``."""
+        ids, a, b, rest, compliance, strain = self._core.distance_constraints()
+        return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
+                "compliance": compliance, "break_strain": strain}
+
+    def constraint_strains(self) -> np.ndarray:
+        """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""
+        rows = self._core.distance_constraint_rows()
+        rest = self._core.distance_constraints()[3].astype(np.float64)
+        if len(rows) == 0:
+            return np.zeros(0)
+        x = self.positions.astype(np.float64)
+        length = np.linalg.norm(x[rows[:, 0]] - x[rows[:, 1]], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(rest > 0, (length - rest) / np.where(rest > 0, rest, 1), 0.0)
+
+    @property
+    def broken_constraints(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ids, strains) of the constraints that broke during the last frame."""
+        return self._core.broken_constraints()
+
+    # ---------------------------------------------------------------- colliders
+    def _vector(self, value, name: str) -> np.ndarray:
+        return float_array(value, name, (self._dim,))
+
+    def add_box(self, center, half_extents, material=None) -> int:
+        """Adds a static axis-aligned box; returns its collider index."""
+        c, h = self._vector(center, "center"), self._vector(half_extents, "half_extents")
+        require(h > 0, "half_extents", "be > 0", h)
+        return int(self._core.add_box(c, h, int(self._material_index(material))))
+
+    def add_oriented_box(self, center, half_extents, rotation=None, *, angle: float | None = None,
+                         material=None) -> int:
+        """Adds a static rotated box: ``angle`` (radians, 2D) or a (dim, dim) ``rotation`` matrix."""
+        c, h = self._vector(center, "center"), self._vector(half_extents, "half_extents")
+        require(h > 0, "half_extents", "be > 0", h)
+        if angle is not None:
+            if self._dim != 2:
+                raise ValueError("angle is only for 2D worlds; give a 3x3 rotation in 3D")
+            angle = float(angle)
+            require(math.isfinite(angle), "angle", "be finite", angle)
+            rotation = [[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]]
+        if rotation is None:
+            raise ValueError("add_oriented_box needs rotation (a matrix) or angle")
+        r = float_array(rotation, "rotation", (self._dim, self._dim)).astype(np.float64)
+        require(np.allclose(r.T @ r, np.eye(self._dim), atol=1e-4) and np.linalg.det(r) > 0, "rotation",
+                "be a proper rotation matrix (orthonormal, det +1)")
+        return int(self._core.add_oriented_box(c, h, r.astype(np.float32), int(self._material_index(material))))
+
+    def add_sphere(self, center, radius: float, material=None) -> int:
+        """Adds a static sphere (a circle in 2D)."""
+        radius = float(radius)
+        require(math.isfinite(radius) and radius > 0, "radius", "be finite and > 0", radius)
+        return int(self._core.add_sphere(self._vector(center, "center"), radius, int(self._material_index(material))))
+
+    add_circle = add_sphere
+
+    def add_capsule(self, start, end, radius: float, material=None) -> int:
+        """Adds a static capsule: the points within `radius` of the segment start-end."""
+        radius = float(radius)
+        require(math.isfinite(radius) and radius > 0, "radius", "be finite and > 0", radius)
+        return int(self._core.add_capsule(self._vector(start, "start"), self._vector(end, "end"), radius,
+                                          int(self._material_index(material))))
+
+    def add_half_plane(self, point, normal, material=None) -> int:
+        """Adds a static half-plane (half-space in 3D): solid below `point` along `normal`."""
+        n = self._vector(normal, "normal")
+        require(np.linalg.norm(n) > 0, "normal", "be a non-zero vector", n)
+        return int(self._core.add_half_plane(self._vector(point, "point"), n, int(self._material_index(material))))
+
+    @property
+    def colliders(self) -> list[dict]:
+        """Every collider as a dict (``type`` plus its shape fields and ``material``)."""
+        return self._core.colliders()
+
+    def collider_distance(self, points, index: int | None = None) -> np.ndarray:
+        """Signed distance of each point to collider `index`, or to the nearest collider (None)."""
+        p = float_array(points, "points", (None, self._dim)).reshape(-1, self._dim)
+        return self._core.collider_distance(p, -1 if index is None else int(index))
+
+    def collider_gradient(self, points, index: int) -> np.ndarray:
+        """Analytic unit gradient of collider `index`'s SDF at each point."""
+        p = float_array(points, "points", (None, self._dim)).reshape(-1, self._dim)
+        return self._core.collider_gradient(p, int(index))
+
+    # --------------------------------------------------------------- simulation
+    def step(self, dt: float = 1.0 / 60.0, frames: int = 1) -> None:
+        """Advances `frames` frames of `dt` seconds. Releases the GIL while the engine runs.
+
+        Callbacks registered with :meth:`on_frame` run after each frame.
+        """
+        dt = float(dt)
+        require(math.isfinite(dt) and dt > 0, "dt", "be finite and > 0", dt)
+        if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)):
+            raise TypeError(f"frames must be an integer, got {frames!r}")
+        require(frames >= 0, "frames", "be >= 0", frames)
+        if not self._callbacks:
+            self._core.step(dt, int(frames))
+            return
+        for _ in range(int(frames)):
+            self._core.step(dt, 1)
+            for callback in self._callbacks:
+                callback(self)
+
+    def on_frame(self, callback: Callable[["World"], None]) -> None:
+        """Registers ``callback(world)``, called once after every frame of :meth:`step`."""
+        if not callable(callback):
+            raise TypeError(f"callback must be callable, got {callback!r}")
+        self._callbacks.append(callback)
+
+    @property
+    def stats(self) -> dict:
+        """Counts and per-stage times (ms, summed over substeps) of the last frame."""
+        return self._core.stats()
+
+    def state_hash(self) -> int:
+        """64-bit hash of every position, previous position and displacement, bit for bit."""
+        return int(self._core.state_hash())
+
+    def find_contacts(self, method: str = "grid") -> np.ndarray:
+        """(K, 2) particle ids of overlapping pairs at the current positions, sorted, without solving.
+
+        ``method`` is ``"grid"`` or ``"brute_force"``; the two always agree.
+        """
+        if method not in ("grid", "brute_force"):
+            raise ValueError(f"method must be 'grid' or 'brute_force', got {method!r}")
+        rows = self._core.find_contacts(method)
+        return self.ids[rows] if len(rows) else rows
+
+    def __repr__(self) -> str:
+        return (f"World(dim={self._dim}, particles={len(self)}, constraints={len(self._core.distance_constraint_rows())}, "
+                f"colliders={len(self.colliders)})")
