@@ -150,7 +150,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return out;
       })
       .def("add_particles", [](W& w, Array<float> x, Array<float> r, Array<float> inv_m, Array<std::uint32_t> mat,
-                               std::optional<Array<float>> v) {
+                               std::optional<Array<double>> v) {
         const std::size_t n = rows_of(r);
         require_length(x, n * D, "positions");
         require_length(inv_m, n, "inverse_mass");
@@ -205,7 +205,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.get_velocities(out.mutable_data());
         return out;
       })
-      .def("set_velocities", [](W& w, Array<std::int64_t> ids, Array<float> v) {
+      .def("set_velocities", [](W& w, Array<std::int64_t> ids, Array<double> v) {
         require_length(v, ids.size() * D, "velocities");
         w.set_velocities(ids.data(), ids.size(), v.data());
       })

@@ -18,10 +18,14 @@ template <int D> void bounding_box(const float* x, std::int64_t n, int threads, 
   for (int k = 0; k < D; ++k) {
     float a = lo[k], b = hi[k];
     // min and max are exact, so the reduction order cannot change the result.
-#pragma omp parallel for schedule(static) reduction(min : a) reduction(max : b) num_threads(threads_for(n, threads))
-    for (std::int64_t i = 0; i < n; ++i) {
-      a = std::min(a, x[i * D + k]);
-      b = std::max(b, x[i * D + k]);
+    if (threads_for(n, threads) == 1) {
+      for (std::int64_t i = 0; i < n; ++i) a = std::min(a, x[i * D + k]), b = std::max(b, x[i * D + k]);
+    } else {
+#pragma omp parallel for schedule(static) reduction(min : a) reduction(max : b) num_threads(threads)
+      for (std::int64_t i = 0; i < n; ++i) {
+        a = std::min(a, x[i * D + k]);
+        b = std::max(b, x[i * D + k]);
+      }
     }
     lo[k] = a;
     hi[k] = b;
@@ -68,14 +72,8 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   // Stable parallel counting sort: thread t owns particles [begin_t, end_t) and counts them
   // into its own histogram; slots are then laid out cell by cell, thread by thread, so the
   // order (cell, then row) is the same for any number of threads.
-#pragma omp parallel num_threads(nt)
-  {
-#ifdef _OPENMP
-    const int t = omp_get_thread_num();
-    const int team = omp_get_num_threads();
-#else
-    const int t = 0, team = 1;
-#endif
+  // Thread t of `team`; the barriers are orphaned directives, no-ops when called serially.
+  auto sort = [&](const int t, const int team) {
     const std::int64_t begin = n * t / team, end = n * (t + 1) / team;
     std::uint32_t* counts = grid.thread_counts.data() + static_cast<std::size_t>(cells) * t;
     for (std::int64_t i = begin; i < end; ++i) {
@@ -111,6 +109,16 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
     }
 #pragma omp barrier
     for (std::int64_t i = begin; i < end; ++i) grid.sorted[counts[grid.cell_of[i]]++] = static_cast<std::uint32_t>(i);
+  };
+  if (nt == 1) {
+    sort(0, 1);
+  } else {
+#pragma omp parallel num_threads(nt)
+    {
+#ifdef _OPENMP
+      sort(omp_get_thread_num(), omp_get_num_threads());
+#endif
+    }
   }
   grid.cell_begin[static_cast<std::size_t>(cells)] = static_cast<std::uint32_t>(n);
 }

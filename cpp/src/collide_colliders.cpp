@@ -15,10 +15,9 @@ std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collid
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   float* x = particles.position.data();
   float* d = particles.displacement.data();
-  std::int64_t contacts = 0;
-#pragma omp parallel for schedule(static) reduction(+ : contacts) num_threads(threads_for(n, threads))
-  for (std::int64_t i = 0; i < n; ++i) {
-    if (particles.inverse_mass[i] <= 0.0f) continue;
+  return parallel_count(n, threads, [&](std::int64_t i) {
+    std::int64_t contacts = 0;
+    if (particles.inverse_mass[i] <= 0.0f) return contacts;
     const float r = particles.radius[i];
     auto xi = row<D>(x, i);
     auto di = row<D>(d, i);
@@ -37,8 +36,8 @@ std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collid
       if (response.has_velocity_change) di += response.velocity_change;
       ++contacts;
     }
-  }
-  return contacts;
+    return contacts;
+  });
 }
 
 template std::int64_t collide_colliders<2>(Particles<2>&, const std::vector<Collider<2>>&, const ContactContext&, int);

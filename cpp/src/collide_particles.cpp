@@ -101,8 +101,7 @@ template <int D> void gather(const Particles<D>& p, const Grid<D>& grid, SortedP
   s.material.resize(n);
   s.collision_group.resize(n);
   s.collision_mask.resize(n);
-#pragma omp parallel for schedule(static) num_threads(threads_for(n, threads))
-  for (std::int64_t k = 0; k < n; ++k) {
+  parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = grid.sorted[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
@@ -111,17 +110,16 @@ template <int D> void gather(const Particles<D>& p, const Grid<D>& grid, SortedP
     s.material[k] = p.material[i];
     s.collision_group[k] = p.collision_group[i];
     s.collision_mask[k] = p.collision_mask[i];
-  }
+  });
 }
 
 template <int D> void scatter(Particles<D>& p, const Grid<D>& grid, const SortedParticles<D>& s, int threads) {
   const std::int64_t n = static_cast<std::int64_t>(p.size());
-#pragma omp parallel for schedule(static) num_threads(threads_for(n, threads))
-  for (std::int64_t k = 0; k < n; ++k) {
+  parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = grid.sorted[k];
     row<D>(p.position.data(), i) = row<D>(s.position.data(), k);
     row<D>(p.displacement.data(), i) = row<D>(s.displacement.data(), k);
-  }
+  });
 }
 
 }  // namespace
@@ -133,17 +131,17 @@ std::int64_t collide_particles_grid(Particles<D>& particles, const Grid<D>& grid
   const PairArrays<D> a = arrays_of(sorted);
   const std::uint32_t* rows = grid.sorted.data();
   const std::int64_t columns = grid.dims[0];
-  const int nt = threads_for(particles.size(), threads);
+  // Columns of one parity never share a particle; few particles means one thread anyway.
+  const int nt = particles.size() < kParallelMinItems ? 1 : threads;
   std::int64_t contacts = 0;
   for (int parity = 0; parity < 2; ++parity) {
-#pragma omp parallel for schedule(static) reduction(+ : contacts) num_threads(nt)
-    for (std::int64_t column = parity; column < columns; column += 2) {
+    contacts += parallel_count((columns - parity + 1) / 2, nt, [&](std::int64_t k) {
       std::int64_t found = 0;
-      for_each_pair_in_column<D>(grid, column, [&](std::uint32_t i, std::uint32_t j) {
+      for_each_pair_in_column<D>(grid, parity + 2 * k, [&](std::uint32_t i, std::uint32_t j) {
         if (overlapping(a, i, j)) found += resolve_overlap<D>(a, i, j, rows[i], rows[j], context);
       });
-      contacts += found;
-    }
+      return found;
+    });
   }
   scatter(particles, grid, sorted, threads);
   return contacts;

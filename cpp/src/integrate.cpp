@@ -12,12 +12,11 @@ void integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_
   float* x = particles.position.data();
   float* d = particles.displacement.data();
   const float* w = particles.inverse_mass.data();
-#pragma omp parallel for schedule(static) num_threads(threads_for(count, threads))
-  for (std::int64_t i = 0; i < count; ++i) {
+  parallel_for(count, threads, [&](std::int64_t i) {
     auto displacement = row<D>(d, i);
     if (w[i] > 0.0f) displacement = damping_factor * displacement + gravity_h2;
     row<D>(x, i) += displacement;
-  }
+  });
 }
 
 template void integrate<2>(Particles<2>&, const Vec<2>&, float, int);

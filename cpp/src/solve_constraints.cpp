@@ -74,16 +74,21 @@ void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& co
   if (constraints.order_dirty) colour<D>(constraints, particles.size());
   std::fill(constraints.lambda.begin(), constraints.lambda.end(), 0.0f);
   const float inverse_h2 = 1.0f / (h * h);
+  auto solve = [&](std::int64_t s) {
+    const std::int32_t k = constraints.order[s];
+    project<D>(particles, constraints, k, constraints.compliance[k] * inverse_h2);
+  };
   for (int pass = 0; pass < iterations; ++pass) {
     for (int col = 0; col < kMaxColours; ++col) {
       const std::int64_t begin = constraints.colour_begin[col], end = constraints.colour_begin[col + 1];
       // The overflow colour may share particles between rows: it always runs serially.
       const int nt = col == kMaxColours - 1 ? 1 : threads_for(end - begin, threads);
-#pragma omp parallel for schedule(static) num_threads(nt)
-      for (std::int64_t s = begin; s < end; ++s) {
-        const std::int32_t k = constraints.order[s];
-        project<D>(particles, constraints, k, constraints.compliance[k] * inverse_h2);
+      if (nt == 1) {
+        for (std::int64_t s = begin; s < end; ++s) solve(s);
+        continue;
       }
+#pragma omp parallel for schedule(static) num_threads(nt)
+      for (std::int64_t s = begin; s < end; ++s) solve(s);
     }
   }
 }

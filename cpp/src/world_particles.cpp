@@ -11,7 +11,7 @@ namespace verletpp {
 template <int D>
 std::int64_t World<D>::add_particles(std::size_t count, const float* positions, const float* radii,
                                      const float* inverse_masses, const std::uint32_t* materials,
-                                     const float* velocities) {
+                                     const double* velocities) {
   for (std::size_t i = 0; i < count; ++i) {
     for (int k = 0; k < D; ++k) require_finite(positions[i * D + k], element("positions", i));
     require_positive(radii[i], element("radius", i));
@@ -20,7 +20,7 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
                                                   std::to_string(materials_.size() - 1) + "), got " +
                                                   std::to_string(materials[i]));
     if (velocities)
-      for (int k = 0; k < D; ++k) require_finite(velocities[i * D + k], element("velocities", i));
+      for (int k = 0; k < D; ++k) require_finite(static_cast<float>(velocities[i * D + k]), element("velocities", i));
   }
   Particles<D>& p = particles_;
   p.position.insert(p.position.end(), positions, positions + count * D);
@@ -28,7 +28,8 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   const std::size_t first = p.displacement.size();
   p.displacement.resize(first + count * D, 0.0f);
   if (velocities)
-    for (std::size_t k = 0; k < count * D; ++k) p.displacement[first + k] = velocities[k] * substep_dt_;
+    for (std::size_t k = 0; k < count * D; ++k)
+      p.displacement[first + k] = static_cast<float>(velocities[k] * double(substep_dt_));
   p.radius.insert(p.radius.end(), radii, radii + count);
   p.inverse_mass.insert(p.inverse_mass.end(), inverse_masses, inverse_masses + count);
   p.material.insert(p.material.end(), materials, materials + count);
@@ -76,14 +77,15 @@ template <int D> void World<D>::get_velocities(float* out) const {
   for (std::size_t k = 0; k < particles_.displacement.size(); ++k) out[k] = particles_.displacement[k] * inverse_h;
 }
 
-template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::size_t count, const float* velocities) {
+template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::size_t count, const double* velocities) {
   std::vector<std::size_t> rows(count);
   for (std::size_t k = 0; k < count; ++k) {
     rows[k] = particle_row(ids[k], element("ids", k).c_str());
-    for (int c = 0; c < D; ++c) require_finite(velocities[k * D + c], element("velocities", k));
+    for (int c = 0; c < D; ++c) require_finite(static_cast<float>(velocities[k * D + c]), element("velocities", k));
   }
   for (std::size_t k = 0; k < count; ++k)
-    for (int c = 0; c < D; ++c) particles_.displacement[rows[k] * D + c] = velocities[k * D + c] * substep_dt_;
+    for (int c = 0; c < D; ++c)
+      particles_.displacement[rows[k] * D + c] = static_cast<float>(velocities[k * D + c] * double(substep_dt_));
   refresh_previous_positions();
 }
 
@@ -114,11 +116,11 @@ std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broad
 
 #define VERLETPP_INSTANTIATE(D)                                                                                 \
   template std::int64_t World<D>::add_particles(std::size_t, const float*, const float*, const float*,          \
-                                                const std::uint32_t*, const float*);                            \
+                                                const std::uint32_t*, const double*);                            \
   template std::size_t World<D>::particle_row(std::int64_t, const char*) const;                                 \
   template void World<D>::remove_particles(const std::int64_t*, std::size_t);                                   \
   template void World<D>::get_velocities(float*) const;                                                         \
-  template void World<D>::set_velocities(const std::int64_t*, std::size_t, const float*);                       \
+  template void World<D>::set_velocities(const std::int64_t*, std::size_t, const double*);                      \
   template void World<D>::set_collision_filter(const std::int64_t*, std::size_t, const std::uint32_t*,          \
                                                const std::uint32_t*);                                           \
   template void World<D>::refresh_previous_positions();                                                         \

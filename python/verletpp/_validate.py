@@ -10,7 +10,7 @@ def _first_bad(mask: np.ndarray) -> tuple:
     return tuple(int(i) for i in index)
 
 
-def float_array(value, name: str, shape: tuple, *, finite: bool = True) -> np.ndarray:
+def float_array(value, name: str, shape: tuple, *, finite: bool = True, dtype=np.float32) -> np.ndarray:
     """`value` as a C-contiguous float32 array of `shape` (None entries match any size).
 
     A scalar or a shorter array is broadcast to `shape` when that is unambiguous.
@@ -30,10 +30,10 @@ def float_array(value, name: str, shape: tuple, *, finite: bool = True) -> np.nd
     if finite and not np.all(np.isfinite(array)):
         at = _first_bad(~np.isfinite(array))
         raise ValueError(f"{name} must be finite, got {array[at]} at index {at if len(at) > 1 else at[0]}")
-    result = np.asarray(array, dtype=np.float32, order="C")
+    result = np.asarray(array, dtype=dtype, order="C")
     if finite and not np.all(np.isfinite(result)):
         at = _first_bad(~np.isfinite(result))
-        raise ValueError(f"{name} overflows float32 at index {at if len(at) > 1 else at[0]}: {array[at]}")
+        raise ValueError(f"{name} overflows {np.dtype(dtype).name} at index {at if len(at) > 1 else at[0]}: {array[at]}")
     return result
 
 

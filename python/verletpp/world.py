@@ -155,7 +155,7 @@ class World:
             require(m > 0, "mass", "be > 0 (use kinematic=True for immovable particles)", m)
         inverse_mass = np.where(kin, 0.0, 1.0 / m).astype(np.float32)
         mat = self._material_index(material, "material", (n,))
-        v = None if velocities is None else float_array(velocities, "velocities", (n, self._dim))
+        v = None if velocities is None else float_array(velocities, "velocities", (n, self._dim), dtype=np.float64)
         first = self._core.add_particles(x, r, inverse_mass, mat, v)
         return np.arange(first, first + n, dtype=np.int64)
 
@@ -237,7 +237,7 @@ class World:
     def set_velocities(self, velocities, ids=None) -> None:
         """Sets velocities (m/s) of the given ids (all particles when ids is None)."""
         ids = self.ids if ids is None else int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
-        v = float_array(velocities, "velocities", (len(ids), self._dim))
+        v = float_array(velocities, "velocities", (len(ids), self._dim), dtype=np.float64)
         self._core.set_velocities(ids, v)
 
     def set_collision_filter(self, ids, group=1, mask=0xFFFFFFFF) -> None:

@@ -32,7 +32,7 @@ TEST(kinematic_particles_move_by_their_velocity_only) {
   World<2> world;
   const std::vector<float> x{0.0f, 0.0f};
   const std::int64_t id = test::add<2>(world, x, 0.1f, 0.0f);
-  const float v[2] = {2.0f, 0.0f};
+  const double v[2] = {2.0, 0.0};
   world.set_velocities(&id, 1, v);
   world.step(1.0f / 60.0f, 60);
   CHECK_NEAR(world.particles().position[0], 2.0, 1e-4);

@@ -36,10 +36,11 @@ template <int D> class World {
   const std::vector<Material>& materials() const { return materials_; }
 
   /// Adds `count` particles. positions: count x D; velocities: count x D in m/s or null for
-  /// rest. inverse_masses: 0 = kinematic. Returns the id of the first (ids are consecutive).
+  /// rest (double, so that v = d / h read from a saved world gives back d bit for bit).
+  /// inverse_masses: 0 = kinematic. Returns the id of the first (ids are consecutive).
   std::int64_t add_particles(std::size_t count, const float* positions, const float* radii,
                              const float* inverse_masses, const std::uint32_t* materials,
-                             const float* velocities = nullptr);
+                             const double* velocities = nullptr);
   /// Removes particles and every constraint attached to them; other ids stay valid.
   void remove_particles(const std::int64_t* ids, std::size_t count);
   /// Row of a particle id; throws std::out_of_range naming `argument` for an unknown id.
@@ -47,7 +48,7 @@ template <int D> class World {
 
   /// Velocities in m/s, count x D (derived from the per-substep displacement).
   void get_velocities(float* out) const;
-  void set_velocities(const std::int64_t* ids, std::size_t count, const float* velocities);
+  void set_velocities(const std::int64_t* ids, std::size_t count, const double* velocities);
   void set_collision_filter(const std::int64_t* ids, std::size_t count, const std::uint32_t* group,
                             const std::uint32_t* mask);
 
