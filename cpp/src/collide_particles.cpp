@@ -141,7 +141,7 @@ std::int64_t collide_particles_grid(Particles<D>& particles, const Grid<D>& grid
         if (overlapping(a, i, j)) found += resolve_overlap<D>(a, i, j, rows[i], rows[j], context);
       });
       return found;
-    });
+    }, /*min_items=*/2);
   }
   scatter(particles, grid, sorted, threads);
   return contacts;

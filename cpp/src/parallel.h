@@ -23,8 +23,8 @@ inline int available_threads() {
 }
 
 /// Threads worth using for `items` items when `threads` are allowed.
-inline int threads_for(std::size_t items, int threads) {
-  if (items < kParallelMinItems) return 1;
+inline int threads_for(std::size_t items, int threads, std::size_t min_items = kParallelMinItems) {
+  if (items < min_items) return 1;
   return std::max(1, threads);
 }
 
@@ -41,9 +41,12 @@ template <typename Body> inline void parallel_for(std::int64_t count, int thread
   for (std::int64_t i = 0; i < count; ++i) body(i);
 }
 
-/// The sum of body(i) (an integer count) over [0, count), as parallel_for.
-template <typename Body> inline std::int64_t parallel_count(std::int64_t count, int threads, Body&& body) {
-  const int nt = threads_for(static_cast<std::size_t>(count), threads);
+/// The sum of body(i) (an integer count) over [0, count), as parallel_for. Items that are
+/// themselves big (columns of cells) lower `min_items`.
+template <typename Body>
+inline std::int64_t parallel_count(std::int64_t count, int threads, Body&& body,
+                                   std::size_t min_items = kParallelMinItems) {
+  const int nt = threads_for(static_cast<std::size_t>(count), threads, min_items);
   std::int64_t total = 0;
   if (nt == 1) {
     for (std::int64_t i = 0; i < count; ++i) total += body(i);
