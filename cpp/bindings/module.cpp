@@ -215,20 +215,52 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.set_collision_filter(ids.data(), ids.size(), group.data(), mask.data());
       })
       .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
-                                          Array<float> compliance, Array<float> break_strain) {
+                                          Array<float> compliance, Array<float> break_strain, Array<float> damping,
+                                          Array<std::uint8_t> tether) {
         const std::size_t n = a.size();
         require_length(b, n, "b");
         if (rest) require_length(*rest, n, "rest_length");
         require_length(compliance, n, "compliance");
         require_length(break_strain, n, "break_strain");
-        return w.add_distance_constraints(n, a.data(), b.data(), rest ? rest->data() : nullptr, compliance.data(), break_strain.data());
+        require_length(damping, n, "damping");
+        require_length(tether, n, "rope");
+        return w.add_distance_constraints(n, a.data(), b.data(), rest ? rest->data() : nullptr, compliance.data(),
+                                          break_strain.data(), damping.data(), tether.data());
+      })
+      .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) {
+        require_length(targets, ids.size() * D, "targets");
+        require_length(compliance, ids.size(), "compliance");
+        return w.add_pins(ids.size(), ids.data(), targets.data(), compliance.data());
+      })
+      .def("set_pin_targets", [](W& w, Array<std::int64_t> ids, Array<float> targets) {
+        require_length(targets, ids.size() * D, "targets");
+        w.set_pin_targets(ids.data(), ids.size(), targets.data());
+      })
+      .def("remove_pins", [](W& w, Array<std::int64_t> ids) { w.remove_pins(ids.data(), ids.size()); })
+      .def("pins", [](const W& w) {
+        const Pins<D>& p = w.pins();
+        const std::size_t n = p.size();
+        Array<std::int64_t> id(n), particle(n);
+        Array<float> target({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(D)}), compliance(n);
+        for (std::size_t k = 0; k < n; ++k) {
+          id.mutable_data()[k] = p.ids.id_of(k);
+          particle.mutable_data()[k] = w.particles().ids.id_of(p.particle[k]);
+          compliance.mutable_data()[k] = p.compliance[k];
+          for (int c = 0; c < D; ++c) target.mutable_data()[k * D + c] = p.target[k * D + c];
+        }
+        return py::make_tuple(id, particle, target, compliance);
+      })
+      .def("exclude_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) {
+        require_length(b, a.size(), "b");
+        w.exclude_collisions(a.data(), b.data(), a.size());
       })
       .def("distance_constraints", [](const W& w) {
-        // (ids, a ids, b ids, rest, compliance, break_strain) as arrays: a copy, rows move on removal.
+        // (ids, a ids, b ids, rest, compliance, break_strain, damping, rope) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();
         const std::size_t n = c.size();
         Array<std::int64_t> id(n), a(n), b(n);
-        Array<float> rest(n), compliance(n), strain(n);
+        Array<float> rest(n), compliance(n), strain(n), damping(n);
+        Array<bool> tether(n);
         for (std::size_t k = 0; k < n; ++k) {
           id.mutable_data()[k] = c.ids.id_of(k);
           a.mutable_data()[k] = w.particles().ids.id_of(c.a[k]);
@@ -236,8 +268,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           rest.mutable_data()[k] = c.rest_length[k];
           compliance.mutable_data()[k] = c.compliance[k];
           strain.mutable_data()[k] = c.break_strain[k];
+          damping.mutable_data()[k] = c.damping[k];
+          tether.mutable_data()[k] = c.tether[k] != 0;
         }
-        return py::make_tuple(id, a, b, rest, compliance, strain);
+        return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether);
       })
       .def("distance_constraint_rows", [](const W& w) {
         const DistanceConstraints& c = w.distance_constraints();

@@ -26,16 +26,17 @@ template <int D> struct PairArrays {
   const std::uint32_t* material;
   const std::uint32_t* group;
   const std::uint32_t* mask;
+  const std::uint8_t* has_exclusions;
 };
 
 template <int D> PairArrays<D> arrays_of(Particles<D>& p) {
   return {p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(),
-          p.material.data(), p.collision_group.data(), p.collision_mask.data()};
+          p.material.data(), p.collision_group.data(), p.collision_mask.data(), p.has_exclusions.data()};
 }
 
 template <int D> PairArrays<D> arrays_of(SortedParticles<D>& s) {
   return {s.position.data(), s.displacement.data(), s.radius.data(), s.inverse_mass.data(),
-          s.material.data(), s.collision_group.data(), s.collision_mask.data()};
+          s.material.data(), s.collision_group.data(), s.collision_mask.data(), s.has_exclusions.data()};
 }
 
 /// True when slots i and j overlap: the cheap test every candidate pair gets.
@@ -44,13 +45,13 @@ template <int D> inline bool overlapping(const PairArrays<D>& a, std::size_t i, 
   return (row<D>(a.x, i) - row<D>(a.x, j)).squaredNorm() < reach * reach;
 }
 
-/// True when overlapping slots i and j are allowed to collide (filter bits, one dynamic).
-template <int D> inline bool may_collide(const PairArrays<D>& a, std::size_t i, std::size_t j) {
-  return (a.group[i] & a.mask[j]) && (a.group[j] & a.mask[i]) && a.w[i] + a.w[j] > 0.0f;
-}
-
-template <int D> inline bool in_contact(const PairArrays<D>& a, std::size_t i, std::size_t j) {
-  return overlapping(a, i, j) && may_collide(a, i, j);
+/// True when overlapping slots i, j (rows ri, rj) may collide: filter bits, not an
+/// excluded pair, at least one dynamic.
+template <int D>
+inline bool may_collide(const PairArrays<D>& a, std::size_t i, std::size_t j, std::uint64_t ri, std::uint64_t rj,
+                        const ContactContext& context) {
+  if (!((a.group[i] & a.mask[j]) && (a.group[j] & a.mask[i]) && a.w[i] + a.w[j] > 0.0f)) return false;
+  return !(a.has_exclusions[i] && a.has_exclusions[j] && context.is_excluded(ri, rj));
 }
 
 /// Resolves overlapping slots i, j (rows ri < rj, so the arithmetic is the same whichever
@@ -62,7 +63,7 @@ inline bool resolve_overlap(const PairArrays<D>& a, std::size_t i, std::size_t j
     std::swap(i, j);
     std::swap(ri, rj);
   }
-  if (!may_collide(a, i, j)) return false;
+  if (!may_collide(a, i, j, ri, rj, context)) return false;
   auto xi = row<D>(a.x, i);
   auto xj = row<D>(a.x, j);
   const Vec<D> delta = xi - xj;
@@ -101,6 +102,7 @@ template <int D> void gather(const Particles<D>& p, const Grid<D>& grid, SortedP
   s.material.resize(n);
   s.collision_group.resize(n);
   s.collision_mask.resize(n);
+  s.has_exclusions.resize(n);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = grid.sorted[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
@@ -110,6 +112,7 @@ template <int D> void gather(const Particles<D>& p, const Grid<D>& grid, SortedP
     s.material[k] = p.material[i];
     s.collision_group[k] = p.collision_group[i];
     s.collision_mask[k] = p.collision_mask[i];
+    s.has_exclusions[k] = p.has_exclusions[i];
   });
 }
 
@@ -160,14 +163,15 @@ std::int64_t collide_particles_brute_force(Particles<D>& particles, const Contac
 
 template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid(const Particles<D>& particles,
-                                                                      const Grid<D>& grid) {
+                                                                      const Grid<D>& grid, const ContactContext& context) {
   // The kernels take mutable arrays; this path only reads them.
   PairArrays<D> a = arrays_of(const_cast<Particles<D>&>(particles));
   std::vector<std::pair<std::int64_t, std::int64_t>> pairs;
   for (std::int64_t column = 0; column < grid.dims[0]; ++column) {
     for_each_pair_in_column<D>(grid, column, [&](std::uint32_t i, std::uint32_t j) {
       const std::int64_t ri = grid.sorted[i], rj = grid.sorted[j];
-      if (in_contact(a, ri, rj)) pairs.emplace_back(std::min(ri, rj), std::max(ri, rj));
+      if (overlapping(a, ri, rj) && may_collide(a, ri, rj, ri, rj, context))
+        pairs.emplace_back(std::min(ri, rj), std::max(ri, rj));
     });
   }
   std::sort(pairs.begin(), pairs.end());
@@ -175,13 +179,14 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid(const Part
 }
 
 template <int D>
-std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles) {
+std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles,
+                                                                             const ContactContext& context) {
   PairArrays<D> a = arrays_of(const_cast<Particles<D>&>(particles));
   std::vector<std::pair<std::int64_t, std::int64_t>> pairs;
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   for (std::int64_t i = 0; i < n; ++i)
     for (std::int64_t j = i + 1; j < n; ++j)
-      if (in_contact(a, i, j)) pairs.emplace_back(i, j);
+      if (overlapping(a, i, j) && may_collide(a, i, j, i, j, context)) pairs.emplace_back(i, j);
   return pairs;
 }
 
@@ -189,9 +194,10 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
   template std::int64_t collide_particles_grid<D>(Particles<D>&, const Grid<D>&, SortedParticles<D>&,       \
                                                   const ContactContext&, int);                               \
   template std::int64_t collide_particles_brute_force<D>(Particles<D>&, const ContactContext&);              \
-  template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid<D>(const Particles<D>&,     \
-                                                                                    const Grid<D>&);         \
-  template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force<D>(const Particles<D>&);
+  template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid<D>(                         \
+      const Particles<D>&, const Grid<D>&, const ContactContext&);                                           \
+  template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force<D>(                  \
+      const Particles<D>&, const ContactContext&);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

@@ -56,6 +56,7 @@ inline void project(Particles<D>& p, DistanceConstraints& c, std::int32_t k, flo
   // Coincident ends have no direction: use the fixed one rather than dividing by zero.
   const Vec<D> n = length > 0.0f ? Vec<D>(delta / length) : fallback_normal<D>();
   const float violation = length - c.rest_length[k];
+  if (c.tether[k] && violation <= 0.0f) return;  // a slack rope pulls nothing
   const float dlambda = (-violation - alpha * c.lambda[k]) / denominator;
   c.lambda[k] += dlambda;
   const Vec<D> step = dlambda * n;
@@ -67,12 +68,49 @@ inline void project(Particles<D>& p, DistanceConstraints& c, std::int32_t k, flo
 
 }  // namespace
 
+// A pin is a distance-0 constraint to a fixed point: C = |x - target|.
+template <int D> inline void project_pin(Particles<D>& p, Pins<D>& pins, std::size_t k, float alpha) {
+  const std::size_t i = pins.particle[k];
+  const float w = p.inverse_mass[i];
+  if (w + alpha <= 0.0f) return;
+  auto x = row<D>(p.position.data(), i);
+  const Vec<D> delta = x - row<D>(pins.target.data(), k);
+  const float length = delta.norm();
+  if (length <= 0.0f) return;
+  const float dlambda = (-length - alpha * pins.lambda[k]) / (w + alpha);
+  pins.lambda[k] += dlambda;
+  const Vec<D> step = (w * dlambda / length) * delta;
+  x += step;
+  row<D>(p.displacement.data(), i) += step;
+}
+
+// Damping removes a fraction min(1, damping h) of the relative speed along each damped
+// constraint once per substep, in row order (serial: damped constraints are few).
+template <int D> void damp(Particles<D>& p, const DistanceConstraints& c, float h) {
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    if (c.damping[k] <= 0.0f) continue;
+    const std::size_t a = c.a[k], b = c.b[k];
+    const float wa = p.inverse_mass[a], wb = p.inverse_mass[b];
+    if (wa + wb <= 0.0f) continue;
+    const Vec<D> delta = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
+    const float length = delta.norm();
+    if (length <= 0.0f) continue;
+    const Vec<D> n = delta / length;
+    auto da = row<D>(p.displacement.data(), a);
+    auto db = row<D>(p.displacement.data(), b);
+    const float along = (da - db).dot(n) * std::min(1.0f, c.damping[k] * h) / (wa + wb);
+    da -= (wa * along) * n;
+    db += (wb * along) * n;
+  }
+}
+
 template <int D>
-void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, float h,
+void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, Pins<D>& pins, float h,
                                 int iterations, int threads) {
-  if (constraints.size() == 0) return;
+  if (constraints.size() == 0 && pins.size() == 0) return;
   if (constraints.order_dirty) colour<D>(constraints, particles.size());
   std::fill(constraints.lambda.begin(), constraints.lambda.end(), 0.0f);
+  std::fill(pins.lambda.begin(), pins.lambda.end(), 0.0f);
   const float inverse_h2 = 1.0f / (h * h);
   auto solve = [&](std::int64_t s) {
     const std::int32_t k = constraints.order[s];
@@ -90,7 +128,9 @@ void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& co
 #pragma omp parallel for schedule(static) num_threads(nt)
       for (std::int64_t s = begin; s < end; ++s) solve(s);
     }
+    for (std::size_t k = 0; k < pins.size(); ++k) project_pin<D>(particles, pins, k, pins.compliance[k] * inverse_h2);
   }
+  damp<D>(particles, constraints, h);
 }
 
 template <int D>
@@ -110,8 +150,8 @@ std::vector<std::pair<std::int64_t, float>> strained_past_breaking(const Particl
   return broken;
 }
 
-template void solve_distance_constraints<2>(Particles<2>&, DistanceConstraints&, float, int, int);
-template void solve_distance_constraints<3>(Particles<3>&, DistanceConstraints&, float, int, int);
+template void solve_distance_constraints<2>(Particles<2>&, DistanceConstraints&, Pins<2>&, float, int, int);
+template void solve_distance_constraints<3>(Particles<3>&, DistanceConstraints&, Pins<3>&, float, int, int);
 template std::vector<std::pair<std::int64_t, float>> strained_past_breaking<2>(const Particles<2>&,
                                                                               const DistanceConstraints&);
 template std::vector<std::pair<std::int64_t, float>> strained_past_breaking<3>(const Particles<3>&,

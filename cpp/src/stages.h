@@ -1,5 +1,6 @@
 #pragma once
 // The four stages of a substep, each a plain function over the world's arrays.
+#include <algorithm>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -18,6 +19,19 @@ struct ContactContext {
   std::uint32_t material_count = 1;
   float restitution_threshold = 0.0f;  // displacement units: speed * h
   float push_limit = 0.0f;             // displacement units: max_push_speed * h
+  const std::uint64_t* excluded = nullptr;  // sorted (min id << 32 | max id)
+  std::size_t excluded_count = 0;
+  const std::int64_t* id_of_row = nullptr;
+
+  /// True when rows ra, rb (both flagged has_exclusions) form an excluded pair.
+  bool is_excluded(std::uint64_t ra, std::uint64_t rb) const {
+    std::uint64_t a = static_cast<std::uint64_t>(id_of_row[ra]), b = static_cast<std::uint64_t>(id_of_row[rb]);
+    if (a > b) std::swap(a, b);
+    const std::uint64_t key = (a << 32) | b;
+    const std::uint64_t* end = excluded + excluded_count;
+    const std::uint64_t* at = std::lower_bound(excluded, end, key);
+    return at != end && *at == key;
+  }
   const ContactMaterial& pair(std::uint32_t a, std::uint32_t b) const {
     return table[a * material_count + b];
   }
@@ -40,13 +54,14 @@ std::int64_t collide_particles_brute_force(Particles<D>& particles, const Contac
 /// Overlapping pairs (rows, a < b) without solving.
 template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid(const Particles<D>& particles,
-                                                                      const Grid<D>& grid);
+                                                                      const Grid<D>& grid, const ContactContext& context);
 template <int D>
-std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles);
+std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles,
+                                                                             const ContactContext& context);
 
 /// Stage 3: `iterations` XPBD passes over the distance constraints in colour order.
 template <int D>
-void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, float h,
+void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, Pins<D>& pins, float h,
                                 int iterations, int threads);
 
 /// (row, strain) of constraints strained past their break_strain, rows ascending.

@@ -39,7 +39,7 @@ template <int D> void World<D>::step(float dt, int frames) {
     for (int s = 0; s < settings_.substeps; ++s) substep(h);
     refresh_previous_positions();
     stats_.particles = static_cast<std::int64_t>(particles_.size());
-    stats_.constraints = static_cast<std::int64_t>(distance_.size());
+    stats_.constraints = static_cast<std::int64_t>(distance_.size() + pins_.size());
     stats_.colliders = static_cast<std::int64_t>(colliders_.size());
     stats_.grid_cells = settings_.broadphase == Broadphase::Grid ? grid_.cell_count : 0;
     stats_.broken_constraints = static_cast<std::int64_t>(broken_.size());
@@ -52,7 +52,8 @@ template <int D> void World<D>::step(float dt, int frames) {
 template <int D> void World<D>::substep(float h) {
   const int threads = thread_count();
   const ContactContext context{contact_materials_.data(), static_cast<std::uint32_t>(materials_.size()),
-                               settings_.restitution_threshold * h, settings_.max_push_speed * h};
+                               settings_.restitution_threshold * h, settings_.max_push_speed * h,
+                               excluded_.data(), excluded_.size(), particles_.ids.ids().data()};
   Vec<D> gravity;
   for (int k = 0; k < D; ++k) gravity[k] = settings_.gravity[k];
   Clock::time_point t = Clock::now();
@@ -73,7 +74,7 @@ template <int D> void World<D>::substep(float h) {
   stats_.contacts_all_substeps += contacts;
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
-  solve_distance_constraints<D>(particles_, distance_, h, settings_.iterations, threads);
+  solve_distance_constraints<D>(particles_, distance_, pins_, h, settings_.iterations, threads);
   remove_broken_constraints();
   stats_.time.solve_constraints_ms += elapsed_ms(t);
 

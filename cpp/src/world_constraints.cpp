@@ -1,5 +1,7 @@
 // Adding constraints, and removing the ones that break.
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "stages.h"
 #include "validate.h"
@@ -10,7 +12,8 @@ namespace verletpp {
 template <int D>
 std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
                                                 const float* rest_lengths, const float* compliances,
-                                                const float* break_strains) {
+                                                const float* break_strains, const float* dampings,
+                                                const std::uint8_t* tethers) {
   std::vector<std::int32_t> rows_a(count), rows_b(count);
   for (std::size_t k = 0; k < count; ++k) {
     rows_a[k] = static_cast<std::int32_t>(particle_row(a[k], element("a", k).c_str()));
@@ -19,6 +22,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     if (rest_lengths) require_finite_at_least(rest_lengths[k], 0.0f, element("rest_length", k));
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
+    if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
   }
   DistanceConstraints& c = distance_;
   for (std::size_t k = 0; k < count; ++k) {
@@ -29,6 +33,8 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
                                             row<D>(particles_.position.data(), rows_b[k])).norm());
     c.compliance.push_back(compliances[k]);
     c.break_strain.push_back(break_strains[k]);
+    c.damping.push_back(dampings ? dampings[k] : 0.0f);
+    c.tether.push_back(tethers && tethers[k] ? 1 : 0);
   }
   c.lambda.resize(c.size(), 0.0f);
   c.order_dirty = true;
@@ -44,7 +50,70 @@ template <int D> void World<D>::remove_constraint_rows(const std::vector<bool>& 
   compact_rows(c.compliance, remap);
   compact_rows(c.break_strain, remap);
   compact_rows(c.lambda, remap);
+  compact_rows(c.damping, remap);
+  compact_rows(c.tether, remap);
   c.order_dirty = true;
+}
+
+template <int D>
+std::int64_t World<D>::add_pins(std::size_t count, const std::int64_t* ids, const float* targets, const float* compliances) {
+  std::vector<std::int32_t> rows(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    rows[k] = static_cast<std::int32_t>(particle_row(ids[k], element("ids", k).c_str()));
+    for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
+    require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
+  }
+  pins_.particle.insert(pins_.particle.end(), rows.begin(), rows.end());
+  pins_.target.insert(pins_.target.end(), targets, targets + count * D);
+  pins_.compliance.insert(pins_.compliance.end(), compliances, compliances + count);
+  pins_.lambda.resize(pins_.size(), 0.0f);
+  return pins_.ids.append(count);
+}
+
+template <int D> void World<D>::set_pin_targets(const std::int64_t* pin_ids, std::size_t count, const float* targets) {
+  std::vector<std::int64_t> rows(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    rows[k] = pins_.ids.index_of(pin_ids[k]);
+    if (rows[k] < 0) throw std::out_of_range(element("pin_ids", k) + ": no pin with id " + std::to_string(pin_ids[k]));
+    for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
+  }
+  for (std::size_t k = 0; k < count; ++k)
+    for (int c = 0; c < D; ++c) pins_.target[rows[k] * D + c] = targets[k * D + c];
+}
+
+template <int D> void World<D>::remove_pins(const std::int64_t* pin_ids, std::size_t count) {
+  std::vector<bool> keep(pins_.size(), true);
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::int64_t row = pins_.ids.index_of(pin_ids[k]);
+    if (row < 0) throw std::out_of_range(element("pin_ids", k) + ": no pin with id " + std::to_string(pin_ids[k]));
+    keep[row] = false;
+  }
+  remove_pin_rows(keep);
+}
+
+template <int D> void World<D>::remove_pin_rows(const std::vector<bool>& keep) {
+  const std::vector<std::int64_t> remap = pins_.ids.compact(keep);
+  compact_rows(pins_.particle, remap);
+  compact_rows(pins_.target, remap, D);
+  compact_rows(pins_.compliance, remap);
+  compact_rows(pins_.lambda, remap);
+}
+
+template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count) {
+  std::vector<std::size_t> ra(count), rb(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    ra[k] = particle_row(a[k], element("a", k).c_str());
+    rb[k] = particle_row(b[k], element("b", k).c_str());
+  }
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::uint64_t lo = static_cast<std::uint64_t>(std::min(a[k], b[k]));
+    const std::uint64_t hi = static_cast<std::uint64_t>(std::max(a[k], b[k]));
+    excluded_.push_back((lo << 32) | hi);
+    particles_.has_exclusions[ra[k]] = 1;
+    particles_.has_exclusions[rb[k]] = 1;
+  }
+  std::sort(excluded_.begin(), excluded_.end());
+  excluded_.erase(std::unique(excluded_.begin(), excluded_.end()), excluded_.end());
 }
 
 template <int D> void World<D>::remove_broken_constraints() {
@@ -60,7 +129,13 @@ template <int D> void World<D>::remove_broken_constraints() {
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
   template std::int64_t World<D>::add_distance_constraints(std::size_t, const std::int64_t*, const std::int64_t*, \
-                                                           const float*, const float*, const float*);             \
+                                                           const float*, const float*, const float*,              \
+                                                           const float*, const std::uint8_t*);                    \
+  template std::int64_t World<D>::add_pins(std::size_t, const std::int64_t*, const float*, const float*);         \
+  template void World<D>::set_pin_targets(const std::int64_t*, std::size_t, const float*);                        \
+  template void World<D>::remove_pins(const std::int64_t*, std::size_t);                                          \
+  template void World<D>::remove_pin_rows(const std::vector<bool>&);                                              \
+  template void World<D>::exclude_collisions(const std::int64_t*, const std::int64_t*, std::size_t);              \
   template void World<D>::remove_constraint_rows(const std::vector<bool>&);                                       \
   template void World<D>::remove_broken_constraints();
 VERLETPP_INSTANTIATE(2)

@@ -7,8 +7,9 @@
 """
 
 from .scenes import Scene, SceneError, list_scenes, load_scene, pile, read_scene, reference_3d, save_scene
+from . import builders
 from .world import World
 
 __version__ = "0.1.0"
 __all__ = ["World", "Scene", "SceneError", "load_scene", "read_scene", "save_scene", "list_scenes", "pile",
-           "reference_3d", "__version__"]
+           "reference_3d", "builders", "__version__"]

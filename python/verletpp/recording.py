@@ -180,6 +180,15 @@ def _strain_colors(t: np.ndarray) -> np.ndarray:
     return _STRAIN_LUT[_lut_index(t, -1.0)]
 
 
+def _lookup(table: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index in `table` (unique ids) of each `query` id, and whether it is there at all."""
+    if not len(table):
+        return np.zeros(len(query), np.intp), np.zeros(len(query), bool)
+    order = np.argsort(table, kind="stable")
+    at = order[np.minimum(np.searchsorted(table, query, sorter=order), len(table) - 1)]
+    return at, table[at] == query
+
+
 # ------------------------------------------------------------------------ column buffer
 class _ColumnBuffer:
     """Frames of component data, sent with one ``send_columns`` call per series.
@@ -484,16 +493,12 @@ class Recorder:
         colors = np.tile(np.array(_UNGROUPED_COLOR, np.uint8), (n, 1))
         class_ids = np.zeros(n, np.uint16)
         ids = self.world.ids
-        order = np.argsort(ids)
         classes = [(0, "ungrouped", _UNGROUPED_COLOR)]
         for index, (name, members) in enumerate(groups.items()):
             color = tuple(int(v) for v in _GROUP_PALETTE[index % len(_GROUP_PALETTE)]) + (255,)
             classes.append((index + 1, str(name), color))
-            members = np.asarray(members, np.int64).reshape(-1)
-            where = np.searchsorted(ids, members, sorter=order) if n else np.zeros(0, np.int64)
-            found = where < n
-            rows = order[where[found]]
-            rows = rows[ids[rows] == members[found]]        # drop ids no longer in the world
+            rows, found = _lookup(ids, np.asarray(members, np.int64).reshape(-1))
+            rows = rows[found]                               # drop ids no longer in the world
             colors[rows] = color
             class_ids[rows] = index + 1
         self._rec.log("world/particles", self._rr.AnnotationContext(classes), static=True)
@@ -524,9 +529,10 @@ class Recorder:
         n = len(x)
         self._particle_properties(frame, n)
         v = world.velocities
+        speed2 = np.einsum("ij,ij->i", v, v, dtype=np.float64)
         points = {"positions": x}
         if self.color_by == "speed":
-            points["colors"] = _speed_colors(np.linalg.norm(v, axis=1) / self.speed_scale)
+            points["colors"] = _speed_colors(np.sqrt(speed2) / self.speed_scale)
         buf.add("world/particles", self._points, frame, n, **points)
 
         # constraints, coloured by strain
@@ -564,12 +570,11 @@ class Recorder:
             self._log_new_colliders()
         penetration = 0.0
         if n and stats["colliders"]:
-            r = world.radii.astype(np.float64)
-            depth = (r - world.collider_distance(x).astype(np.float64)) / r
-            penetration = max(0.0, float(np.max(depth)))
-        free = ~world.kinematic
-        m = world.masses
-        kinetic = 0.5 * float(np.sum(m[free] * np.sum(v[free].astype(np.float64) ** 2, axis=1)))
+            r = world.radii
+            penetration = max(0.0, float(np.max((r - world.collider_distance(x)) / r)))
+        inverse_mass = world.inverse_masses
+        free = inverse_mass > 0                                  # kinematic particles have none
+        kinetic = 0.5 * float(np.sum(speed2[free] / inverse_mass[free]))
         buf.add_scalar("stats/contacts", frame, stats["contacts"])
         buf.add_scalar("stats/max_penetration", frame, penetration)
         buf.add_scalar("stats/max_strain", frame, max_strain)
@@ -582,18 +587,12 @@ class Recorder:
         empty = np.zeros((0, self._dim), np.float32)
         if not len(broken) or not len(self._constraint_ids):
             return empty
-        where = np.searchsorted(self._constraint_ids, broken)     # constraint ids are increasing
-        where = np.minimum(where, len(self._constraint_ids) - 1)
-        known = self._constraint_ids[where] == broken
+        where, known = _lookup(self._constraint_ids, broken)
         pairs = self._constraint_pairs[where[known]]
-        if not len(pairs):
+        rows, alive = _lookup(self.world.ids, pairs.ravel())
+        rows = rows.reshape(-1, 2)[np.all(alive.reshape(-1, 2), axis=1)]
+        if not len(rows):
             return empty
-        ids = self.world.ids
-        order = np.argsort(ids)
-        at = np.minimum(np.searchsorted(ids, pairs.ravel(), sorter=order), len(ids) - 1)
-        rows = order[at].reshape(-1, 2)
-        alive = np.all(ids[rows] == pairs, axis=1)
-        rows = rows[alive]
         return (0.5 * (x[rows[:, 0]] + x[rows[:, 1]])).astype(np.float32)
 
 

@@ -53,6 +53,8 @@ class World:
             broadphase=broadphase))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
         self._callbacks: list[Callable[["World"], None]] = []
+        #: Named sets of particle ids (scenes and builders fill it; recordings colour by it).
+        self.groups: dict[str, np.ndarray] = {}
 
     # ----------------------------------------------------------------- settings
     @property
@@ -248,7 +250,8 @@ class World:
         self._core.set_collision_filter(ids, g, m)
 
     # -------------------------------------------------------------- constraints
-    def add_distance_constraints(self, pairs, rest_length=None, compliance=0.0, break_strain=None) -> np.ndarray:
+    def add_distance_constraints(self, pairs, rest_length=None, compliance=0.0, break_strain=None, *,
+                                 damping=0.0, rope=False, collide: bool = True) -> np.ndarray:
         """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
 
         Args:
@@ -257,6 +260,9 @@ class World:
             compliance: inverse stiffness in m/N, scalar or (M,); 0 is rigid.
             break_strain: |length - rest| / rest at which a constraint breaks (removed and
                 reported in :attr:`broken_constraints`); None never breaks.
+            damping: rate (1/s) at which relative speed along the constraint dies out.
+            rope: True for ropes/tethers: they resist stretching only (slack when shorter).
+            collide: False stops the two joined particles colliding with each other.
         """
         p = int_array(pairs, "pairs", (None, 2))
         m = p.shape[0]
@@ -273,15 +279,66 @@ class World:
         require(c >= 0, "compliance", "be >= 0", c)
         b = np.zeros(m, np.float32) if break_strain is None else float_array(break_strain, "break_strain", (m,))
         require(b >= 0, "break_strain", "be >= 0", b)
-        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b)
+        d = float_array(damping, "damping", (m,))
+        require(d >= 0, "damping", "be >= 0", d)
+        tether = np.asarray(rope)
+        if tether.dtype != bool:
+            raise TypeError(f"rope must be a bool or an array of bools, got dtype {tether.dtype}")
+        tether = np.broadcast_to(tether, (m,)).astype(np.uint8)
+        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether)
+        if not collide and m:
+            self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
         return np.arange(first, first + m, dtype=np.int64)
+
+    def add_springs(self, pairs, stiffness, damping=0.0, rest_length=None, *, collide: bool = True) -> np.ndarray:
+        """Damped springs: distance constraints with compliance 1 / stiffness (N/m)."""
+        k = float_array(stiffness, "stiffness", (len(np.asarray(pairs).reshape(-1, 2)),)).astype(np.float64)
+        require(k > 0, "stiffness", "be > 0", k)
+        return self.add_distance_constraints(pairs, rest_length, compliance=1.0 / k, damping=damping, collide=collide)
+
+    def exclude_collisions(self, pairs) -> None:
+        """Particle id pairs that never collide with each other (e.g. neighbours in a structure)."""
+        p = int_array(pairs, "pairs", (None, 2))
+        if len(p):
+            self.rows(p[:, 0], "pairs[:, 0]")
+            self.rows(p[:, 1], "pairs[:, 1]")
+            self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
+
+    def add_pins(self, ids, targets=None, compliance=0.0) -> np.ndarray:
+        """Holds particles at world points (default: where they are now); returns pin ids.
+
+        Move the targets each frame with :meth:`set_pin_targets` to drag particles.
+        ``compliance`` > 0 makes the hold springy (m/N).
+        """
+        ids = int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
+        rows = self.rows(ids)
+        t = self.positions[rows].copy() if targets is None else float_array(targets, "targets", (len(ids), self._dim))
+        c = float_array(compliance, "compliance", (len(ids),))
+        require(c >= 0, "compliance", "be >= 0", c)
+        first = self._core.add_pins(ids, t, c)
+        return np.arange(first, first + len(ids), dtype=np.int64)
+
+    def set_pin_targets(self, pin_ids, targets) -> None:
+        """Moves pins to new world-space targets."""
+        pin_ids = int_array(pin_ids, "pin_ids", (None,) if np.ndim(pin_ids) else ()).reshape(-1)
+        self._core.set_pin_targets(pin_ids, float_array(targets, "targets", (len(pin_ids), self._dim)))
+
+    def remove_pins(self, pin_ids) -> None:
+        """Releases pins."""
+        self._core.remove_pins(int_array(pin_ids, "pin_ids", (None,) if np.ndim(pin_ids) else ()).reshape(-1))
+
+    @property
+    def pins(self) -> dict:
+        """Copies: ``ids``, ``particles`` (particle ids), ``targets`` (P, dim), ``compliance``."""
+        ids, particles, targets, compliance = self._core.pins()
+        return {"ids": ids, "particles": particles, "targets": targets, "compliance": compliance}
 
     @property
     def distance_constraints(self) -> dict:
         """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``."""
-        ids, a, b, rest, compliance, strain = self._core.distance_constraints()
+        ids, a, b, rest, compliance, strain, damping, rope = self._core.distance_constraints()
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
-                "compliance": compliance, "break_strain": strain}
+                "compliance": compliance, "break_strain": strain, "damping": damping, "rope": rope}
 
     def constraint_strains(self) -> np.ndarray:
         """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""
@@ -387,6 +444,40 @@ class World:
         if not callable(callback):
             raise TypeError(f"callback must be callable, got {callback!r}")
         self._callbacks.append(callback)
+
+    def contact_events(self) -> dict:
+        """Arrays describing every contact at the current state (call it from an on_frame callback).
+
+        ``pairs`` (K, 2) particle ids, ``points`` (midpoint of the overlap), ``normals`` (from
+        the second particle to the first), ``depths``; and for colliders ``collider_particles``,
+        ``collider_index``, ``collider_points``, ``collider_normals``, ``collider_depths``.
+        """
+        x = self.positions.astype(np.float64)
+        r = self.radii.astype(np.float64)
+        pairs = self.find_contacts("grid")
+        a, b = (self.rows(pairs[:, 0]), self.rows(pairs[:, 1])) if len(pairs) else (np.zeros(0, np.int64),) * 2
+        delta = x[a] - x[b]
+        dist = np.linalg.norm(delta, axis=1)
+        normals = np.where(dist[:, None] > 0, delta / np.where(dist > 0, dist, 1)[:, None], 0.0)
+        out = {"pairs": pairs, "normals": normals, "depths": r[a] + r[b] - dist,
+               "points": x[b] + normals * (r[b] - 0.5 * (r[a] + r[b] - dist))[:, None]}
+        rows, index, pts, nrm, dep = [], [], [], [], []
+        for k in range(len(self.colliders)):
+            d = self.collider_distance(x, k).astype(np.float64)
+            hit = np.flatnonzero((d < r) & ~self.kinematic)
+            if len(hit):
+                g = self.collider_gradient(x[hit], k).astype(np.float64)
+                rows.append(hit)
+                index.append(np.full(len(hit), k))
+                nrm.append(g)
+                dep.append(r[hit] - d[hit])
+                pts.append(x[hit] - g * d[hit, None])
+        cat = lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape)  # noqa: E731
+        ids = self.ids
+        out.update(collider_particles=ids[cat(rows, (0,)).astype(np.int64)], collider_index=cat(index, (0,)).astype(np.int64),
+                   collider_points=cat(pts, (0, self._dim)), collider_normals=cat(nrm, (0, self._dim)),
+                   collider_depths=cat(dep, (0,)))
+        return out
 
     @property
     def stats(self) -> dict:

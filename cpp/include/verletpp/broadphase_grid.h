@@ -33,6 +33,7 @@ template <int D> struct Grid {
 template <int D> struct SortedParticles {
   std::vector<float> position, displacement, radius, inverse_mass;
   std::vector<std::uint32_t> material, collision_group, collision_mask;
+  std::vector<std::uint8_t> has_exclusions;
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

@@ -16,6 +16,10 @@ struct DistanceConstraints {
   std::vector<float> compliance;
   /// |length - rest| / rest above which the constraint breaks; 0 = never.
   std::vector<float> break_strain;
+  /// Damping rate (1/s) of the relative speed along the constraint: a damped spring.
+  std::vector<float> damping;
+  /// 1 = a rope or tether: it resists stretching only and is slack when shorter than rest.
+  std::vector<std::uint8_t> tether;
   /// Accumulated XPBD multiplier of the current substep.
   std::vector<float> lambda;
   IdMap ids;
@@ -27,6 +31,17 @@ struct DistanceConstraints {
   bool order_dirty = true;
 
   std::size_t size() const { return a.size(); }
+};
+
+/// XPBD pins: particle row held at a world-space target (mouse drag, hanging anchors).
+template <int D> struct Pins {
+  std::vector<std::int32_t> particle;
+  std::vector<float> target;  // D per pin
+  std::vector<float> compliance;
+  std::vector<float> lambda;
+  IdMap ids;
+
+  std::size_t size() const { return particle.size(); }
 };
 
 }  // namespace verletpp

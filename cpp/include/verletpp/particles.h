@@ -28,6 +28,8 @@ template <int D> struct Particles {
   /// Collision filtering: a pair collides when (group_a & mask_b) && (group_b & mask_a).
   std::vector<std::uint32_t> collision_group;
   std::vector<std::uint32_t> collision_mask;
+  /// 1 when the particle appears in an excluded pair: only then is the exclusion list searched.
+  std::vector<std::uint8_t> has_exclusions;
   IdMap ids;
 
   std::size_t size() const { return radius.size(); }

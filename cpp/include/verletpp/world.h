@@ -54,9 +54,23 @@ template <int D> class World {
 
   /// Adds distance constraints between particle ids a[k], b[k]. rest_lengths null = current
   /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
+  /// dampings (1/s) and tethers (1 = rope: resists stretching only) may be null (0).
   std::int64_t add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
                                         const float* rest_lengths, const float* compliances,
-                                        const float* break_strains);
+                                        const float* break_strains, const float* dampings = nullptr,
+                                        const std::uint8_t* tethers = nullptr);
+
+  /// Pins particle ids[k] to targets[k] (count x D) with XPBD compliance; returns the first pin id.
+  std::int64_t add_pins(std::size_t count, const std::int64_t* ids, const float* targets, const float* compliances);
+  /// Moves pins to new targets (e.g. every frame, to drag particles).
+  void set_pin_targets(const std::int64_t* pin_ids, std::size_t count, const float* targets);
+  void remove_pins(const std::int64_t* pin_ids, std::size_t count);
+  const Pins<D>& pins() const { return pins_; }
+
+  /// Pairs of particle ids that never collide with each other (e.g. neighbours joined by a
+  /// constraint), whatever their collision bits say.
+  void exclude_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count);
+  const std::vector<std::uint64_t>& excluded_pairs() const { return excluded_; }
 
   /// Adds a static collider (validated, bounds computed) and returns its index.
   std::int64_t add_collider(const Collider<D>& collider);
@@ -88,11 +102,14 @@ template <int D> class World {
   void rebuild_contact_materials();
   void remove_broken_constraints();
   void remove_constraint_rows(const std::vector<bool>& keep);
+  void remove_pin_rows(const std::vector<bool>& keep);
   int thread_count() const;
 
   WorldSettings settings_;
   Particles<D> particles_;
   DistanceConstraints distance_;
+  Pins<D> pins_;
+  std::vector<std::uint64_t> excluded_;  // sorted keys (min id << 32 | max id)
   std::vector<Collider<D>> colliders_;
   std::vector<Material> materials_;
   std::vector<ContactMaterial> contact_materials_;  // materials_.size()^2, row-major
