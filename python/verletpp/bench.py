@@ -81,25 +81,28 @@ def pymunk_scaling(sizes: list[int], warmup: int, frames: int) -> list[dict]:
 
 
 _MEMORY_PROBE = """
-import resource, sys
-import numpy as np
+import gc, os
 import verletpp as vp
+
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+baseline = rss()
 scene = vp.pile({n}, {dim}, radius=0.1, radius_spread=0.4)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-import gc; del gc
 world = scene.build(threads=1)
 del scene
+gc.collect()
 world.step(1 / 60, 2)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print((after - before) * 1024 / {n})
+print((rss() - baseline) / {n})
 """
 
 
 def memory_per_particle(n: int, dim: int) -> float:
-    """Peak RSS growth per particle (bytes) of building and stepping pile(n), in a fresh process.
+    """Resident memory per particle (bytes) of a stepped pile(n) world, in a fresh process.
 
-    The baseline is the peak after the scene's numpy arrays exist, so it counts the engine's
-    memory (particles, grid, scratch) and the transient copies made while adding.
+    Measured as current RSS after two frames (scene arrays freed) minus RSS before the
+    scene existed: the engine's particles, grid and scratch, plus the Python-side ids.
     """
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(n=n, dim=dim)], capture_output=True, text=True,
                          check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
@@ -242,7 +245,7 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         lines.append(f"| {r['engine']} | {r['dim']} | {r['n']} | {r['threads']} | {r['median_ms']:.3f} | "
                      f"{r['ns_per_particle_substep']:.2f} | {r['m_particle_substeps_per_s']:.1f} | {up} |")
     if memory:
-        lines += ["", "## Memory", "", "| scene | bytes per particle (peak RSS growth) |", "|---|---|"]
+        lines += ["", "## Memory", "", "| scene | bytes per particle (RSS growth) |", "|---|---|"]
         lines += [f"| {k} | {v:.0f} |" for k, v in memory.items()]
     lines += ["", "Plots: " + ", ".join(f"[{f}]({f})" for f in files if f.endswith(".png")), ""]
     (out / "report.md").write_text("\n".join(lines))
