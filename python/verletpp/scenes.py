@@ -62,6 +62,8 @@ class Scene:
     rest_length: np.ndarray = None       # NaN = the distance at build time
     compliance: np.ndarray = None
     break_strain: np.ndarray = None      # 0 = never breaks
+    damping: np.ndarray = None           # 1/s along the constraint
+    rope: np.ndarray = None              # True: resists stretching only
     colliders: list = dataclasses.field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -79,6 +81,8 @@ class Scene:
         self.rest_length = np.full(m, np.nan) if self.rest_length is None else np.broadcast_to(np.asarray(self.rest_length, np.float64), (m,)).copy()
         self.compliance = np.zeros(m) if self.compliance is None else np.broadcast_to(np.asarray(self.compliance, np.float64), (m,)).copy()
         self.break_strain = np.zeros(m) if self.break_strain is None else np.broadcast_to(np.asarray(self.break_strain, np.float64), (m,)).copy()
+        self.damping = np.zeros(m) if self.damping is None else np.broadcast_to(np.asarray(self.damping, np.float64), (m,)).copy()
+        self.rope = np.zeros(m, bool) if self.rope is None else np.broadcast_to(np.asarray(self.rope, bool), (m,)).copy()
 
     @property
     def particle_count(self) -> int:
@@ -104,7 +108,7 @@ class Scene:
             current = np.linalg.norm(self.positions[self.pairs[:, 0]] - self.positions[self.pairs[:, 1]], axis=1)
             rest[np.isnan(rest)] = current[np.isnan(rest)]
             world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
-                                           break_strain=self.break_strain)
+                                           break_strain=self.break_strain, damping=self.damping, rope=self.rope)
         for c in self.colliders:
             _add_collider(world, c, index[c.get("material", next(iter(self.materials)))])
         world.scene = self
@@ -258,6 +262,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     m = len(constraints)
     pairs = np.zeros((m, 2), np.int64)
     rest, compliance, break_strain = np.full(m, np.nan), np.zeros(m), np.zeros(m)
+    damping, rope = np.zeros(m), np.zeros(m, bool)
     for k, c in enumerate(constraints):
         where = f"distance_constraints[{k}]"
         for j, end in enumerate(("a", "b")):
@@ -272,6 +277,11 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         compliance[k] = r.number(r.get(c, "compliance", where, 0.0), f"{where}.compliance", 0)
         if c.get("break_strain") is not None:
             break_strain[k] = r.number(c["break_strain"], f"{where}.break_strain", 0)
+        damping[k] = r.number(r.get(c, "damping", where, 0.0), f"{where}.damping", 0)
+        flag = r.get(c, "rope", where, False)
+        if not isinstance(flag, bool):
+            r.fail(f"{where}.rope", f"must be true or false, got {flag!r}")
+        rope[k] = flag
 
     colliders = []
     raw_colliders = r.get(data, "colliders", "", [])
@@ -310,7 +320,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  density=float(density), settings=settings, materials=materials, positions=positions, radius=radius,
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, pairs=pairs, rest_length=rest,
-                 compliance=compliance, break_strain=break_strain, colliders=colliders)
+                 compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, colliders=colliders)
 
 
 def load_scene(path_or_name: str | os.PathLike, threads: int = 0, **settings) -> World:
@@ -353,7 +363,8 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  material=np.array([material_names[int(m)] for m in world.particle_materials], object),
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
-                 break_strain=c["break_strain"].astype(np.float64), colliders=colliders,
+                 break_strain=c["break_strain"].astype(np.float64), damping=c["damping"].astype(np.float64),
+                 rope=c["rope"], colliders=colliders,
                  about=base.about if base else "")
 
 
@@ -380,6 +391,10 @@ def scene_to_dict(scene: Scene) -> dict:
             c["compliance"] = f(scene.compliance[k])
         if scene.break_strain[k]:
             c["break_strain"] = f(scene.break_strain[k])
+        if scene.damping[k]:
+            c["damping"] = f(scene.damping[k])
+        if scene.rope[k]:
+            c["rope"] = True
         constraints.append(c)
     out = {"format": FORMAT, "version": VERSION, "name": scene.name, "about": scene.about, "dim": scene.dim,
            "gravity": [f(g) for g in scene.gravity], "frame_dt": scene.frame_dt, "frames": scene.frames,

@@ -64,6 +64,7 @@ def test_every_collider_type_round_trips(tmp_path):
     m = world.add_material(0.3, 0.2)
     world.add_particles([[0, 1], [1, 1]], radius=0.1, material=m)
     world.add_distance_constraints([[0, 1]], compliance=1e-3, break_strain=0.05)
+    world.add_distance_constraints([[0, 1]], damping=2.0, rope=True)
     world.add_box((0, -1), (2, 0.5), material=m)
     world.add_oriented_box((3, 0), (1, 0.2), angle=0.3)
     world.add_sphere((5, 0), 1.0)
@@ -79,6 +80,7 @@ def test_every_collider_type_round_trips(tmp_path):
             np.testing.assert_allclose(a[key], b[key], rtol=1e-6)
     c = again.distance_constraints
     assert c["compliance"][0] == pytest.approx(1e-3) and c["break_strain"][0] == pytest.approx(0.05)
+    assert c["damping"].tolist() == [0.0, 2.0] and c["rope"].tolist() == [False, True]
     assert again.state_hash() == world.state_hash()
 
 
@@ -106,6 +108,8 @@ BAD_FIELDS = [
     ("distance_constraints[2].b", lambda d: d["distance_constraints"][2].update(b=10_000)),
     ("distance_constraints[2]", lambda d: d["distance_constraints"][2].update(b=d["distance_constraints"][2]["a"])),
     ("distance_constraints[2].rest_length", lambda d: d["distance_constraints"][2].update(rest_length=-1)),
+    ("distance_constraints[2].damping", lambda d: d["distance_constraints"][2].update(damping=-1)),
+    ("distance_constraints[2].rope", lambda d: d["distance_constraints"][2].update(rope="yes")),
     ("colliders[1].type", lambda d: d["colliders"][1].update(type="cone")),
     ("colliders[1].half_extents", lambda d: d["colliders"][1].update(half_extents=[1, 0])),
     ("colliders[1].center", lambda d: d["colliders"][1].pop("center")),
