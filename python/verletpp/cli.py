@@ -65,7 +65,7 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _simulate(world, frames: int, dt: float, record: str | None, threads_note: str = "") -> dict:
+def _simulate(world, frames: int, dt: float, record: str | None) -> dict:
     from .compare import world_quality as _metrics
 
     recorder = None

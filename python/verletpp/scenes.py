@@ -176,7 +176,6 @@ def read_scene(path_or_name: str | os.PathLike) -> Scene:
     if name in GENERATORS:
         return GENERATORS[name]()
     path = _resolve(name)
-    r = _Reader(str(path))
     try:
         text = path.read_text()
     except FileNotFoundError:

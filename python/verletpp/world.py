@@ -343,9 +343,9 @@ class World:
     def constraint_strains(self) -> np.ndarray:
         """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""
         rows = self._core.distance_constraint_rows()
-        rest = self._core.distance_constraints()[3].astype(np.float64)
         if len(rows) == 0:
             return np.zeros(0)
+        rest = self._core.distance_constraints()[3].astype(np.float64)
         x = self.positions.astype(np.float64)
         length = np.linalg.norm(x[rows[:, 0]] - x[rows[:, 1]], axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
