@@ -50,6 +50,7 @@ WorldSettings settings_from(py::dict d) {
   if (d.contains("cell_size")) s.cell_size = d["cell_size"].cast<float>();
   if (d.contains("restitution_threshold")) s.restitution_threshold = d["restitution_threshold"].cast<float>();
   if (d.contains("max_push_speed")) s.max_push_speed = d["max_push_speed"].cast<float>();
+  if (d.contains("contact_events")) s.contact_events = d["contact_events"].cast<bool>();
   if (d.contains("broadphase")) {
     const std::string b = d["broadphase"].cast<std::string>();
     if (b == "grid") s.broadphase = Broadphase::Grid;
@@ -71,6 +72,7 @@ template <int D> py::dict settings_dict(const WorldSettings& s) {
   d["restitution_threshold"] = s.restitution_threshold;
   d["max_push_speed"] = s.max_push_speed;
   d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
+  d["contact_events"] = s.contact_events;
   return d;
 }
 
@@ -93,6 +95,42 @@ py::dict stats_dict(const FrameStats& s) {
   t["collide_colliders"] = s.time.collide_colliders_ms;
   t["total"] = s.time.total_ms;
   d["time_ms"] = t;
+  return d;
+}
+
+/// A copy of a vector as a numpy array of `rows` x `width`.
+template <typename T> Array<T> copy_of(const std::vector<T>& v, std::size_t width = 1) {
+  const std::size_t rows = width ? v.size() / width : 0;
+  Array<T> out = width > 1 ? Array<T>({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(width)})
+                           : Array<T>(static_cast<py::ssize_t>(rows));
+  std::copy(v.begin(), v.end(), out.mutable_data());
+  return out;
+}
+
+/// Particle rows mapped to their ids.
+template <int D> Array<std::int64_t> ids_of_rows(const World<D>& w, const std::vector<std::int32_t>& rows) {
+  Array<std::int64_t> out(static_cast<py::ssize_t>(rows.size()));
+  for (std::size_t k = 0; k < rows.size(); ++k) out.mutable_data()[k] = w.particles().ids.id_of(rows[k]);
+  return out;
+}
+
+Array<std::int64_t> ids_of(const IdMap& ids) { return copy_of(ids.ids()); }
+
+/// Range sizes from a begin array (one entry per range plus one).
+Array<std::int64_t> sizes_of(const std::vector<std::int32_t>& begin) {
+  Array<std::int64_t> out(static_cast<py::ssize_t>(begin.size() - 1));
+  for (std::size_t k = 0; k + 1 < begin.size(); ++k) out.mutable_data()[k] = begin[k + 1] - begin[k];
+  return out;
+}
+
+template <int D> py::dict events_dict(const ContactEvents<D>& e) {
+  py::dict d;
+  d["pairs"] = copy_of(e.pairs, 2), d["points"] = copy_of(e.points, D), d["normals"] = copy_of(e.normals, D);
+  d["depths"] = copy_of(e.depths);
+  d["collider_pairs"] = copy_of(e.collider_pairs, 2), d["collider_points"] = copy_of(e.collider_points, D);
+  d["collider_normals"] = copy_of(e.collider_normals, D), d["collider_depths"] = copy_of(e.collider_depths);
+  d["began"] = copy_of(e.began, 2), d["ended"] = copy_of(e.ended, 2);
+  d["collider_began"] = copy_of(e.collider_began, 2), d["collider_ended"] = copy_of(e.collider_ended, 2);
   return d;
 }
 
@@ -273,6 +311,65 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether);
       })
+      .def("constraint_strains", [](const W& w) {
+        // (length - rest) / rest per distance constraint row (0 for rest 0), without copying the store.
+        const DistanceConstraints& c = w.distance_constraints();
+        const float* x = w.particles().position.data();
+        Array<float> out(static_cast<py::ssize_t>(c.size()));
+        for (std::size_t k = 0; k < c.size(); ++k) {
+          const float rest = c.rest_length[k];
+          const float length = (row<D>(x, c.a[k]) - row<D>(x, c.b[k])).norm();
+          out.mutable_data()[k] = rest > 0.0f ? (length - rest) / rest : 0.0f;
+        }
+        return out;
+      })
+      .def("add_angle_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, Array<std::int64_t> c,
+                                       std::optional<Array<float>> min, std::optional<Array<float>> max, Array<float> compliance) {
+        const std::size_t n = a.size();
+        require_length(b, n, "b");
+        require_length(c, n, "c");
+        if (min) require_length(*min, n, "min_angle");
+        if (max) require_length(*max, n, "max_angle");
+        require_length(compliance, n, "compliance");
+        return w.add_angle_constraints(n, a.data(), b.data(), c.data(), min ? min->data() : nullptr,
+                                       max ? max->data() : nullptr, compliance.data());
+      })
+      .def("angle_constraints", [](const W& w) {
+        const AngleConstraints& c = w.angle_constraints();
+        return py::make_tuple(ids_of(c.ids), ids_of_rows(w, c.a), ids_of_rows(w, c.b), ids_of_rows(w, c.c),
+                              copy_of(c.min_angle), copy_of(c.max_angle), copy_of(c.compliance));
+      })
+      .def("add_shape_groups", [](W& w, Array<std::int64_t> sizes, Array<std::int64_t> ids, Array<float> stiffness) {
+        require_length(stiffness, sizes.size(), "stiffness");
+        std::int64_t total = 0;
+        for (py::ssize_t g = 0; g < sizes.size(); ++g) total += std::max<std::int64_t>(0, sizes.data()[g]);
+        require_length(ids, static_cast<std::size_t>(total), "ids");
+        return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data());
+      })
+      .def("shape_groups", [](const W& w) {
+        // (ids, sizes, member ids, stiffness, rest offsets, centres, rotations)
+        const ShapeGroups<D>& g = w.shape_groups();
+        return py::make_tuple(ids_of(g.ids), sizes_of(g.member_begin), ids_of_rows(w, g.members), copy_of(g.stiffness),
+                              copy_of(g.rest_offset, D), copy_of(g.center, D),
+                              copy_of(g.rotation, ShapeGroups<D>::rotation_width));
+      })
+      .def("add_volume_constraint", [](W& w, Array<std::int64_t> faces, float pressure, float compliance) {
+        if (faces.size() % D) throw std::invalid_argument("faces must have " + std::to_string(D) + " particle ids per face");
+        return w.add_volume_constraint(faces.size() / D, faces.data(), pressure, compliance);
+      })
+      .def("volume_constraints", [](const W& w) {
+        // (ids, face counts, faces as particle ids (F, D), rest volumes, pressures, compliances)
+        const VolumeConstraints& v = w.volume_constraints();
+        Array<std::int64_t> faces({static_cast<py::ssize_t>(v.faces.size() / D), static_cast<py::ssize_t>(D)});
+        for (std::size_t k = 0; k < v.size(); ++k)
+          for (std::int32_t f = v.face_begin[k] * D; f < v.face_begin[k + 1] * D; ++f)
+            faces.mutable_data()[f] = w.particles().ids.id_of(v.members[v.member_begin[k] + v.faces[f]]);
+        return py::make_tuple(ids_of(v.ids), sizes_of(v.face_begin), faces, copy_of(v.rest_volume),
+                              copy_of(v.pressure), copy_of(v.compliance));
+      })
+      .def("enclosed_volumes", [](const W& w) { return copy_of(w.enclosed_volumes()); })
+      .def("update_contact_events", &W::update_contact_events)
+      .def("contact_events", [](const W& w) { return events_dict<D>(w.contact_events()); })
       .def("distance_constraint_rows", [](const W& w) {
         const DistanceConstraints& c = w.distance_constraints();
         Array<std::int32_t> out({static_cast<py::ssize_t>(c.size()), py::ssize_t{2}});

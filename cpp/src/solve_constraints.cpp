@@ -1,43 +1,13 @@
-// Stage 3: XPBD distance constraints, Gauss-Seidel in colour order.
+// Stage 3: every constraint type, `iterations` Gauss-Seidel passes per substep. Distance
+// constraints and pins live here; the other types have their own files.
 #include <cmath>
 
-#include "parallel.h"
+#include "colouring.h"
+#include "constraint_passes.h"
 #include "stages.h"
 
 namespace verletpp {
 namespace {
-
-// Greedy colouring in row order: a constraint takes the lowest colour that neither of
-// its particles has used yet. Chains need 2 colours, cloth about 8. Rows past 63
-// colours all go to one last colour that is solved serially.
-constexpr int kMaxColours = 64;
-
-template <int D> void colour(DistanceConstraints& c, std::size_t particle_count) {
-  std::vector<std::uint64_t> used(particle_count, 0);
-  std::vector<std::int32_t> colour_of(c.size());
-  std::vector<std::int32_t> per_colour(kMaxColours, 0);
-  for (std::size_t k = 0; k < c.size(); ++k) {
-    const std::uint64_t taken = used[c.a[k]] | used[c.b[k]];
-    int chosen = kMaxColours - 1;
-    for (int col = 0; col < kMaxColours - 1; ++col)
-      if (!(taken & (std::uint64_t{1} << col))) {
-        chosen = col;
-        break;
-      }
-    colour_of[k] = chosen;
-    ++per_colour[chosen];
-    if (chosen < kMaxColours - 1) {
-      used[c.a[k]] |= std::uint64_t{1} << chosen;
-      used[c.b[k]] |= std::uint64_t{1} << chosen;
-    }
-  }
-  c.colour_begin.assign(kMaxColours + 1, 0);
-  for (int col = 0; col < kMaxColours; ++col) c.colour_begin[col + 1] = c.colour_begin[col] + per_colour[col];
-  std::vector<std::int32_t> next(c.colour_begin.begin(), c.colour_begin.end() - 1);
-  c.order.resize(c.size());
-  for (std::size_t k = 0; k < c.size(); ++k) c.order[next[colour_of[k]]++] = static_cast<std::int32_t>(k);
-  c.order_dirty = false;
-}
 
 // One XPBD projection. With C = |x_a - x_b| - L and alpha~ = compliance / h^2,
 //   dlambda = (-C - alpha~ lambda) / (w_a + w_b + alpha~),
@@ -60,10 +30,8 @@ inline void project(Particles<D>& p, DistanceConstraints& c, std::int32_t k, flo
   const float dlambda = (-violation - alpha * c.lambda[k]) / denominator;
   c.lambda[k] += dlambda;
   const Vec<D> step = dlambda * n;
-  xa += wa * step;
-  row<D>(p.displacement.data(), a) += wa * step;
-  xb -= wb * step;
-  row<D>(p.displacement.data(), b) -= wb * step;
+  move_particle<D>(p, a, wa * step);
+  move_particle<D>(p, b, -wb * step);
 }
 
 }  // namespace
@@ -73,15 +41,12 @@ template <int D> inline void project_pin(Particles<D>& p, Pins<D>& pins, std::si
   const std::size_t i = pins.particle[k];
   const float w = p.inverse_mass[i];
   if (w + alpha <= 0.0f) return;
-  auto x = row<D>(p.position.data(), i);
-  const Vec<D> delta = x - row<D>(pins.target.data(), k);
+  const Vec<D> delta = row<D>(p.position.data(), i) - row<D>(pins.target.data(), k);
   const float length = delta.norm();
   if (length <= 0.0f) return;
   const float dlambda = (-length - alpha * pins.lambda[k]) / (w + alpha);
   pins.lambda[k] += dlambda;
-  const Vec<D> step = (w * dlambda / length) * delta;
-  x += step;
-  row<D>(p.displacement.data(), i) += step;
+  move_particle<D>(p, i, (w * dlambda / length) * delta);
 }
 
 // Damping removes a fraction min(1, damping h) of the relative speed along each damped
@@ -104,33 +69,29 @@ template <int D> void damp(Particles<D>& p, const DistanceConstraints& c, float 
   }
 }
 
+// Pass order: distances (the structure), angles, volumes, shape groups (whole bodies), and
+// pins last, so that a dragged or anchored particle ends each pass where it is held.
 template <int D>
-void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, Pins<D>& pins, float h,
-                                int iterations, int threads) {
-  if (constraints.size() == 0 && pins.size() == 0) return;
-  if (constraints.order_dirty) colour<D>(constraints, particles.size());
-  std::fill(constraints.lambda.begin(), constraints.lambda.end(), 0.0f);
-  std::fill(pins.lambda.begin(), pins.lambda.end(), 0.0f);
+void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, float h, int iterations, int threads) {
+  if (constraints.size() == 0) return;
+  DistanceConstraints& distance = constraints.distance;
+  Pins<D>& pins = constraints.pins;
+  if (distance.solve_order.dirty) {
+    colour_rows(distance.solve_order, distance.size(), 2, particles.size(),
+                [&](std::size_t k, int j) { return static_cast<std::size_t>(j == 0 ? distance.a[k] : distance.b[k]); });
+  }
+  for (auto* lambda : {&distance.lambda, &constraints.angles.lambda, &constraints.volumes.lambda, &pins.lambda})
+    std::fill(lambda->begin(), lambda->end(), 0.0f);
   const float inverse_h2 = 1.0f / (h * h);
-  auto solve = [&](std::int64_t s) {
-    const std::int32_t k = constraints.order[s];
-    project<D>(particles, constraints, k, constraints.compliance[k] * inverse_h2);
-  };
   for (int pass = 0; pass < iterations; ++pass) {
-    for (int col = 0; col < kMaxColours; ++col) {
-      const std::int64_t begin = constraints.colour_begin[col], end = constraints.colour_begin[col + 1];
-      // The overflow colour may share particles between rows: it always runs serially.
-      const int nt = col == kMaxColours - 1 ? 1 : threads_for(end - begin, threads);
-      if (nt == 1) {
-        for (std::int64_t s = begin; s < end; ++s) solve(s);
-        continue;
-      }
-#pragma omp parallel for schedule(static) num_threads(nt)
-      for (std::int64_t s = begin; s < end; ++s) solve(s);
-    }
+    for_each_coloured(distance.solve_order, threads,
+                      [&](std::int32_t k) { project<D>(particles, distance, k, distance.compliance[k] * inverse_h2); });
+    if (constraints.angles.size()) solve_angles_pass<D>(particles, constraints.angles, inverse_h2, threads);
+    if (constraints.volumes.size()) solve_volumes_pass<D>(particles, constraints.volumes, inverse_h2);
+    if (constraints.shapes.size()) solve_shape_groups_pass<D>(particles, constraints.shapes, iterations);
     for (std::size_t k = 0; k < pins.size(); ++k) project_pin<D>(particles, pins, k, pins.compliance[k] * inverse_h2);
   }
-  damp<D>(particles, constraints, h);
+  damp<D>(particles, distance, h);
 }
 
 template <int D>
@@ -150,8 +111,8 @@ std::vector<std::pair<std::int64_t, float>> strained_past_breaking(const Particl
   return broken;
 }
 
-template void solve_distance_constraints<2>(Particles<2>&, DistanceConstraints&, Pins<2>&, float, int, int);
-template void solve_distance_constraints<3>(Particles<3>&, DistanceConstraints&, Pins<3>&, float, int, int);
+template void solve_constraints<2>(Particles<2>&, Constraints<2>&, float, int, int);
+template void solve_constraints<3>(Particles<3>&, Constraints<3>&, float, int, int);
 template std::vector<std::pair<std::int64_t, float>> strained_past_breaking<2>(const Particles<2>&,
                                                                               const DistanceConstraints&);
 template std::vector<std::pair<std::int64_t, float>> strained_past_breaking<3>(const Particles<3>&,

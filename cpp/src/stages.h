@@ -59,10 +59,9 @@ template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles,
                                                                              const ContactContext& context);
 
-/// Stage 3: `iterations` XPBD passes over the distance constraints in colour order.
+/// Stage 3: `iterations` passes over every constraint type (XPBD and shape matching).
 template <int D>
-void solve_distance_constraints(Particles<D>& particles, DistanceConstraints& constraints, Pins<D>& pins, float h,
-                                int iterations, int threads);
+void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, float h, int iterations, int threads);
 
 /// (row, strain) of constraints strained past their break_strain, rows ascending.
 template <int D>

@@ -39,21 +39,20 @@ template <int D> void World<D>::step(float dt, int frames) {
     for (int s = 0; s < settings_.substeps; ++s) substep(h);
     refresh_previous_positions();
     stats_.particles = static_cast<std::int64_t>(particles_.size());
-    stats_.constraints = static_cast<std::int64_t>(distance_.size() + pins_.size());
+    stats_.constraints = static_cast<std::int64_t>(constraints_.size());
     stats_.colliders = static_cast<std::int64_t>(colliders_.size());
     stats_.grid_cells = settings_.broadphase == Broadphase::Grid ? grid_.cell_count : 0;
     stats_.broken_constraints = static_cast<std::int64_t>(broken_.size());
     stats_.substeps = settings_.substeps;
     stats_.threads = thread_count();
     stats_.time.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+    if (settings_.contact_events) update_contact_events();
   }
 }
 
 template <int D> void World<D>::substep(float h) {
   const int threads = thread_count();
-  const ContactContext context{contact_materials_.data(), static_cast<std::uint32_t>(materials_.size()),
-                               settings_.restitution_threshold * h, settings_.max_push_speed * h,
-                               excluded_.data(), excluded_.size(), particles_.ids.ids().data()};
+  const ContactContext context = contact_context(h);
   Vec<D> gravity;
   for (int k = 0; k < D; ++k) gravity[k] = settings_.gravity[k];
   Clock::time_point t = Clock::now();
@@ -74,7 +73,7 @@ template <int D> void World<D>::substep(float h) {
   stats_.contacts_all_substeps += contacts;
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
-  solve_distance_constraints<D>(particles_, distance_, pins_, h, settings_.iterations, threads);
+  solve_constraints<D>(particles_, constraints_, h, settings_.iterations, threads);
   remove_broken_constraints();
   stats_.time.solve_constraints_ms += elapsed_ms(t);
 
@@ -82,6 +81,15 @@ template <int D> void World<D>::substep(float h) {
   stats_.time.collide_colliders_ms += elapsed_ms(t);
 }
 
+// Speeds become displacements per substep of length h.
+template <int D> ContactContext World<D>::contact_context(float h) const {
+  return ContactContext{contact_materials_.data(), static_cast<std::uint32_t>(materials_.size()),
+                        settings_.restitution_threshold * h, settings_.max_push_speed * h,
+                        excluded_.data(), excluded_.size(), particles_.ids.ids().data()};
+}
+
+template ContactContext World<2>::contact_context(float) const;
+template ContactContext World<3>::contact_context(float) const;
 template void World<2>::step(float, int);
 template void World<3>::step(float, int);
 template void World<2>::substep(float);

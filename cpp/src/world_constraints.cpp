@@ -24,7 +24,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
   }
-  DistanceConstraints& c = distance_;
+  DistanceConstraints& c = constraints_.distance;
   for (std::size_t k = 0; k < count; ++k) {
     c.a.push_back(rows_a[k]);
     c.b.push_back(rows_b[k]);
@@ -37,12 +37,12 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     c.tether.push_back(tethers && tethers[k] ? 1 : 0);
   }
   c.lambda.resize(c.size(), 0.0f);
-  c.order_dirty = true;
+  c.solve_order.dirty = true;
   return c.ids.append(count);
 }
 
 template <int D> void World<D>::remove_constraint_rows(const std::vector<bool>& keep) {
-  DistanceConstraints& c = distance_;
+  DistanceConstraints& c = constraints_.distance;
   const std::vector<std::int64_t> remap = c.ids.compact(keep);
   compact_rows(c.a, remap);
   compact_rows(c.b, remap);
@@ -52,7 +52,7 @@ template <int D> void World<D>::remove_constraint_rows(const std::vector<bool>& 
   compact_rows(c.lambda, remap);
   compact_rows(c.damping, remap);
   compact_rows(c.tether, remap);
-  c.order_dirty = true;
+  c.solve_order.dirty = true;
 }
 
 template <int D>
@@ -63,28 +63,29 @@ std::int64_t World<D>::add_pins(std::size_t count, const std::int64_t* ids, cons
     for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
   }
-  pins_.particle.insert(pins_.particle.end(), rows.begin(), rows.end());
-  pins_.target.insert(pins_.target.end(), targets, targets + count * D);
-  pins_.compliance.insert(pins_.compliance.end(), compliances, compliances + count);
-  pins_.lambda.resize(pins_.size(), 0.0f);
-  return pins_.ids.append(count);
+  Pins<D>& pins = constraints_.pins;
+  pins.particle.insert(pins.particle.end(), rows.begin(), rows.end());
+  pins.target.insert(pins.target.end(), targets, targets + count * D);
+  pins.compliance.insert(pins.compliance.end(), compliances, compliances + count);
+  pins.lambda.resize(pins.size(), 0.0f);
+  return pins.ids.append(count);
 }
 
 template <int D> void World<D>::set_pin_targets(const std::int64_t* pin_ids, std::size_t count, const float* targets) {
   std::vector<std::int64_t> rows(count);
   for (std::size_t k = 0; k < count; ++k) {
-    rows[k] = pins_.ids.index_of(pin_ids[k]);
+    rows[k] = constraints_.pins.ids.index_of(pin_ids[k]);
     if (rows[k] < 0) throw std::out_of_range(element("pin_ids", k) + ": no pin with id " + std::to_string(pin_ids[k]));
     for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
   }
   for (std::size_t k = 0; k < count; ++k)
-    for (int c = 0; c < D; ++c) pins_.target[rows[k] * D + c] = targets[k * D + c];
+    for (int c = 0; c < D; ++c) constraints_.pins.target[rows[k] * D + c] = targets[k * D + c];
 }
 
 template <int D> void World<D>::remove_pins(const std::int64_t* pin_ids, std::size_t count) {
-  std::vector<bool> keep(pins_.size(), true);
+  std::vector<bool> keep(constraints_.pins.size(), true);
   for (std::size_t k = 0; k < count; ++k) {
-    const std::int64_t row = pins_.ids.index_of(pin_ids[k]);
+    const std::int64_t row = constraints_.pins.ids.index_of(pin_ids[k]);
     if (row < 0) throw std::out_of_range(element("pin_ids", k) + ": no pin with id " + std::to_string(pin_ids[k]));
     keep[row] = false;
   }
@@ -92,11 +93,12 @@ template <int D> void World<D>::remove_pins(const std::int64_t* pin_ids, std::si
 }
 
 template <int D> void World<D>::remove_pin_rows(const std::vector<bool>& keep) {
-  const std::vector<std::int64_t> remap = pins_.ids.compact(keep);
-  compact_rows(pins_.particle, remap);
-  compact_rows(pins_.target, remap, D);
-  compact_rows(pins_.compliance, remap);
-  compact_rows(pins_.lambda, remap);
+  Pins<D>& pins = constraints_.pins;
+  const std::vector<std::int64_t> remap = pins.ids.compact(keep);
+  compact_rows(pins.particle, remap);
+  compact_rows(pins.target, remap, D);
+  compact_rows(pins.compliance, remap);
+  compact_rows(pins.lambda, remap);
 }
 
 template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count) {
@@ -117,11 +119,11 @@ template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const 
 }
 
 template <int D> void World<D>::remove_broken_constraints() {
-  const std::vector<std::pair<std::int64_t, float>> broken = strained_past_breaking<D>(particles_, distance_);
+  const std::vector<std::pair<std::int64_t, float>> broken = strained_past_breaking<D>(particles_, constraints_.distance);
   if (broken.empty()) return;
-  std::vector<bool> keep(distance_.size(), true);
+  std::vector<bool> keep(constraints_.distance.size(), true);
   for (const auto& [k, strain] : broken) {
-    broken_.push_back(BrokenConstraint{distance_.ids.id_of(static_cast<std::size_t>(k)), strain});
+    broken_.push_back(BrokenConstraint{constraints_.distance.ids.id_of(static_cast<std::size_t>(k)), strain});
     keep[static_cast<std::size_t>(k)] = false;
   }
   remove_constraint_rows(keep);

@@ -38,7 +38,6 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   p.has_exclusions.resize(p.radius.size(), 0);
   for (std::size_t i = 0; i < count; ++i) max_radius_ = std::max(max_radius_, radii[i]);
   if (velocities) refresh_previous_positions();
-  distance_.order_dirty = true;
   return p.ids.append(count);
 }
 
@@ -63,22 +62,7 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   compact_rows(p.collision_mask, remap);
   compact_rows(p.has_exclusions, remap);
   max_radius_ = p.radius.empty() ? 0.0f : *std::max_element(p.radius.begin(), p.radius.end());
-  // Constraints follow their particles; those that lost an end go with them.
-  std::vector<bool> keep_constraint(distance_.size());
-  for (std::size_t k = 0; k < distance_.size(); ++k) {
-    const std::int64_t a = remap[distance_.a[k]], b = remap[distance_.b[k]];
-    keep_constraint[k] = a >= 0 && b >= 0;
-    distance_.a[k] = static_cast<std::int32_t>(a);
-    distance_.b[k] = static_cast<std::int32_t>(b);
-  }
-  remove_constraint_rows(keep_constraint);
-  std::vector<bool> keep_pin(pins_.size());
-  for (std::size_t k = 0; k < pins_.size(); ++k) {
-    const std::int64_t row = remap[pins_.particle[k]];
-    keep_pin[k] = row >= 0;
-    pins_.particle[k] = static_cast<std::int32_t>(row);
-  }
-  remove_pin_rows(keep_pin);
+  remap_constraints(remap);
 }
 
 template <int D> void World<D>::get_velocities(float* out) const {
@@ -117,10 +101,7 @@ template <int D> void World<D>::refresh_previous_positions() {
 
 template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase method) {
-  ContactContext context;
-  context.excluded = excluded_.data();
-  context.excluded_count = excluded_.size();
-  context.id_of_row = particles_.ids.ids().data();
+  const ContactContext context = contact_context(substep_dt_);
   if (method == Broadphase::BruteForce) return find_contacts_brute_force<D>(particles_, context);
   build_grid<D>(grid_, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,
                 thread_count());

@@ -19,7 +19,7 @@ def float_array(value, name: str, shape: tuple, *, finite: bool = True, dtype=np
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as error:
         raise TypeError(f"{name} must be numeric, got {type(value).__name__}: {error}") from None
-    concrete = tuple(array.shape[i] if s is None and i < array.ndim else s for i, s in enumerate(shape))
+    concrete = _concrete(shape, array.shape)
     if None not in concrete and array.shape != concrete:
         try:
             array = np.broadcast_to(array, concrete)
@@ -59,7 +59,7 @@ def int_array(value, name: str, shape: tuple, dtype=np.int64) -> np.ndarray:
     if np.issubdtype(raw.dtype, np.floating):
         if not np.all(np.isfinite(raw)) or not np.all(raw == np.round(raw)):
             raise ValueError(f"{name} must be whole numbers, got {raw}")
-    concrete = tuple(raw.shape[i] if s is None and i < raw.ndim else s for i, s in enumerate(shape))
+    concrete = _concrete(shape, raw.shape)
     if None not in concrete and raw.shape != concrete:
         try:
             raw = np.broadcast_to(raw, concrete)
@@ -71,6 +71,13 @@ def int_array(value, name: str, shape: tuple, dtype=np.int64) -> np.ndarray:
     if raw.size and (raw.min() < info.min or raw.max() > info.max):
         raise ValueError(f"{name} must fit in {np.dtype(dtype).name}, got values in [{raw.min()}, {raw.max()}]")
     return np.asarray(raw, dtype=dtype, order="C")
+
+
+def _concrete(shape: tuple, given: tuple) -> tuple:
+    """`shape` with each None taken from `given`, aligned from the right as numpy broadcasts
+    (a missing leading axis counts 1: one (3,) triple fits (None, 3) as (1, 3))."""
+    offset = len(shape) - len(given)
+    return tuple((given[i - offset] if i - offset >= 0 else 1) if s is None else s for i, s in enumerate(shape))
 
 
 def _shape_text(shape: tuple) -> str:

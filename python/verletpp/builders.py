@@ -1,4 +1,5 @@
-"""Structures built from particles and constraints: ropes, chains, bridges, cloth.
+"""Structures built from particles and constraints: ropes, chains, bridges, cloth, soft
+blobs and rigid bodies made of spheres (tanks).
 
 Each builder adds to an existing :class:`~verletpp.World` through the bulk C++ adds and
 returns the ids it made. Joined neighbours do not collide with each other by default
@@ -24,14 +25,15 @@ def _add_group(world: World, name: str | None, ids: np.ndarray) -> None:
 
 def rope(world: World, start, end, segments: int, radius: float, *, mass: float | None = None,
          pinned: tuple[bool, bool] = (True, False), slack: float = 0.0, rigid: bool = False,
-         compliance: float = 0.0, break_strain: float | None = None, material=None,
-         collide_neighbours: bool = False, group: str | None = "rope") -> dict:
+         compliance: float = 0.0, break_strain: float | None = None, bending_compliance: float | None = None,
+         material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
     """A rope of `segments` links from `start` to `end`.
 
     Ropes are tethers: each link resists stretching only (never longer than its length) and
     goes slack when pushed together. ``rigid=True`` makes a chain instead (links keep their
     length both ways). ``slack`` > 0 makes each link that fraction longer than the spacing.
-    Returns ``{"particles": ids, "constraints": ids}``.
+    ``bending_compliance`` (rad/(N m)) adds angle constraints that keep it straight, like a
+    cable or a rod. Returns ``{"particles": ids, "constraints": ids, "bending": ids}``.
     """
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
@@ -43,8 +45,12 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
     links = world.add_distance_constraints(np.column_stack([ids[:-1], ids[1:]]), rest_length=spacing * (1 + slack),
                                            compliance=compliance, break_strain=break_strain, rope=not rigid,
                                            collide=collide_neighbours)
+    bending = np.zeros(0, np.int64)
+    if bending_compliance is not None and segments >= 2:
+        bending = world.add_angle_constraints(np.column_stack([ids[:-2], ids[1:-1], ids[2:]]),
+                                              compliance=bending_compliance)
     _add_group(world, group, ids)
-    return {"particles": ids, "constraints": links}
+    return {"particles": ids, "constraints": links, "bending": bending}
 
 
 def chain(world: World, start, end, links: int, radius: float, **options) -> dict:
@@ -131,3 +137,111 @@ def cloth(world: World, origin, size, resolution, *, radius: float | None = None
 
 
 net = cloth
+
+
+def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit-sphere vertices and outward counter-clockwise triangles of a subdivided icosahedron."""
+    t = (1 + 5 ** 0.5) / 2
+    v = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+         (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
+             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5),
+             (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    vertices = [np.array(p, np.float64) / np.linalg.norm(p) for p in v]
+    for _ in range(subdivisions):
+        middle: dict[tuple[int, int], int] = {}
+
+        def split(i: int, j: int) -> int:
+            key = (min(i, j), max(i, j))
+            if key not in middle:
+                m = vertices[i] + vertices[j]
+                vertices.append(m / np.linalg.norm(m))
+                middle[key] = len(vertices) - 1
+            return middle[key]
+
+        finer = []
+        for a, b, c in faces:
+            ab, bc, ca = split(a, b), split(b, c), split(c, a)
+            finer += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = finer
+    return np.array(vertices), np.array(faces, np.int64)
+
+
+def _edges(faces: np.ndarray) -> np.ndarray:
+    """Unique undirected edges of a triangle mesh."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0)
+
+
+def soft_blob(world: World, center, radius: float, n: int = 24, *, particle_radius: float | None = None,
+              mass: float | None = None, compliance: float = 1e-4, damping: float = 10.0, pressure: float = 1.0,
+              volume_compliance: float = 0.0, material=None, group: str | None = "blob") -> dict:
+    """A soft body: a closed skin of particles with springs along it and an area (2D) or
+    volume (3D) constraint inside, so it squashes on impact and keeps its body.
+
+    2D: a ring of `n` particles. 3D: a geodesic sphere with at least `n` vertices (12, 42,
+    162, 642, ...). ``compliance`` (m/N) softens the skin springs, ``pressure`` > 1 inflates
+    it, ``volume_compliance`` lets the volume give. Returns ``{"particles", "springs",
+    "volume"}`` (the volume constraint's id).
+    """
+    center = np.asarray(center, np.float64)
+    if world.dim == 2:
+        if n < 3:
+            raise ValueError(f"n must be >= 3 for a 2D blob, got {n}")
+        angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+        points = center + radius * np.column_stack([np.cos(angle), np.sin(angle)])
+        local_faces = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])  # counter-clockwise ring
+        edges = local_faces
+    else:
+        if n < 4:
+            raise ValueError(f"n must be >= 4 for a 3D blob, got {n}")
+        level = 0
+        while 10 * 4 ** level + 2 < n:
+            level += 1
+        unit, local_faces = _icosphere(level)
+        points = center + radius * unit
+        edges = _edges(local_faces)
+    spacing = float(np.min(np.linalg.norm(points[edges[:, 0]] - points[edges[:, 1]], axis=1)))
+    ids = world.add_particles(points, radius=particle_radius or 0.5 * spacing, mass=mass, material=material)
+    springs = world.add_distance_constraints(ids[edges], compliance=compliance, damping=damping, collide=False)
+    volume = world.add_volume_constraint(ids[local_faces], pressure=pressure, compliance=volume_compliance)
+    _add_group(world, group, ids)
+    return {"particles": ids, "springs": springs, "volume": volume}
+
+
+def rigid_body(world: World, sphere_centers, radii, *, mass: float | None = None, stiffness: float = 1.0,
+               material=None, group: str | None = "body") -> dict:
+    """A rigid body made of spheres: one shape-matched group (see :meth:`World.add_shape_group`).
+
+    It rotates, tips over and stacks through its spheres' contacts alone. ``mass`` is the
+    mass of each sphere (default: from its area/volume at density 1). Spheres of the body
+    that touch do not collide with each other. Returns ``{"particles": ids, "shape": id}``.
+    """
+    ids = world.add_particles(sphere_centers, radius=radii, mass=mass, material=material)
+    shape = world.add_shape_group(ids, stiffness)
+    _add_group(world, group, ids)
+    return {"particles": ids, "shape": shape}
+
+
+def box_of_spheres(world: World, center, size, radius: float, **options) -> dict:
+    """A rigid box (2D rectangle, 3D cuboid) packed with spheres of `radius` on a square grid."""
+    center = np.asarray(center, np.float64)
+    counts = [max(1, int(round(float(s) / (2 * radius)))) for s in size]
+    axes = [(np.arange(c) - (c - 1) / 2) * 2 * radius for c in counts]
+    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, world.dim) + center
+    return rigid_body(world, points, radius, **options)
+
+
+def tank(world: World, position, *, scale: float = 1.0, mass: float | None = None, material=None,
+         group: str | None = "tank") -> dict:
+    """A toy tank: hull, turret and barrel of spheres as one rigid body, resting on `position`
+    (the middle of its tracks). 2D in the x-y plane; in 3D it is two spheres deep along z."""
+    r = 0.1 * scale
+    hull = [(x, y) for x in np.arange(-7, 8) * 2 * r for y in (r, 3 * r)]
+    turret = [(x, 5 * r) for x in np.arange(-3, 4) * 2 * r] + [(x, 7 * r) for x in np.arange(-2, 3) * 2 * r]
+    barrel = [(6 * r + k * 2 * r, 7 * r) for k in range(1, 6)]
+    outline = np.array(hull + turret + barrel)
+    if world.dim == 3:
+        outline = np.concatenate([np.column_stack([outline, np.full(len(outline), z)]) for z in (-r, r)])
+    points = outline + np.asarray(position, np.float64)
+    return rigid_body(world, points, r, mass=mass, material=material, group=group)

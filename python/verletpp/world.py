@@ -12,7 +12,7 @@ from ._validate import float_array, int_array, require
 
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "damping", "cell_size",
-                  "restitution_threshold", "max_push_speed", "broadphase")
+                  "restitution_threshold", "max_push_speed", "broadphase", "contact_events")
 
 
 class World:
@@ -34,6 +34,7 @@ class World:
         max_push_speed: fastest separating speed (m/s) that removing an overlap may cause, so
             spawned or squeezed overlaps do not launch particles; ``math.inf`` is plain Verlet.
         broadphase: ``"grid"`` or ``"brute_force"`` (the O(n^2) reference).
+        contact_events: record :meth:`contact_events` after every frame (in C++; off costs nothing).
 
     Particle ids are stable: they never change when other particles are removed. Arrays such
     as :attr:`positions` list particles by row; :attr:`ids` gives the id of each row.
@@ -42,7 +43,7 @@ class World:
     def __init__(self, dim: int = 2, gravity: Sequence[float] | None = None, substeps: int = 8,
                  iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0,
-                 broadphase: str = "grid") -> None:
+                 broadphase: str = "grid", contact_events: bool = False) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim
@@ -50,7 +51,7 @@ class World:
             gravity=_DEFAULT_GRAVITY[dim] if gravity is None else gravity, substeps=substeps,
             iterations=iterations, threads=threads, damping=damping, cell_size=cell_size,
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
-            broadphase=broadphase))
+            broadphase=broadphase, contact_events=contact_events))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
         self._callbacks: list[Callable[["World"], None]] = []
         #: Named sets of particle ids (scenes and builders fill it; recordings colour by it).
@@ -97,6 +98,9 @@ class World:
         s["max_push_speed"] = push
         if s["broadphase"] not in ("grid", "brute_force"):
             raise ValueError(f"broadphase must be 'grid' or 'brute_force', got {s['broadphase']!r}")
+        if not isinstance(s["contact_events"], (bool, np.bool_)):
+            raise TypeError(f"contact_events must be a bool, got {s['contact_events']!r}")
+        s["contact_events"] = bool(s["contact_events"])
         return s
 
     # ---------------------------------------------------------------- materials
@@ -304,6 +308,116 @@ class World:
             self.rows(p[:, 1], "pairs[:, 1]")
             self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
 
+    def add_angle_constraints(self, triples, angle=None, *, min_angle=None, max_angle=None,
+                              compliance=0.0) -> np.ndarray:
+        """Angle (2D) or bending (3D) constraints; returns constraint ids.
+
+        The angle is measured at the middle particle b of each (a, b, c) triple, between the
+        arms b->a and b->c. In 2D it is signed, counter-clockwise from arm a to arm c, in
+        (-pi, pi]; in 3D it is unsigned in [0, pi] (pi = straight).
+
+        Args:
+            triples: (M, 3) particle ids.
+            angle: the angle to hold (radians), scalar or (M,); None (and no limits) holds
+                the current angles.
+            min_angle, max_angle: a range instead of one angle (given together): the joint is
+                free inside it and held at its ends. In 2D the range runs counter-clockwise
+                from min to max (max - min <= 2 pi) and may pass through pi.
+            compliance: inverse angular stiffness in rad/(N m), scalar or (M,); 0 is rigid.
+        """
+        t = int_array(triples, "triples", (None, 3))
+        m = t.shape[0]
+        for k in range(3):
+            self.rows(t[:, k], f"triples[:, {k}]")
+        distinct = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+        require(distinct, "triples", "name three different particles", t[:, 1])
+        if angle is not None and (min_angle is not None or max_angle is not None):
+            raise ValueError("give either angle or min_angle/max_angle, not both")
+        if (min_angle is None) != (max_angle is None):
+            raise ValueError("min_angle and max_angle must be given together")
+        low = high = None
+        if angle is not None:
+            low = high = float_array(angle, "angle", (m,))
+        elif min_angle is not None:
+            low, high = float_array(min_angle, "min_angle", (m,)), float_array(max_angle, "max_angle", (m,))
+            require(high >= low, "max_angle", "be >= min_angle", high)
+        if low is not None:
+            if self._dim == 2:
+                require(high - low <= 2 * np.pi + 1e-6, "max_angle", "be within 2 pi of min_angle", high)
+            else:
+                require((low >= 0) & (high <= np.float32(np.pi)), "angle" if angle is not None else "min_angle/max_angle",
+                        "lie in [0, pi] in 3D", np.where(low >= 0, high, low))
+        c = float_array(compliance, "compliance", (m,))
+        require(c >= 0, "compliance", "be >= 0", c)
+        first = self._core.add_angle_constraints(t[:, 0].copy(), t[:, 1].copy(), t[:, 2].copy(), low, high, c)
+        return np.arange(first, first + m, dtype=np.int64)
+
+    @property
+    def angle_constraints(self) -> dict:
+        """Copies: ``ids``, ``triples`` (M, 3) particle ids, ``min_angle``, ``max_angle``, ``compliance``."""
+        ids, a, b, c, low, high, compliance = self._core.angle_constraints()
+        return {"ids": ids, "triples": np.stack([a, b, c], axis=1), "min_angle": low, "max_angle": high,
+                "compliance": compliance}
+
+    def add_shape_group(self, ids, stiffness: float = 1.0, *, collide_within: bool = False) -> int:
+        """Shape matching: the particles keep their current arrangement as a rest shape.
+
+        Each substep pulls them ``stiffness`` (0..1) of the way to the rest shape moved by the
+        best-fit rotation and translation of where they are (Mueller et al. 2005). With 1 the
+        group is a rigid body made of spheres that tips, rolls and stacks; below 1 it is soft.
+        Kinematic members stay put and do not weigh in the fit. ``collide_within=False`` stops
+        members that touch at rest from colliding with each other. Returns the group id.
+        """
+        ids = int_array(ids, "ids", (None,))
+        require(len(ids) >= 1, "ids", "name at least one particle", len(ids))
+        rows = self.rows(ids)
+        require(np.unique(ids).size == ids.size, "ids", "not repeat a particle")
+        s = float(stiffness)
+        require(math.isfinite(s) and 0.0 <= s <= 1.0, "stiffness", "be in [0, 1]", s)
+        require(not self.kinematic[rows].all(), "ids", "include at least one dynamic particle")
+        group = int(self._core.add_shape_groups(np.array([len(ids)], np.int64), ids, np.array([s], np.float32)))
+        if not collide_within and len(ids) > 1:
+            self._core.exclude_collisions(*_touching_pairs(self.positions[rows], self.radii[rows], ids))
+        return group
+
+    @property
+    def shape_groups(self) -> dict:
+        """Copies: ``ids``, ``members`` (list of id arrays), ``stiffness``, ``centers`` (G, dim),
+        ``rotations`` (2D: (G,) angles; 3D: (G, 4) quaternions x, y, z, w), ``rest_offsets`` (list)."""
+        ids, sizes, members, stiffness, offsets, centers, rotations = self._core.shape_groups()
+        split = np.cumsum(sizes)[:-1]
+        return {"ids": ids, "members": np.split(members, split), "stiffness": stiffness, "centers": centers,
+                "rotations": rotations.reshape(-1) if self._dim == 2 else rotations,
+                "rest_offsets": np.split(offsets, split)}
+
+    def add_volume_constraint(self, faces, pressure: float = 1.0, compliance: float = 0.0) -> int:
+        """Keeps the area (2D) or volume (3D) inside a closed boundary; returns its id.
+
+        Args:
+            faces: the boundary as particle ids: 2D (F, 2) edges of a ring, counter-clockwise;
+                3D (F, 3) triangles of a closed mesh, counter-clockwise seen from outside.
+            pressure: target / rest measure (the rest is the current one); > 1 inflates.
+            compliance: inverse stiffness, 1/(N m) in 2D, 1/N per m^2 in 3D; 0 is incompressible.
+        """
+        f = int_array(faces, "faces", (None, self._dim))
+        for k in range(self._dim):
+            self.rows(f[:, k], f"faces[:, {k}]")
+        p, c = float(pressure), float(compliance)
+        require(math.isfinite(p) and p > 0, "pressure", "be finite and > 0", p)
+        require(math.isfinite(c) and c >= 0, "compliance", "be finite and >= 0", c)
+        return int(self._core.add_volume_constraint(f, p, c))
+
+    @property
+    def volume_constraints(self) -> dict:
+        """Copies: ``ids``, ``faces`` (list of (F, dim) id arrays), ``rest_volume``, ``pressure``, ``compliance``."""
+        ids, counts, faces, rest, pressure, compliance = self._core.volume_constraints()
+        return {"ids": ids, "faces": np.split(faces, np.cumsum(counts)[:-1]), "rest_volume": rest,
+                "pressure": pressure, "compliance": compliance}
+
+    def enclosed_volumes(self) -> np.ndarray:
+        """(V,) area (2D) or volume (3D) enclosed by each volume constraint now."""
+        return self._core.enclosed_volumes()
+
     def add_pins(self, ids, targets=None, compliance=0.0) -> np.ndarray:
         """Holds particles at world points (default: where they are now); returns pin ids.
 
@@ -342,14 +456,7 @@ class World:
 
     def constraint_strains(self) -> np.ndarray:
         """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""
-        rows = self._core.distance_constraint_rows()
-        if len(rows) == 0:
-            return np.zeros(0)
-        rest = self._core.distance_constraints()[3].astype(np.float64)
-        x = self.positions.astype(np.float64)
-        length = np.linalg.norm(x[rows[:, 0]] - x[rows[:, 1]], axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(rest > 0, (length - rest) / np.where(rest > 0, rest, 1), 0.0)
+        return self._core.constraint_strains()
 
     @property
     def broken_constraints(self) -> tuple[np.ndarray, np.ndarray]:
@@ -446,38 +553,19 @@ class World:
         self._callbacks.append(callback)
 
     def contact_events(self) -> dict:
-        """Arrays describing every contact at the current state (call it from an on_frame callback).
+        """Every contact, as arrays (call it from an :meth:`on_frame` callback).
 
-        ``pairs`` (K, 2) particle ids, ``points`` (midpoint of the overlap), ``normals`` (from
-        the second particle to the first), ``depths``; and for colliders ``collider_particles``,
-        ``collider_index``, ``collider_points``, ``collider_normals``, ``collider_depths``.
+        ``pairs`` (K, 2) particle ids (a < b, sorted), ``points`` (middle of the overlap),
+        ``normals`` (from b to a), ``depths``; ``collider_pairs`` (C, 2) as (particle id,
+        collider index), ``collider_points`` (on the surface), ``collider_normals``
+        (outward), ``collider_depths``; and ``began`` / ``ended`` / ``collider_began`` /
+        ``collider_ended``: the pairs that started or stopped touching since the previous
+        update. With ``contact_events=True`` the engine updates them after every frame;
+        otherwise each call updates them from the current state.
         """
-        x = self.positions.astype(np.float64)
-        r = self.radii.astype(np.float64)
-        pairs = self.find_contacts("grid")
-        a, b = (self.rows(pairs[:, 0]), self.rows(pairs[:, 1])) if len(pairs) else (np.zeros(0, np.int64),) * 2
-        delta = x[a] - x[b]
-        dist = np.linalg.norm(delta, axis=1)
-        normals = np.where(dist[:, None] > 0, delta / np.where(dist > 0, dist, 1)[:, None], 0.0)
-        out = {"pairs": pairs, "normals": normals, "depths": r[a] + r[b] - dist,
-               "points": x[b] + normals * (r[b] - 0.5 * (r[a] + r[b] - dist))[:, None]}
-        rows, index, pts, nrm, dep = [], [], [], [], []
-        for k in range(len(self.colliders)):
-            d = self.collider_distance(x, k).astype(np.float64)
-            hit = np.flatnonzero((d < r) & ~self.kinematic)
-            if len(hit):
-                g = self.collider_gradient(x[hit], k).astype(np.float64)
-                rows.append(hit)
-                index.append(np.full(len(hit), k))
-                nrm.append(g)
-                dep.append(r[hit] - d[hit])
-                pts.append(x[hit] - g * d[hit, None])
-        cat = lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape)  # noqa: E731
-        ids = self.ids
-        out.update(collider_particles=ids[cat(rows, (0,)).astype(np.int64)], collider_index=cat(index, (0,)).astype(np.int64),
-                   collider_points=cat(pts, (0, self._dim)), collider_normals=cat(nrm, (0, self._dim)),
-                   collider_depths=cat(dep, (0,)))
-        return out
+        if not self._core.settings()["contact_events"]:
+            self._core.update_contact_events()
+        return self._core.contact_events()
 
     @property
     def stats(self) -> dict:
@@ -501,3 +589,11 @@ class World:
     def __repr__(self) -> str:
         return (f"World(dim={self._dim}, particles={len(self)}, constraints={len(self._core.distance_constraint_rows())}, "
                 f"colliders={len(self.colliders)})")
+
+
+def _touching_pairs(x: np.ndarray, r: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Id pairs of a group whose spheres touch or nearly touch (within 10% of their radii)."""
+    x = x.astype(np.float64)
+    a, b = np.triu_indices(len(ids), 1)
+    near = np.linalg.norm(x[a] - x[b], axis=1) <= 1.1 * (r[a] + r[b])
+    return ids[a[near]].copy(), ids[b[near]].copy()

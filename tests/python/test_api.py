@@ -107,6 +107,24 @@ BAD_CALLS = [
     ("ids", lambda w: w.set_velocities([[0, 0]], ids=[42])),
     ("friction", lambda w: w.add_material(friction=-0.1)),
     ("restitution", lambda w: w.add_material(restitution=1.5)),
+    ("contact_events", lambda w: w.set_settings(contact_events=1)),
+    ("triples", lambda w: w.add_angle_constraints([[0, 0, 1]])),
+    ("triples", lambda w: w.add_angle_constraints([[0, 1, 99]])),
+    ("triples", lambda w: w.add_angle_constraints([[0, 1]])),
+    ("angle", lambda w: w.add_angle_constraints([[0, 1, 2]], angle=NAN)),
+    ("max_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=1.0, max_angle=0.5)),
+    ("max_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=-4.0, max_angle=4.0)),
+    ("min_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=1.0)),
+    ("compliance", lambda w: w.add_angle_constraints([[0, 1, 2]], compliance=-1.0)),
+    ("stiffness", lambda w: w.add_shape_group([0, 1], stiffness=1.5)),
+    ("ids", lambda w: w.add_shape_group([0, 0])),
+    ("ids", lambda w: w.add_shape_group([0, 99])),
+    ("ids", lambda w: w.add_shape_group([])),
+    ("faces", lambda w: w.add_volume_constraint([[0, 1], [1, 2], [2, 0]])),      # collinear: no area
+    ("faces", lambda w: w.add_volume_constraint([[0, 0], [0, 1], [1, 0]])),
+    ("faces", lambda w: w.add_volume_constraint([[0, 1, 2]])),
+    ("faces", lambda w: w.add_volume_constraint([[0, 1], [1, 99], [99, 0]])),
+    ("pressure", lambda w: w.add_volume_constraint([[0, 1], [1, 2], [2, 0]], pressure=0.0)),
 ]
 
 
@@ -114,14 +132,16 @@ BAD_CALLS = [
 def test_bad_input_raises_naming_the_argument_and_changes_nothing(argument, call):
     world, _ = _world()
     world.step(1 / 60, 3)
-    before = (world.state_hash(), len(world), len(world.distance_constraints["ids"]), len(world.colliders),
-              len(world.materials), world.settings)
+    def snapshot():
+        return (world.state_hash(), len(world), len(world.distance_constraints["ids"]), len(world.colliders),
+                len(world.materials), world.settings, len(world.angle_constraints["ids"]),
+                len(world.shape_groups["ids"]), len(world.volume_constraints["ids"]))
+
+    before = snapshot()
     with pytest.raises((ValueError, TypeError, IndexError)) as error:
         call(world)
     assert argument in str(error.value)
-    after = (world.state_hash(), len(world), len(world.distance_constraints["ids"]), len(world.colliders),
-             len(world.materials), world.settings)
-    assert after == before
+    assert snapshot() == before
 
 
 def test_constructor_rejects_bad_settings():

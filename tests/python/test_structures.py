@@ -133,7 +133,8 @@ def test_contact_events_match_brute_force_and_callbacks_run_once_per_frame():
         a, b = w.rows(brute[:, 0]), w.rows(brute[:, 1])
         np.testing.assert_allclose(ev["depths"], r[a] + r[b] - np.linalg.norm(x[a] - x[b], axis=1), atol=1e-6)
         inside = w.collider_distance(x) < r
-        assert len(ev["collider_particles"]) == int(inside.sum())
+        assert len(ev["collider_pairs"]) == int(inside.sum())
+        np.testing.assert_array_equal(ev["collider_pairs"][:, 0], w.ids[inside])
         counts.append(len(brute))
 
     world.on_frame(on_frame)

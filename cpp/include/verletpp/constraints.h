@@ -1,12 +1,21 @@
 #pragma once
 /// Constraint stores. Rows refer to particle rows (not ids); the world remaps them
-/// when particles are removed.
+/// when particles are removed, and drops a constraint that loses any of its particles.
 #include <cstdint>
 #include <vector>
 
 #include "verletpp/id_map.h"
 
 namespace verletpp {
+
+/// Solve order of a constraint type whose rows may run in parallel: rows grouped by colour
+/// so that no two rows of a colour share a particle. The order is a function of the data
+/// alone, so any thread count gives the same bits.
+struct ColouredOrder {
+  std::vector<std::int32_t> order;
+  std::vector<std::int32_t> colour_begin;  // colour c is order[colour_begin[c] .. colour_begin[c+1])
+  bool dirty = true;
+};
 
 /// XPBD distance constraints |x_a - x_b| = rest_length.
 struct DistanceConstraints {
@@ -23,14 +32,73 @@ struct DistanceConstraints {
   /// Accumulated XPBD multiplier of the current substep.
   std::vector<float> lambda;
   IdMap ids;
-
-  /// Solve order: rows grouped by colour so that no two rows of a colour share a particle
-  /// (they can run in parallel with a result independent of the thread count).
-  std::vector<std::int32_t> order;
-  std::vector<std::int32_t> colour_begin;  // colour c is order[colour_begin[c] .. colour_begin[c+1])
-  bool order_dirty = true;
+  ColouredOrder solve_order;
 
   std::size_t size() const { return a.size(); }
+};
+
+/// XPBD angle constraints at the vertex b between the arms b->a and b->c.
+/// 2D: the signed angle from arm a to arm c, counter-clockwise positive, in (-pi, pi].
+/// 3D: the unsigned angle in [0, pi] (bending; pi = straight).
+/// The angle is kept inside [min_angle, max_angle]: equal limits hold one angle (a stiff
+/// or bendable joint), a range is a joint limit that is free inside it. In 2D the range
+/// is counter-clockwise from min to max and may wrap through pi.
+struct AngleConstraints {
+  std::vector<std::int32_t> a, b, c;
+  std::vector<float> min_angle, max_angle;
+  /// Inverse angular stiffness in rad/(N m); 0 = rigid.
+  std::vector<float> compliance;
+  std::vector<float> lambda;
+  IdMap ids;
+  ColouredOrder solve_order;
+
+  std::size_t size() const { return a.size(); }
+};
+
+/// Shape matching (Mueller et al. 2005, "Meshless deformations based on shape matching"):
+/// each group pulls its members toward their rest shape moved by the best-fit rigid motion
+/// of the current positions. With stiffness 1 a group is a rigid body made of spheres; it
+/// rotates through contacts alone, without angular state per particle.
+template <int D> struct ShapeGroups {
+  /// Group g owns members[member_begin[g] .. member_begin[g + 1]) (particle rows).
+  std::vector<std::int32_t> member_begin{0};
+  std::vector<std::int32_t> members;
+  /// Per member: rest position minus the group's rest centre of mass (D floats).
+  std::vector<float> rest_offset;
+  /// Per group: fraction of the way to the goal shape per substep, in [0, 1].
+  std::vector<float> stiffness;
+  /// Per group: the last best-fit rotation, which warm-starts the next fit and tells the
+  /// user the body's pose. 2D: the angle (1 float). 3D: a unit quaternion (x, y, z, w).
+  std::vector<float> rotation;
+  /// Per group: the current centre of mass (D floats), refreshed by every fit.
+  std::vector<float> center;
+  IdMap ids;
+
+  static constexpr int rotation_width = D == 2 ? 1 : 4;
+  std::size_t size() const { return stiffness.size(); }
+};
+
+/// XPBD area (2D) or volume (3D) constraints: a closed boundary, a ring of edges (2 rows per
+/// face) or a triangle mesh (3 rows per face), oriented counter-clockwise / outward, keeps
+/// its enclosed measure at pressure * rest_volume. Soft blobs keep their body this way.
+struct VolumeConstraints {
+  /// Constraint k owns members[member_begin[k] .. member_begin[k + 1]) (particle rows, each
+  /// once) and faces[face_begin[k] .. face_begin[k + 1]) (indices into its members, D per face).
+  std::vector<std::int32_t> member_begin{0};
+  std::vector<std::int32_t> members;
+  std::vector<std::int32_t> face_begin{0};
+  std::vector<std::int32_t> faces;
+  std::vector<float> rest_volume;
+  /// Target / rest: above 1 the body inflates.
+  std::vector<float> pressure;
+  /// Inverse stiffness in 1/(N m) (2D) or 1/N m^-2 (3D); 0 = incompressible.
+  std::vector<float> compliance;
+  std::vector<float> lambda;
+  IdMap ids;
+  /// Gradient scratch, D floats per member of the constraint being solved.
+  std::vector<float> gradient;
+
+  std::size_t size() const { return rest_volume.size(); }
 };
 
 /// XPBD pins: particle row held at a world-space target (mouse drag, hanging anchors).
@@ -42,6 +110,19 @@ template <int D> struct Pins {
   IdMap ids;
 
   std::size_t size() const { return particle.size(); }
+};
+
+/// Every constraint of a world, solved together in stage 3.
+template <int D> struct Constraints {
+  DistanceConstraints distance;
+  AngleConstraints angles;
+  ShapeGroups<D> shapes;
+  VolumeConstraints volumes;
+  Pins<D> pins;
+
+  std::size_t size() const {
+    return distance.size() + angles.size() + shapes.size() + volumes.size() + pins.size();
+  }
 };
 
 }  // namespace verletpp

@@ -25,6 +25,8 @@ struct WorldSettings {
   /// once, but does not launch the pair. Infinity gives plain Verlet (push = velocity).
   float max_push_speed = 3.0f;
   Broadphase broadphase = Broadphase::Grid;
+  /// Fill World::contact_events() after every frame (off: events cost nothing).
+  bool contact_events = false;
 
   /// Throws std::invalid_argument naming the first bad field.
   void validate() const;

@@ -7,12 +7,15 @@
 #include "verletpp/broadphase_grid.h"
 #include "verletpp/colliders.h"
 #include "verletpp/constraints.h"
+#include "verletpp/contact_events.h"
 #include "verletpp/material.h"
 #include "verletpp/particles.h"
 #include "verletpp/settings.h"
 #include "verletpp/stats.h"
 
 namespace verletpp {
+
+struct ContactContext;  // the contact loops' view of materials and exclusions (cpp/src/stages.h)
 
 /// A distance constraint that broke during the last frame.
 struct BrokenConstraint {
@@ -60,12 +63,32 @@ template <int D> class World {
                                         const float* break_strains, const float* dampings = nullptr,
                                         const std::uint8_t* tethers = nullptr);
 
+  /// Angle constraints at vertex b[k] between arms to a[k] and c[k] (see AngleConstraints):
+  /// kept within [min_angles[k], max_angles[k]] (radians). min/max null = the current angle,
+  /// held. compliances in rad/(N m). Returns the first constraint id.
+  std::int64_t add_angle_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
+                                     const std::int64_t* c, const float* min_angles, const float* max_angles,
+                                     const float* compliances);
+
+  /// Shape-matched groups: group g is the next sizes[g] ids of `ids`, with its current
+  /// positions as rest shape and stiffnesses[g] in [0, 1] (1 = rigid). Returns the first id.
+  std::int64_t add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
+                                const float* stiffnesses);
+
+  /// An area (2D: faces are edges, 2 ids each, counter-clockwise) or volume (3D: triangles,
+  /// 3 ids each, outward) constraint over a closed boundary, with its current measure as
+  /// rest. Returns its id.
+  std::int64_t add_volume_constraint(std::size_t face_count, const std::int64_t* faces, float pressure,
+                                     float compliance);
+  /// Current area / volume enclosed by each volume constraint, in row order.
+  std::vector<float> enclosed_volumes() const;
+
   /// Pins particle ids[k] to targets[k] (count x D) with XPBD compliance; returns the first pin id.
   std::int64_t add_pins(std::size_t count, const std::int64_t* ids, const float* targets, const float* compliances);
   /// Moves pins to new targets (e.g. every frame, to drag particles).
   void set_pin_targets(const std::int64_t* pin_ids, std::size_t count, const float* targets);
   void remove_pins(const std::int64_t* pin_ids, std::size_t count);
-  const Pins<D>& pins() const { return pins_; }
+  const Pins<D>& pins() const { return constraints_.pins; }
 
   /// Pairs of particle ids that never collide with each other (e.g. neighbours joined by a
   /// constraint), whatever their collision bits say.
@@ -83,6 +106,11 @@ template <int D> class World {
   /// found with the grid or by brute force; the two must agree.
   std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts(Broadphase method);
 
+  /// Contacts of the last update_contact_events(), which step() calls after every frame
+  /// when settings().contact_events is on; began / ended compare with the update before.
+  const ContactEvents<D>& contact_events() const { return events_; }
+  void update_contact_events();
+
   /// 64-bit FNV-1a over the bits of every position, previous position and displacement.
   std::uint64_t state_hash() const;
 
@@ -91,7 +119,11 @@ template <int D> class World {
   const std::vector<BrokenConstraint>& broken_constraints() const { return broken_; }
   Particles<D>& particles() { return particles_; }
   const Particles<D>& particles() const { return particles_; }
-  const DistanceConstraints& distance_constraints() const { return distance_; }
+  const DistanceConstraints& distance_constraints() const { return constraints_.distance; }
+  const AngleConstraints& angle_constraints() const { return constraints_.angles; }
+  const ShapeGroups<D>& shape_groups() const { return constraints_.shapes; }
+  const VolumeConstraints& volume_constraints() const { return constraints_.volumes; }
+  const Constraints<D>& constraints() const { return constraints_; }
   /// Substep length used by the last frame (or the one the next frame will assume).
   float substep_dt() const { return substep_dt_; }
   /// Recomputes previous_position = position - displacement (after the user moved particles).
@@ -103,12 +135,13 @@ template <int D> class World {
   void remove_broken_constraints();
   void remove_constraint_rows(const std::vector<bool>& keep);
   void remove_pin_rows(const std::vector<bool>& keep);
+  void remap_constraints(const std::vector<std::int64_t>& particle_remap);
   int thread_count() const;
+  ContactContext contact_context(float h) const;
 
   WorldSettings settings_;
   Particles<D> particles_;
-  DistanceConstraints distance_;
-  Pins<D> pins_;
+  Constraints<D> constraints_;
   std::vector<std::uint64_t> excluded_;  // sorted keys (min id << 32 | max id)
   std::vector<Collider<D>> colliders_;
   std::vector<Material> materials_;
@@ -117,6 +150,7 @@ template <int D> class World {
   SortedParticles<D> sorted_;
   FrameStats stats_;
   std::vector<BrokenConstraint> broken_;
+  ContactEvents<D> events_;
   float substep_dt_;
   float max_radius_ = 0.0f;
 };

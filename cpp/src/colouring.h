@@ -1,0 +1,59 @@
+#pragma once
+// Colouring of constraint rows for parallel Gauss-Seidel, shared by every coloured type.
+#include <cstdint>
+#include <vector>
+
+#include "parallel.h"
+#include "verletpp/constraints.h"
+
+namespace verletpp {
+
+// Greedy colouring in row order: a row takes the lowest colour that none of its particles
+// has used yet. Chains need 2 colours, cloth about 8. Rows past 63 colours all go to one
+// last colour that is solved serially.
+constexpr int kMaxColours = 64;
+
+/// Colours `count` rows of `arity` particles each; particle(k, j) is row k's j-th particle.
+template <typename ParticleOf>
+void colour_rows(ColouredOrder& out, std::size_t count, int arity, std::size_t particle_count, ParticleOf particle) {
+  std::vector<std::uint64_t> used(particle_count, 0);
+  std::vector<std::int32_t> colour_of(count);
+  std::vector<std::int32_t> per_colour(kMaxColours, 0);
+  for (std::size_t k = 0; k < count; ++k) {
+    std::uint64_t taken = 0;
+    for (int j = 0; j < arity; ++j) taken |= used[particle(k, j)];
+    int chosen = kMaxColours - 1;
+    for (int col = 0; col < kMaxColours - 1; ++col)
+      if (!(taken & (std::uint64_t{1} << col))) {
+        chosen = col;
+        break;
+      }
+    colour_of[k] = chosen;
+    ++per_colour[chosen];
+    if (chosen < kMaxColours - 1)
+      for (int j = 0; j < arity; ++j) used[particle(k, j)] |= std::uint64_t{1} << chosen;
+  }
+  out.colour_begin.assign(kMaxColours + 1, 0);
+  for (int col = 0; col < kMaxColours; ++col) out.colour_begin[col + 1] = out.colour_begin[col] + per_colour[col];
+  std::vector<std::int32_t> next(out.colour_begin.begin(), out.colour_begin.end() - 1);
+  out.order.resize(count);
+  for (std::size_t k = 0; k < count; ++k) out.order[next[colour_of[k]]++] = static_cast<std::int32_t>(k);
+  out.dirty = false;
+}
+
+/// solve(k) for every row, colour after colour; the rows of one colour may run in parallel.
+template <typename Solve> void for_each_coloured(const ColouredOrder& order, int threads, Solve&& solve) {
+  for (int col = 0; col < kMaxColours; ++col) {
+    const std::int64_t begin = order.colour_begin[col], end = order.colour_begin[col + 1];
+    // The overflow colour may share particles between rows: it always runs serially.
+    const int nt = col == kMaxColours - 1 ? 1 : threads_for(static_cast<std::size_t>(end - begin), threads);
+    if (nt == 1) {
+      for (std::int64_t s = begin; s < end; ++s) solve(order.order[s]);
+      continue;
+    }
+#pragma omp parallel for schedule(static) num_threads(nt)
+    for (std::int64_t s = begin; s < end; ++s) solve(order.order[s]);
+  }
+}
+
+}  // namespace verletpp

@@ -1,0 +1,99 @@
+// Stage 3, angle constraints: XPBD on the angle at a vertex, Gauss-Seidel in colour order.
+#include <cmath>
+
+#include "colouring.h"
+#include "constraint_passes.h"
+
+namespace verletpp {
+namespace {
+
+constexpr float kTwoPi = 6.28318530717958647692f;
+
+/// The angle at b and its gradients with respect to a and c (the one for b is -(ga + gc),
+/// since the angle does not change when all three move together).
+template <int D> struct AngleAt {
+  float angle = 0.0f;
+  Vec<D> ga, gc;
+  bool valid = false;
+};
+
+// 2D: theta = atan2(u x v, u . v) with u = a - b, v = c - b; d theta / d v = perp(v) / |v|^2
+// and d theta / d u = -perp(u) / |u|^2, perp rotating a quarter turn counter-clockwise.
+// 3D: theta = atan2(|u x v|, u . v). Moving a along e_u, the unit vector perpendicular to
+// u in the plane and pointing at v, closes the angle: d theta / d a = -e_u / |u|, with
+// e_u = (v^ - cos theta u^) / sin theta, and the same for c. At sin theta = 0 (straight or
+// folded) the plane and with it the direction are undefined: such a row waits for the
+// next pass, when any motion has chosen a plane.
+template <int D> AngleAt<D> angle_at(const Vec<D>& u, const Vec<D>& v) {
+  AngleAt<D> r;
+  if constexpr (D == 2) {
+    const float uu = u.squaredNorm(), vv = v.squaredNorm();
+    if (uu <= 0.0f || vv <= 0.0f) return r;
+    r.angle = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+    r.ga = Vec<D>(u.y(), -u.x()) / uu;
+    r.gc = Vec<D>(-v.y(), v.x()) / vv;
+  } else {
+    const float lu = u.norm(), lv = v.norm();
+    if (lu <= 0.0f || lv <= 0.0f) return r;
+    const Vec<D> nu = u / lu, nv = v / lv;
+    const float cosine = nu.dot(nv), sine = nu.cross(nv).norm();
+    if (sine < 1e-6f) return r;
+    r.angle = std::atan2(sine, cosine);
+    r.ga = -(nv - cosine * nu) / (lu * sine);
+    r.gc = -(nu - cosine * nv) / (lv * sine);
+  }
+  r.valid = true;
+  return r;
+}
+
+// How far the angle lies outside [min, max] (0 inside), signed like the angle. In 2D the
+// range is measured around the circle from its middle, so a rest angle of pi (a straight
+// chain) does not jump by 2 pi when the angle crosses from pi to -pi.
+template <int D> float limit_violation(float angle, float min, float max) {
+  if constexpr (D == 2) {
+    const float half = 0.5f * (max - min);
+    const float from_middle = std::remainder(angle - 0.5f * (min + max), kTwoPi);
+    if (from_middle > half) return from_middle - half;
+    if (from_middle < -half) return from_middle + half;
+    return 0.0f;
+  } else {
+    if (angle > max) return angle - max;
+    if (angle < min) return angle - min;
+    return 0.0f;
+  }
+}
+
+template <int D> void project_angle(Particles<D>& p, AngleConstraints& c, std::size_t k, float alpha) {
+  const std::size_t a = c.a[k], b = c.b[k], v = c.c[k];
+  const float wa = p.inverse_mass[a], wb = p.inverse_mass[b], wc = p.inverse_mass[v];
+  const Vec<D> xb = row<D>(p.position.data(), b);
+  const AngleAt<D> at = angle_at<D>(Vec<D>(row<D>(p.position.data(), a) - xb), Vec<D>(row<D>(p.position.data(), v) - xb));
+  if (!at.valid) return;
+  const float violation = limit_violation<D>(at.angle, c.min_angle[k], c.max_angle[k]);
+  if (violation == 0.0f) return;
+  const Vec<D> gb = -(at.ga + at.gc);
+  const float denominator = wa * at.ga.squaredNorm() + wb * gb.squaredNorm() + wc * at.gc.squaredNorm() + alpha;
+  if (denominator <= 0.0f) return;
+  const float dlambda = (-violation - alpha * c.lambda[k]) / denominator;
+  c.lambda[k] += dlambda;
+  move_particle<D>(p, a, (wa * dlambda) * at.ga);
+  move_particle<D>(p, b, (wb * dlambda) * gb);
+  move_particle<D>(p, v, (wc * dlambda) * at.gc);
+}
+
+}  // namespace
+
+template <int D> void solve_angles_pass(Particles<D>& p, AngleConstraints& c, float inverse_h2, int threads) {
+  if (c.solve_order.dirty) {
+    colour_rows(c.solve_order, c.size(), 3, p.size(), [&](std::size_t k, int j) {
+      return static_cast<std::size_t>(j == 0 ? c.a[k] : j == 1 ? c.b[k] : c.c[k]);
+    });
+  }
+  for_each_coloured(c.solve_order, threads,
+                    [&](std::int32_t k) { project_angle<D>(p, c, static_cast<std::size_t>(k), c.compliance[k] * inverse_h2); });
+}
+
+template void solve_angles_pass<2>(Particles<2>&, AngleConstraints&, float, int);
+template void solve_angles_pass<3>(Particles<3>&, AngleConstraints&, float, int);
+
+}  // namespace verletpp

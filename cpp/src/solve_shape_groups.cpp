@@ -1,0 +1,110 @@
+// Stage 3, shape matching: each group is pulled toward its rest shape moved by the
+// best-fit rigid motion of its current positions (Mueller et al. 2005).
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "constraint_passes.h"
+
+namespace verletpp {
+namespace {
+
+// The rotation R maximising sum m (x - c) . (R q), q the rest offsets, is the rotational
+// part of A = sum m (x - c) q^T. In 2D it has a closed form: with R(theta), the sum is
+// cos theta (A00 + A11) + sin theta (A10 - A01).
+inline float best_rotation(const Mat<2>& a, float previous) {
+  const float s = a(1, 0) - a(0, 1), c = a(0, 0) + a(1, 1);
+  return s == 0.0f && c == 0.0f ? previous : std::atan2(s, c);
+}
+
+// In 3D: the iteration of Mueller et al. 2016 ("A robust method to extract the rotational
+// part of deformations"), warm-started from the last fit. Each step turns R about
+// omega = sum_i r_i x a_i / |sum_i r_i . a_i| (r_i, a_i the columns of R and A), which
+// vanishes at the polar rotation. It has no degenerate cases: flat or collinear groups
+// keep the rotation about their free axes that they had.
+inline Eigen::Quaternionf best_rotation(const Mat<3>& a, Eigen::Quaternionf q) {
+  const float scale = a.norm();
+  if (!(scale > 0.0f)) return q;
+  const Mat<3> an = a / scale;
+  for (int iteration = 0; iteration < 16; ++iteration) {
+    const Mat<3> r = q.toRotationMatrix();
+    const Vec<3> omega = (r.col(0).cross(an.col(0)) + r.col(1).cross(an.col(1)) + r.col(2).cross(an.col(2))) /
+                         (std::abs(r.col(0).dot(an.col(0)) + r.col(1).dot(an.col(1)) + r.col(2).dot(an.col(2))) + 1e-9f);
+    const float turn = omega.norm();
+    if (turn < 1e-7f) break;
+    q = Eigen::Quaternionf(Eigen::AngleAxisf(turn, omega / turn)) * q;
+    q.normalize();
+  }
+  return q;
+}
+
+template <int D> Mat<D> rotation_of(const ShapeGroups<D>& groups, std::size_t g) {
+  const float* r = groups.rotation.data() + g * ShapeGroups<D>::rotation_width;
+  if constexpr (D == 2) {
+    Mat<2> m;
+    m << std::cos(r[0]), -std::sin(r[0]), std::sin(r[0]), std::cos(r[0]);
+    return m;
+  } else {
+    return Eigen::Quaternionf(r[3], r[0], r[1], r[2]).toRotationMatrix();
+  }
+}
+
+}  // namespace
+
+// Kinematic members (inverse mass 0) are not moved and do not weigh in the fit: the group
+// is the rigid motion of its dynamic members. Positions enter relative to the first
+// member, so far from the origin the sums keep their precision.
+template <int D> void fit_shape_group(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g) {
+  const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
+  const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
+  float total = 0.0f;
+  Vec<D> moment = Vec<D>::Zero();
+  for (std::int32_t m = begin; m < end; ++m) {
+    const std::size_t i = groups.members[m];
+    const float w = p.inverse_mass[i];
+    if (w <= 0.0f) continue;
+    total += 1.0f / w;
+    moment += (row<D>(p.position.data(), i) - origin) / w;
+  }
+  if (total <= 0.0f) return;
+  const Vec<D> offset = moment / total;  // centre of mass minus origin
+  Mat<D> a = Mat<D>::Zero();
+  for (std::int32_t m = begin; m < end; ++m) {
+    const std::size_t i = groups.members[m];
+    const float w = p.inverse_mass[i];
+    if (w <= 0.0f) continue;
+    a += (row<D>(p.position.data(), i) - origin - offset) * row<D>(groups.rest_offset.data(), m).transpose() / w;
+  }
+  row<D>(groups.center.data(), g) = origin + offset;
+  float* r = groups.rotation.data() + g * ShapeGroups<D>::rotation_width;
+  if constexpr (D == 2) {
+    r[0] = best_rotation(a, r[0]);
+  } else {
+    const Eigen::Quaternionf q = best_rotation(a, Eigen::Quaternionf(r[3], r[0], r[1], r[2]));
+    r[0] = q.x(), r[1] = q.y(), r[2] = q.z(), r[3] = q.w();
+  }
+}
+
+// A stiffness s per substep spread over n passes: each pass closes 1 - (1 - s)^(1/n) of the
+// remaining gap, so the iteration count does not change how stiff a group is.
+template <int D> void solve_shape_groups_pass(Particles<D>& p, ShapeGroups<D>& groups, int iterations) {
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    fit_shape_group<D>(p, groups, g);
+    const float s = groups.stiffness[g];
+    const float fraction = s >= 1.0f ? 1.0f : 1.0f - std::pow(1.0f - s, 1.0f / static_cast<float>(iterations));
+    const Mat<D> rotation = rotation_of<D>(groups, g);
+    const Vec<D> center = row<D>(groups.center.data(), g);
+    for (std::int32_t m = groups.member_begin[g]; m < groups.member_begin[g + 1]; ++m) {
+      const std::size_t i = groups.members[m];
+      if (p.inverse_mass[i] <= 0.0f) continue;
+      const Vec<D> to_goal = (center - row<D>(p.position.data(), i)) + rotation * row<D>(groups.rest_offset.data(), m);
+      move_particle<D>(p, i, fraction * to_goal);
+    }
+  }
+}
+
+template void fit_shape_group<2>(const Particles<2>&, ShapeGroups<2>&, std::size_t);
+template void fit_shape_group<3>(const Particles<3>&, ShapeGroups<3>&, std::size_t);
+template void solve_shape_groups_pass<2>(Particles<2>&, ShapeGroups<2>&, int);
+template void solve_shape_groups_pass<3>(Particles<3>&, ShapeGroups<3>&, int);
+
+}  // namespace verletpp
