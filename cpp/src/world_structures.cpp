@@ -19,8 +19,12 @@ constexpr float kPi = 3.14159265358979323846f;
 template <int D> float current_angle(const Particles<D>& p, std::size_t a, std::size_t b, std::size_t c) {
   const Vec<D> u = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
   const Vec<D> v = row<D>(p.position.data(), c) - row<D>(p.position.data(), b);
-  if constexpr (D == 2) return std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
-  else return std::atan2(u.cross(v).norm(), u.dot(v));
+  if constexpr (D == 2) {
+    const float angle = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+    return angle <= -kPi ? kPi : angle;  // (-pi, pi]: straight is +pi whichever side of zero
+  } else {
+    return std::atan2(u.cross(v).norm(), u.dot(v));
+  }
 }
 
 // Keeps the ranges (groups) with keep[g]: `begin` has one entry per range plus one, and

@@ -155,7 +155,245 @@ def test_thread_count_invariance_with_every_constraint_type():
         springs = world.add_particles([[0, 30], [0.6, 30]], radius=0.05)
         world.add_springs([springs], stiffness=100.0, damping=1.0)
         world.add_pins(springs[:1])
+        builders.rope(world, (-6, 28), (-2, 28), 20, 0.05, bending_compliance=1e-3, group="cable")
+        builders.soft_blob(world, (4, 32), 0.6, 24)
+        builders.tank(world, (-4, 34))
+        builders.box_of_spheres(world, (0, 36), (0.8, 0.8), 0.1, stiffness=0.7)
+        limited = world.add_particles([[8, 30], [8.5, 30], [9, 30]], radius=0.05, kinematic=[True, False, False])
+        world.add_distance_constraints([limited[:2], limited[1:]])
+        world.add_angle_constraints([limited], min_angle=2.5, max_angle=3.5)
+        # Long enough that each colour of its links and bends (> 4096 rows) is solved in parallel.
+        builders.rope(world, (-50, 45), (50, 45), 13000, 0.003, pinned=(True, True), bending_compliance=1e-2,
+                      group="long")
         world.add_half_plane((0, 0), (0, 1))
         world.step(1 / 60, 200)
         hashes.append(world.state_hash())
     assert hashes[0] == hashes[1]
+    assert world.stats["constraints"] > 26000
+
+
+# ------------------------------------------------------------------ angle constraints
+def _arm(dim, compliance=0.0, angle=None, **limits):
+    """Two kinematic particles (-1, 0) and (0, 0) and a free one at (1, 0) on a rigid link:
+    the angle at the origin starts straight (pi)."""
+    world = vp.World(dim=dim, substeps=16, iterations=8)
+    zero = [0.0] * (dim - 2)
+    ids = world.add_particles([[-1, 0] + zero, [0, 0] + zero, [1, 0] + zero], radius=0.05, mass=1.0,
+                              kinematic=[True, True, False])
+    world.add_distance_constraints([[ids[1], ids[2]]])
+    if angle is not None or limits:
+        world.add_angle_constraints([ids], angle, compliance=compliance, **limits)
+    return world, ids
+
+
+def _angle_at_origin(world):
+    x = world.positions.astype(np.float64)
+    u, v = x[0] - x[1], x[2] - x[1]
+    if world.dim == 2:
+        return math.atan2(u[0] * v[1] - u[1] * v[0], u @ v)
+    return math.atan2(np.linalg.norm(np.cross(u, v)), u @ v)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_compliant_angle_bends_as_the_closed_form_says(dim):
+    # A horizontal arm of length L = 1 and mass m = 1 under gravity: the angle constraint
+    # carries the torque m g L, so it bends by alpha m g L (alpha = compliance, rad/(N m)).
+    alpha = 2e-3
+    world, _ = _arm(dim, compliance=alpha, angle=math.pi)
+    if dim == 3:                 # straight in 3D has no bending plane yet: start slightly bent
+        world.positions[2, 1] = -1e-3
+    world.set_settings(damping=5.0)
+    world.step(1 / 60, 240)
+    bend = math.pi - abs(_angle_at_origin(world))
+    assert bend == pytest.approx(alpha * 1.0 * 9.81 * 1.0, rel=0.05)
+    assert world.positions[2, 1] < 0
+
+
+def test_a_rigid_angle_holds_and_a_limited_one_is_free_inside_its_range():
+    held, _ = _arm(2, angle=math.pi)
+    held.step(1 / 60, 120)
+    assert abs(_angle_at_origin(held)) == pytest.approx(math.pi, abs=1e-3)   # straight, against gravity
+
+    # Limits pi +- 0.5 (a 2D range through pi): the arm falls freely until it has turned 0.5
+    # rad; the angle from arm a (-x) counter-clockwise to the falling arm is then pi - 0.5.
+    limited, _ = _arm(2, min_angle=math.pi - 0.5, max_angle=math.pi + 0.5)
+    free, _ = _arm(2, angle=None)
+    for _ in range(3):
+        limited.step(1 / 60)
+        free.step(1 / 60)
+    np.testing.assert_array_equal(limited.positions, free.positions)   # inside the range: untouched
+    limited.set_settings(damping=5.0)
+    limited.step(1 / 60, 240)
+    assert _angle_at_origin(limited) == pytest.approx(math.pi - 0.5, abs=0.01)
+
+
+def test_rope_bending_keeps_a_cantilever_nearly_straight():
+    world = vp.World(dim=2, substeps=16, iterations=8)
+    stiff = builders.rope(world, (0, 0), (2, 0), 10, 0.05, rigid=True, bending_compliance=1e-6,
+                          pinned=(True, False), group="stiff")
+    loose = builders.rope(world, (0, 3), (2, 3), 10, 0.05, rigid=True, pinned=(True, False), group="loose")
+    # A cantilever needs its first joint held too: pin the second particle of each.
+    world.add_pins([stiff["particles"][1], loose["particles"][1]])
+    world.step(1 / 60, 120)
+    x = world.positions
+    assert x[world.rows(stiff["particles"][-1:])[0], 1] > -0.05          # droops less than 5 cm
+    assert x[world.rows(loose["particles"][-1:])[0], 1] < 3 - 1.0        # a plain chain hangs down
+    assert len(stiff["bending"]) == 9 and len(loose["bending"]) == 0
+
+
+# -------------------------------------------------------------------- shape matching
+def _rotation_matrix(rotation, dim):
+    if dim == 2:
+        c, s = math.cos(rotation), math.sin(rotation)
+        return np.array([[c, -s], [s, c]])
+    x, y, z, w = rotation
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _shape_error(world, group):
+    """Largest relative change of any pairwise distance inside a group (0 = rest shape)."""
+    g = world.shape_groups
+    x = world.positions[world.rows(g["members"][group])].astype(np.float64)
+    q = g["rest_offsets"][group].astype(np.float64)
+    a, b = np.triu_indices(len(x), 1)
+    now, rest = np.linalg.norm(x[a] - x[b], axis=1), np.linalg.norm(q[a] - q[b], axis=1)
+    return float(np.max(np.abs(now - rest) / rest))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_box_of_spheres_dropped_on_a_corner_tips_over_and_rests_on_a_face(dim):
+    world = vp.World(dim=dim)
+    grip = world.add_material(friction=0.5)
+    world.add_box([0, -1, 0][:dim], [20, 1, 20][:dim], material=grip)
+    box = builders.box_of_spheres(world, [0, 3, 0][:dim], [1.0] * dim, 0.1, material=grip)
+    rows = world.rows(box["particles"])
+    # Turn it 55 degrees about z so that it lands on an edge (a corner in 2D).
+    x = world.positions
+    turn = np.eye(dim)
+    turn[:2, :2] = _rotation_matrix(math.radians(55), 2)
+    center = x[rows].mean(axis=0)
+    x[rows] = (x[rows] - center) @ turn.T + center
+    turned = 0.0
+    for _ in range(480):
+        world.step(1 / 60)
+        turned = max(turned, abs(_rotation_matrix(world.shape_groups["rotations"][0], dim)[0, 1]))
+    g = world.shape_groups
+    r = _rotation_matrix(g["rotations"][0], dim)
+    # At rest on a face: one of the box's axes (columns of R) is vertical within 1 degree.
+    assert np.max(np.abs(r[1])) > math.cos(math.radians(1))
+    assert np.min(np.abs(r[1])) < 0.02
+    assert g["centers"][0][1] == pytest.approx(0.5, abs=0.01)           # half its height above the floor
+    assert np.abs(world.velocities).max() < 0.01
+    assert _shape_error(world, 0) < 0.01                                   # rest shape within 1%
+    assert turned > math.sin(math.radians(60))                             # it did tip over on the way
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_two_rigid_boxes_stack(dim):
+    world = vp.World(dim=dim)
+    grip = world.add_material(friction=0.5)
+    world.add_box([0, -1, 0][:dim], [20, 1, 20][:dim], material=grip)
+    builders.box_of_spheres(world, [0, 0.55, 0][:dim], [1.0] * dim, 0.1, material=grip)
+    builders.box_of_spheres(world, [0.15, 1.8, 0][:dim], [1.0] * dim, 0.1, material=grip)
+    world.step(1 / 60, 360)
+    centers = world.shape_groups["centers"]
+    # The top box nests into the bumps of the bottom one by at most a sphere radius.
+    assert centers[0][1] == pytest.approx(0.5, abs=0.01)
+    assert 1.4 < centers[1][1] < 1.51
+    assert abs(centers[1][0] - centers[0][0]) < 0.3
+    assert np.abs(world.velocities).max() < 0.01
+    assert max(_shape_error(world, 0), _shape_error(world, 1)) < 0.01
+
+
+def test_shape_fit_recovers_a_rigid_motion_exactly():
+    world = vp.World(dim=3, gravity=(0, 0, 0))
+    rng = np.random.default_rng(5)
+    ids = world.add_particles(rng.uniform(-1, 1, (20, 3)), radius=0.01, mass=rng.uniform(0.5, 2, 20))
+    world.add_shape_group(ids, stiffness=0.0)             # stiffness 0: the fit only watches
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    angle = 2.0
+    q = np.concatenate([axis * math.sin(angle / 2), [math.cos(angle / 2)]])
+    rest = world.shape_groups["rest_offsets"][0].astype(np.float64)
+    world.positions[:] = rest @ _rotation_matrix(q, 3).T + [5.0, -2.0, 1.0]
+    world.step(1 / 60)
+    g = world.shape_groups
+    np.testing.assert_allclose(g["centers"][0], [5.0, -2.0, 1.0], atol=1e-5)
+    np.testing.assert_allclose(_rotation_matrix(g["rotations"][0], 3), _rotation_matrix(q, 3), atol=1e-5)
+
+
+def test_a_tank_drives_nowhere_but_rests_level_on_its_tracks():
+    world = vp.World(dim=2)
+    grip = world.add_material(friction=0.8)
+    world.add_box((0, -1), (20, 1), material=grip)
+    made = builders.tank(world, (0, 0.5), material=grip)
+    world.step(1 / 60, 300)
+    g = world.shape_groups
+    assert abs(g["rotations"][0]) < 0.01
+    assert world.positions[world.rows(made["particles"])][:, 1].min() == pytest.approx(0.1, abs=0.005)
+
+
+# ------------------------------------------------------------------------ soft blobs
+@pytest.mark.parametrize("dim,n", [(2, 32), (3, 162)])
+def test_a_soft_blob_keeps_its_area_or_volume_on_a_floor(dim, n):
+    world = vp.World(dim=dim)
+    world.add_box([0, -1, 0][:dim], [20, 1, 20][:dim], material=world.add_material(friction=0.3))
+    blob = builders.soft_blob(world, [0, 2, 0][:dim], 0.5, n)
+    rest = world.volume_constraints["rest_volume"][0]
+    exact = math.pi * 0.25 if dim == 2 else 4 / 3 * math.pi * 0.125
+    assert rest == pytest.approx(exact, rel=0.05)                     # the skin is a fine polygon / mesh
+    worst = 0.0
+    for _ in range(300):
+        world.step(1 / 60)
+        worst = max(worst, abs(world.enclosed_volumes()[0] / rest - 1))
+    assert worst < 0.05
+    x = world.positions[world.rows(blob["particles"])]
+    assert x[:, 1].min() > 0.0 and x[:, 1].max() < 1.2                 # landed and resting on the floor
+    inflated = vp.World(dim=dim, gravity=[0.0] * dim)
+    builders.soft_blob(inflated, [0.0] * dim, 0.5, n, pressure=1.2)
+    inflated.step(1 / 60, 120)
+    assert inflated.enclosed_volumes()[0] / inflated.volume_constraints["rest_volume"][0] > 1.1
+
+
+# ------------------------------------------------------------------- contact events
+def test_contacts_begin_and_end_once():
+    world = vp.World(dim=2, gravity=(0, 0))
+    ids = world.add_particles([[0, 0], [1, 0]], radius=0.25)
+    world.add_half_plane((0, -1), (0, 1))
+    ev = world.contact_events()
+    assert len(ev["pairs"]) == 0 and len(ev["began"]) == 0
+    world.positions[1] = (0.4, 0)                       # now they overlap
+    ev = world.contact_events()
+    np.testing.assert_array_equal(ev["began"], [ids])
+    np.testing.assert_allclose(ev["normals"], [[-1, 0]], atol=1e-6)
+    assert ev["depths"][0] == pytest.approx(0.1, abs=1e-6)
+    np.testing.assert_allclose(ev["points"], [[0.2, 0]], atol=1e-6)
+    assert len(world.contact_events()["began"]) == 0   # still touching: nothing new
+    world.positions[1] = (2, 0)
+    ev = world.contact_events()
+    np.testing.assert_array_equal(ev["ended"], [ids])
+    assert len(ev["pairs"]) == 0
+    world.positions[0] = (0, -0.9)                      # into the floor
+    ev = world.contact_events()
+    np.testing.assert_array_equal(ev["collider_began"], [[ids[0], 0]])
+    np.testing.assert_allclose(ev["collider_points"], [[0, -1]], atol=1e-6)
+    np.testing.assert_allclose(ev["collider_normals"], [[0, 1]], atol=1e-6)
+    assert ev["collider_depths"][0] == pytest.approx(0.15, abs=1e-6)
+
+
+def test_the_engine_records_events_every_frame_when_asked():
+    world = vp.World(dim=2, contact_events=True)
+    rng = np.random.default_rng(9)
+    world.add_particles(rng.uniform(-2, 2, (200, 2)) + [0, 2], radius=0.15)
+    world.add_box((0, -0.5), (3, 0.5))
+    touching: set = set()
+    for _ in range(60):
+        world.step(1 / 60)
+        ev = world._core.contact_events()               # what the engine stored, not recomputed
+        pairs = {tuple(p) for p in ev["pairs"]}
+        assert pairs == {tuple(p) for p in world.find_contacts("brute_force")}
+        assert {tuple(p) for p in ev["began"]} == pairs - touching
+        assert {tuple(p) for p in ev["ended"]} == touching - pairs
+        touching = pairs
+    assert touching

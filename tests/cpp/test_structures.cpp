@@ -1,0 +1,126 @@
+// Stage 3 beyond distances: angles, shape matching, volumes; and contact events.
+#include <cmath>
+
+#include "check.h"
+#include "world_helpers.h"
+
+using namespace verletpp;
+
+namespace {
+
+constexpr float kPi = 3.14159265f;
+
+// Kinematic (-1, 0) and (0, 0), a free unit mass at (1, 0) on a rigid link.
+World<2> horizontal_arm(float compliance) {
+  WorldSettings s;
+  s.substeps = 16;
+  s.iterations = 8;
+  s.damping = 5.0f;
+  World<2> world(s);
+  const std::vector<float> x{-1, 0, 0, 0, 1, 0}, r(3, 0.05f), w{0, 0, 1};
+  const std::vector<std::uint32_t> m(3, 0);
+  world.add_particles(3, x.data(), r.data(), w.data(), m.data());
+  const std::int64_t a = 0, b = 1, c = 2;
+  const float zero = 0.0f, rest = 1.0f;
+  world.add_distance_constraints(1, &b, &c, &rest, &zero, &zero);
+  world.add_angle_constraints(1, &a, &b, &c, nullptr, nullptr, &compliance);
+  return world;
+}
+
+}  // namespace
+
+// The joint carries the torque m g L and so bends by compliance * m g L (small angles).
+TEST(angle_compliance_bends_by_torque_times_compliance) {
+  const float compliance = 2e-3f;
+  World<2> world = horizontal_arm(compliance);
+  CHECK_NEAR(world.angle_constraints().min_angle[0], kPi, 1e-6);  // the current angle, held
+  world.step(1.0f / 60.0f, 240);
+  const float* x = world.particles().position.data();
+  const float bend = std::atan2(-x[5], x[4]);  // below the horizontal
+  CHECK_NEAR(bend, compliance * 9.81f, 0.05f * compliance * 9.81f);
+}
+
+// Positions that are the rest shape turned and moved: the fit finds the motion exactly.
+TEST(shape_fit_recovers_rotation_and_centre) {
+  WorldSettings s;
+  s.gravity = {0, 0, 0};
+  World<2> world(s);
+  const std::vector<float> x{0, 0, 1, 0, 1, 2, -0.5f, 1};
+  const std::vector<float> r(4, 0.1f), w{1.0f, 0.5f, 2.0f, 1.0f};
+  const std::vector<std::uint32_t> m(4, 0);
+  world.add_particles(4, x.data(), r.data(), w.data(), m.data());
+  const std::vector<std::int64_t> ids{0, 1, 2, 3};
+  const std::int64_t size = 4;
+  const float stiffness = 0.0f;  // watch only
+  world.add_shape_groups(1, &size, ids.data(), &stiffness);
+  const float angle = 2.5f, c = std::cos(angle), sn = std::sin(angle);
+  const ShapeGroups<2>& g = world.shape_groups();
+  float* p = world.particles().position.data();
+  for (int i = 0; i < 4; ++i) {
+    const float qx = g.rest_offset[2 * i], qy = g.rest_offset[2 * i + 1];
+    p[2 * i] = 10.0f + c * qx - sn * qy;
+    p[2 * i + 1] = -3.0f + sn * qx + c * qy;
+  }
+  world.step(1.0f / 60.0f);
+  CHECK_NEAR(g.rotation[0], angle, 1e-5);
+  CHECK_NEAR(g.center[0], 10.0, 1e-5);
+  CHECK_NEAR(g.center[1], -3.0, 1e-5);
+}
+
+// A ring squeezed by a kinematic particle keeps its area; removing one of its particles
+// removes the area constraint and the shape group, and other ids stay valid.
+TEST(ring_area_is_kept_and_removal_drops_the_structures) {
+  WorldSettings s;
+  s.gravity = {0, 0, 0};
+  World<2> world(s);
+  const int n = 16;
+  std::vector<float> x;
+  for (int i = 0; i < n; ++i) x.insert(x.end(), {std::cos(2 * kPi * i / n), std::sin(2 * kPi * i / n)});
+  test::add<2>(world, x, 0.1f);
+  std::vector<std::int64_t> faces;
+  for (int i = 0; i < n; ++i) faces.insert(faces.end(), {i, (i + 1) % n});
+  world.add_volume_constraint(n, faces.data(), 1.0f, 0.0f);
+  const float rest = world.volume_constraints().rest_volume[0];
+  CHECK_NEAR(rest, 0.5f * n * std::sin(2 * kPi / n), 1e-5);  // the polygon's area
+  // Squash: move half the ring inward; the constraint restores the area in one frame.
+  float* p = world.particles().position.data();
+  for (int i = 0; i < n / 2; ++i) p[2 * i + 1] *= 0.5f;
+  world.refresh_previous_positions();
+  world.step(1.0f / 60.0f);
+  CHECK_NEAR(world.enclosed_volumes()[0], rest, 1e-4 * rest);
+
+  const std::vector<std::int64_t> members{4, 5, 6};
+  const std::int64_t size = 3;
+  const float stiffness = 1.0f;
+  world.add_shape_groups(1, &size, members.data(), &stiffness);
+  const std::int64_t a = 3, b = 4, c = 5;
+  world.add_angle_constraints(1, &a, &b, &c, nullptr, nullptr, &stiffness);
+  const std::int64_t gone = 5;
+  world.remove_particles(&gone, 1);
+  CHECK(world.volume_constraints().size() == 0);
+  CHECK(world.volume_constraints().member_begin.size() == 1);
+  CHECK(world.shape_groups().size() == 0);
+  CHECK(world.angle_constraints().size() == 0);
+  CHECK(world.particle_row(6) == 5);
+}
+
+TEST(contact_events_report_begin_and_end) {
+  WorldSettings s;
+  s.gravity = {0, 0, 0};
+  s.contact_events = true;
+  World<3> world(s);
+  test::add<3>(world, {0, 0, 0, 0.45f, 0, 0, 5, 0, 0}, 0.25f);
+  world.update_contact_events();  // the state before any step
+  const ContactEvents<3>& e = world.contact_events();
+  CHECK(e.size() == 1 && e.pairs[0] == 0 && e.pairs[1] == 1);
+  CHECK(e.began.size() == 2 && e.ended.empty());
+  CHECK_NEAR(e.normals[0], -1.0, 1e-6);  // from particle 1 to particle 0
+  int ended = 0, began = 0;
+  for (int frame = 0; frame < 30; ++frame) {  // pushed apart: the contact ends once
+    world.step(1.0f / 60.0f);
+    ended += static_cast<int>(world.contact_events().ended.size() / 2);
+    began += static_cast<int>(world.contact_events().began.size() / 2);
+  }
+  CHECK(world.contact_events().size() == 0);
+  CHECK(ended == 1 && began == 0);
+}
