@@ -339,12 +339,16 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return py::make_tuple(ids_of(c.ids), ids_of_rows(w, c.a), ids_of_rows(w, c.b), ids_of_rows(w, c.c),
                               copy_of(c.min_angle), copy_of(c.max_angle), copy_of(c.compliance));
       })
-      .def("add_shape_groups", [](W& w, Array<std::int64_t> sizes, Array<std::int64_t> ids, Array<float> stiffness) {
+      .def("add_shape_groups", [](W& w, Array<std::int64_t> sizes, Array<std::int64_t> ids, Array<float> stiffness,
+                                  std::optional<Array<float>> rest_offsets, std::optional<Array<float>> rotations) {
         require_length(stiffness, sizes.size(), "stiffness");
         std::int64_t total = 0;
         for (py::ssize_t g = 0; g < sizes.size(); ++g) total += std::max<std::int64_t>(0, sizes.data()[g]);
         require_length(ids, static_cast<std::size_t>(total), "ids");
-        return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data());
+        if (rest_offsets) require_length(*rest_offsets, static_cast<std::size_t>(total) * D, "rest_offsets");
+        if (rotations) require_length(*rotations, sizes.size() * ShapeGroups<D>::rotation_width, "rotations");
+        return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data(),
+                                  rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr);
       })
       .def("shape_groups", [](const W& w) {
         // (ids, sizes, member ids, stiffness, rest offsets, centres, rotations)
@@ -353,9 +357,21 @@ template <int D> void bind_world(py::module_& m, const char* name) {
                               copy_of(g.rest_offset, D), copy_of(g.center, D),
                               copy_of(g.rotation, ShapeGroups<D>::rotation_width));
       })
-      .def("add_volume_constraint", [](W& w, Array<std::int64_t> faces, float pressure, float compliance) {
+      .def("add_volume_constraint", [](W& w, Array<std::int64_t> faces, float pressure, float compliance,
+                                       std::optional<float> rest_volume) {
         if (faces.size() % D) throw std::invalid_argument("faces must have " + std::to_string(D) + " particle ids per face");
-        return w.add_volume_constraint(faces.size() / D, faces.data(), pressure, compliance);
+        return w.add_volume_constraint(faces.size() / D, faces.data(), pressure, compliance,
+                                       rest_volume ? &*rest_volume : nullptr);
+      })
+      .def("excluded_pairs", [](const W& w) {
+        // (K, 2) particle ids that never collide with each other.
+        const auto& keys = w.excluded_pairs();
+        Array<std::int64_t> out({static_cast<py::ssize_t>(keys.size()), py::ssize_t{2}});
+        for (std::size_t k = 0; k < keys.size(); ++k) {
+          out.mutable_data()[2 * k] = static_cast<std::int64_t>(keys[k] >> 32);
+          out.mutable_data()[2 * k + 1] = static_cast<std::int64_t>(keys[k] & 0xffffffffu);
+        }
+        return out;
       })
       .def("volume_constraints", [](const W& w) {
         // (ids, face counts, faces as particle ids (F, D), rest volumes, pressures, compliances)

@@ -104,7 +104,8 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
 
 template <int D>
 std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
-                                        const float* stiffnesses) {
+                                        const float* stiffnesses, const float* rest_offsets,
+                                        const float* rotations) {
   std::size_t total = 0;
   for (std::size_t g = 0; g < group_count; ++g) {
     require(sizes[g] >= 1, element("sizes", g) + " must be >= 1, got " + std::to_string(sizes[g]));
@@ -114,6 +115,11 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
   }
   std::vector<std::int32_t> rows(total);
   for (std::size_t k = 0; k < total; ++k) rows[k] = static_cast<std::int32_t>(particle_row(ids[k], element("ids", k).c_str()));
+  if (rest_offsets)
+    for (std::size_t k = 0; k < total * D; ++k) require_finite(rest_offsets[k], element("rest_offsets", k / D));
+  constexpr int width = ShapeGroups<D>::rotation_width;
+  if (rotations)
+    for (std::size_t k = 0; k < group_count * width; ++k) require_finite(rotations[k], element("rotations", k / width));
   for (std::size_t g = 0, at = 0; g < group_count; at += static_cast<std::size_t>(sizes[g]), ++g) {
     std::vector<std::int32_t> sorted(rows.begin() + at, rows.begin() + at + sizes[g]);
     std::sort(sorted.begin(), sorted.end());
@@ -129,11 +135,19 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     s.members.insert(s.members.end(), rows.begin() + at, rows.begin() + at + sizes[g]);
     s.member_begin.push_back(static_cast<std::int32_t>(s.members.size()));
     s.stiffness.push_back(stiffnesses[g]);
-    s.rotation.resize(s.rotation.size() + ShapeGroups<D>::rotation_width, 0.0f);
+    s.rotation.resize(s.rotation.size() + width, 0.0f);
     if (D == 3) s.rotation.back() = 1.0f;  // identity quaternion (x, y, z, w)
     s.center.resize(s.center.size() + D, 0.0f);
-    // Rest offsets: the current positions about their centre of mass (the fit's weights).
     s.rest_offset.resize(s.members.size() * D, 0.0f);
+    if (rest_offsets) {
+      std::copy(rest_offsets + at * D, rest_offsets + (at + sizes[g]) * D, s.rest_offset.begin() + first * D);
+      fit_shape_group<D>(particles_, s, s.size() - 1);
+      // A saved rotation is the warm start the group had: keep it, so a restored world
+      // continues bit for bit.
+      if (rotations) std::copy(rotations + g * width, rotations + (g + 1) * width, s.rotation.end() - width);
+      continue;
+    }
+    // Rest offsets: the current positions about their centre of mass (the fit's weights).
     fit_shape_group<D>(particles_, s, s.size() - 1);
     const Vec<D> center = row<D>(s.center.data(), s.size() - 1);
     for (std::size_t m = first; m < s.members.size(); ++m)
@@ -144,7 +158,7 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
 
 template <int D>
 std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::int64_t* faces, float pressure,
-                                             float compliance) {
+                                             float compliance, const float* rest_volume) {
   require(face_count >= (D == 2 ? 3u : 4u), std::string("a closed boundary needs at least ") + (D == 2 ? "3 edges" : "4 triangles") +
                                                 ", got " + std::to_string(face_count) + " faces");
   require_positive(pressure, "pressure");
@@ -167,8 +181,9 @@ std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::
   one.member_begin = {0, static_cast<std::int32_t>(members.size())};
   one.faces = local;
   one.face_begin = {0, static_cast<std::int32_t>(face_count)};
-  const float rest = enclosed_volume<D>(particles_, one, 0);
-  require(std::abs(rest) > 0.0f, "faces enclose no area or volume");
+  const float rest = rest_volume ? *rest_volume : enclosed_volume<D>(particles_, one, 0);
+  require(std::isfinite(rest) && std::abs(rest) > 0.0f, rest_volume ? "rest_volume must be finite and non-zero"
+                                                                    : "faces enclose no area or volume");
   VolumeConstraints& s = constraints_.volumes;
   s.members.insert(s.members.end(), members.begin(), members.end());
   s.member_begin.push_back(static_cast<std::int32_t>(s.members.size()));
@@ -244,8 +259,9 @@ template <int D> void World<D>::remap_constraints(const std::vector<std::int64_t
                                                         const std::int64_t*, const float*, const float*,            \
                                                         const float*);                                              \
   template std::int64_t World<D>::add_shape_groups(std::size_t, const std::int64_t*, const std::int64_t*,           \
-                                                   const float*);                                                   \
-  template std::int64_t World<D>::add_volume_constraint(std::size_t, const std::int64_t*, float, float);            \
+                                                   const float*, const float*, const float*);                       \
+  template std::int64_t World<D>::add_volume_constraint(std::size_t, const std::int64_t*, float, float,             \
+                                                        const float*);                                              \
   template std::vector<float> World<D>::enclosed_volumes() const;                                                   \
   template void World<D>::remap_constraints(const std::vector<std::int64_t>&);
 VERLETPP_INSTANTIATE(2)

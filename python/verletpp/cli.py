@@ -98,7 +98,7 @@ def _simulate(world, frames: int, dt: float, record: str | None) -> dict:
 
 def _summary(title: str, world, result: dict) -> str:
     f, p = result["final"], result["peak"]
-    rows = [("particles / constraints / colliders", f"{len(world)} / {len(world.distance_constraints['ids'])} / {len(world.colliders)}"),
+    rows = [("particles / constraints / colliders", f"{len(world)} / {sum(world.constraint_counts.values())} / {len(world.colliders)}"),
             ("median frame time", f"{result['median_ms']:.3f} ms"),
             ("simulated in", f"{result['total_s']:.2f} s"),
             ("max overlap (final / peak)", f"{100 * f['max_overlap']:.2f}% / {100 * p['max_overlap']:.2f}% of radius"),
@@ -169,7 +169,7 @@ def _cmd_scenes(args) -> int:
 
     for name in list_scenes():
         s = read_scene(name)
-        print(f"{name:<12} {s.dim}D  {s.particle_count:>6} particles {len(s.pairs):>5} constraints "
+        print(f"{name:<12} {s.dim}D  {s.particle_count:>6} particles {s.constraint_count:>5} constraints "
               f"{len(s.colliders):>3} colliders  {s.about}")
     return 0
 

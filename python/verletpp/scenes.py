@@ -1,7 +1,7 @@
 """Scene files (JSON, versioned) and scene generators.
 
-A scene describes a world fully: settings, materials, particles, distance constraints and
-colliders. :func:`read_scene` parses and validates a file (errors name the file and the
+A scene describes a world fully: settings, materials, particles, every constraint type
+(distance, angle, shape groups, area/volume, pins), collision exclusions and colliders. :func:`read_scene` parses and validates a file (errors name the file and the
 field); :meth:`Scene.build` makes a :class:`~verletpp.World`; :func:`save_scene` writes a
 world or a scene back. The format is documented in docs/scene-format.md.
 """
@@ -65,6 +65,12 @@ class Scene:
     damping: np.ndarray = None           # 1/s along the constraint
     rope: np.ndarray = None              # True: resists stretching only
     colliders: list = dataclasses.field(default_factory=list)
+    #: Structures as JSON-ready dicts with particle indices of this scene (see docs/scene-format.md).
+    angle_constraints: list = dataclasses.field(default_factory=list)
+    shape_groups: list = dataclasses.field(default_factory=list)
+    volume_constraints: list = dataclasses.field(default_factory=list)
+    pins: list = dataclasses.field(default_factory=list)
+    collision_exclusions: np.ndarray = None   # (K, 2) particle indices
 
     def __post_init__(self) -> None:
         d = self.dim
@@ -83,10 +89,18 @@ class Scene:
         self.break_strain = np.zeros(m) if self.break_strain is None else np.broadcast_to(np.asarray(self.break_strain, np.float64), (m,)).copy()
         self.damping = np.zeros(m) if self.damping is None else np.broadcast_to(np.asarray(self.damping, np.float64), (m,)).copy()
         self.rope = np.zeros(m, bool) if self.rope is None else np.broadcast_to(np.asarray(self.rope, bool), (m,)).copy()
+        self.collision_exclusions = (np.zeros((0, 2), np.int64) if self.collision_exclusions is None
+                                     else np.asarray(self.collision_exclusions, np.int64).reshape(-1, 2))
 
     @property
     def particle_count(self) -> int:
         return len(self.positions)
+
+    @property
+    def constraint_count(self) -> int:
+        """Constraints of every type (distance, angle, shape groups, volumes, pins)."""
+        return (len(self.pairs) + len(self.angle_constraints) + len(self.shape_groups) + len(self.volume_constraints)
+                + len(self.pins))
 
     def build(self, threads: int = 0, **settings) -> World:
         """A new World holding this scene. ``settings`` override the scene's (e.g. substeps=16)."""
@@ -109,11 +123,39 @@ class Scene:
             rest[np.isnan(rest)] = current[np.isnan(rest)]
             world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
                                            break_strain=self.break_strain, damping=self.damping, rope=self.rope)
+        _add_structures(world, self, ids)
         for c in self.colliders:
             _add_collider(world, c, index[c.get("material", next(iter(self.materials)))])
         world.scene = self
         world.groups = {g: ids[self.group == g] for g in dict.fromkeys(self.group)}
         return world
+
+
+def _add_structures(world: World, scene: Scene, ids: np.ndarray) -> None:
+    """Angle constraints, shape groups, volumes, pins and exclusions, in that order."""
+    if scene.angle_constraints:
+        a = scene.angle_constraints
+        triples = np.array([c["particles"] for c in a], np.int64)
+        limits = {}
+        if all("min_angle" in c for c in a):
+            limits = dict(min_angle=[c["min_angle"] for c in a], max_angle=[c["max_angle"] for c in a])
+        elif any("min_angle" in c for c in a):     # mixed: add the held-current ones apart
+            for c in a:
+                one = {k: c[k] for k in ("min_angle", "max_angle") if k in c}
+                world.add_angle_constraints(ids[[c["particles"]]], compliance=c.get("compliance", 0.0), **one)
+            a = []
+        if a:
+            world.add_angle_constraints(ids[triples], compliance=[c.get("compliance", 0.0) for c in a], **limits)
+    for g in scene.shape_groups:
+        world.add_shape_group(ids[g["particles"]], g.get("stiffness", 1.0), collide_within=g.get("collide_within", False),
+                              rest_offsets=g.get("rest_offsets"), rotation=g.get("rotation"))
+    for v in scene.volume_constraints:
+        world.add_volume_constraint(ids[np.asarray(v["faces"], np.int64)], v.get("pressure", 1.0), v.get("compliance", 0.0),
+                                    rest_volume=v.get("rest_volume"))
+    for p in scene.pins:
+        world.add_pins(ids[[p["particle"]]], None if p.get("target") is None else [p["target"]], p.get("compliance", 0.0))
+    if len(scene.collision_exclusions):
+        world.exclude_collisions(ids[scene.collision_exclusions])
 
 
 def _add_collider(world: World, c: dict, material: int) -> int:
@@ -282,6 +324,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
             r.fail(f"{where}.rope", f"must be true or false, got {flag!r}")
         rope[k] = flag
 
+    structures = _read_structures(r, data, n, dim)
+
     colliders = []
     raw_colliders = r.get(data, "colliders", "", [])
     if not isinstance(raw_colliders, list):
@@ -319,7 +363,87 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  density=float(density), settings=settings, materials=materials, positions=positions, radius=radius,
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, pairs=pairs, rest_length=rest,
-                 compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, colliders=colliders)
+                 compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, colliders=colliders,
+                 **structures)
+
+
+def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
+    """The optional structure sections, validated (indices, numbers, shapes)."""
+    def section(key: str) -> list:
+        items = r.get(data, key, "", [])
+        if not isinstance(items, list):
+            r.fail(key, "must be a list")
+        return items
+
+    def indices(value: Any, field: str, count: int | None = None) -> list:
+        if not isinstance(value, list) or (count is not None and len(value) != count) or not value:
+            r.fail(field, f"must be a list of {count or 'one or more'} particle indices, got {value!r}")
+        out = [int(r.number(v, f"{field}[{k}]", 0, integer=True)) for k, v in enumerate(value)]
+        if max(out) >= n:
+            r.fail(field, f"must hold particle indices < {n}, got {max(out)}")
+        if len(set(out)) != len(out):
+            r.fail(field, f"repeats a particle: {out}")
+        return out
+
+    def optional_number(obj: dict, key: str, where: str, low: float | None = None, strict: bool = False) -> dict:
+        return {key: float(r.number(obj[key], f"{where}.{key}", low, strict))} if obj.get(key) is not None else {}
+
+    angles = []
+    for k, c in enumerate(section("angle_constraints")):
+        where = f"angle_constraints[{k}]"
+        entry = {"particles": indices(r.get(c, "particles", where), f"{where}.particles", 3)}
+        entry.update(optional_number(c, "compliance", where, 0))
+        if "angle" in c:
+            entry["min_angle"] = entry["max_angle"] = float(r.number(c["angle"], f"{where}.angle"))
+        elif ("min_angle" in c) != ("max_angle" in c):
+            r.fail(where, "must give min_angle and max_angle together")
+        elif "min_angle" in c:
+            entry.update(optional_number(c, "min_angle", where))
+            entry.update(optional_number(c, "max_angle", where))
+            if entry["max_angle"] < entry["min_angle"]:
+                r.fail(f"{where}.max_angle", f"must be >= min_angle, got {entry['max_angle']!r}")
+        angles.append(entry)
+    shapes = []
+    for k, g in enumerate(section("shape_groups")):
+        where = f"shape_groups[{k}]"
+        members = indices(r.get(g, "particles", where), f"{where}.particles")
+        entry = {"particles": members, "stiffness": float(r.number(r.get(g, "stiffness", where, 1.0), f"{where}.stiffness", 0))}
+        if entry["stiffness"] > 1:
+            r.fail(f"{where}.stiffness", f"must be <= 1, got {entry['stiffness']!r}")
+        flag = r.get(g, "collide_within", where, False)
+        if not isinstance(flag, bool):
+            r.fail(f"{where}.collide_within", f"must be true or false, got {flag!r}")
+        entry["collide_within"] = flag
+        if g.get("rest_offsets") is not None:
+            offsets = g["rest_offsets"]
+            if not isinstance(offsets, list) or len(offsets) != len(members):
+                r.fail(f"{where}.rest_offsets", f"must list one offset per particle ({len(members)})")
+            entry["rest_offsets"] = [r.vector(o, f"{where}.rest_offsets[{i}]", dim) for i, o in enumerate(offsets)]
+        if g.get("rotation") is not None:
+            entry["rotation"] = r.vector(g["rotation"], f"{where}.rotation", 1 if dim == 2 else 4)
+        shapes.append(entry)
+    volumes = []
+    for k, v in enumerate(section("volume_constraints")):
+        where = f"volume_constraints[{k}]"
+        faces = r.get(v, "faces", where)
+        if not isinstance(faces, list) or len(faces) < (3 if dim == 2 else 4):
+            r.fail(f"{where}.faces", f"must list the boundary's {'edges' if dim == 2 else 'triangles'} (at least {3 if dim == 2 else 4})")
+        entry = {"faces": [indices(f, f"{where}.faces[{i}]", dim) for i, f in enumerate(faces)]}
+        entry.update(optional_number(v, "pressure", where, 0, strict=True))
+        entry.update(optional_number(v, "compliance", where, 0))
+        entry.update(optional_number(v, "rest_volume", where))
+        volumes.append(entry)
+    pins = []
+    for k, p in enumerate(section("pins")):
+        where = f"pins[{k}]"
+        entry = {"particle": indices([r.get(p, "particle", where)], f"{where}.particle", 1)[0]}
+        if p.get("target") is not None:
+            entry["target"] = r.vector(p["target"], f"{where}.target", dim)
+        entry.update(optional_number(p, "compliance", where, 0))
+        pins.append(entry)
+    exclusions = [indices(e, f"collision_exclusions[{k}]", 2) for k, e in enumerate(section("collision_exclusions"))]
+    return {"angle_constraints": angles, "shape_groups": shapes, "volume_constraints": volumes, "pins": pins,
+            "collision_exclusions": np.array(exclusions, np.int64).reshape(-1, 2)}
 
 
 def load_scene(path_or_name: str | os.PathLike, threads: int = 0, **settings) -> World:
@@ -352,6 +476,27 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
         colliders.append(d)
     masses = world.masses
     velocity = world.displacements.astype(np.float64) / world._core.substep_dt()
+    index = lambda values: [row_of[int(v)] for v in values]  # noqa: E731
+    angles = world.angle_constraints
+    shapes = world.shape_groups
+    volumes = world.volume_constraints
+    pins = world.pins
+    structures = dict(
+        angle_constraints=[{"particles": index(t), "min_angle": float(lo), "max_angle": float(hi), "compliance": float(c)}
+                           for t, lo, hi, c in zip(angles["triples"], angles["min_angle"], angles["max_angle"],
+                                                   angles["compliance"])],
+        shape_groups=[{"particles": index(m), "stiffness": float(k), "collide_within": True,
+                       "rest_offsets": q.astype(np.float64).tolist(), "rotation": np.atleast_1d(rot).astype(np.float64).tolist()}
+                      for m, k, q, rot in zip(shapes["members"], shapes["stiffness"], shapes["rest_offsets"],
+                                              shapes["rotations"])],
+        volume_constraints=[{"faces": [index(f) for f in faces], "pressure": float(p), "compliance": float(c),
+                             "rest_volume": float(v)}
+                            for faces, p, c, v in zip(volumes["faces"], volumes["pressure"], volumes["compliance"],
+                                                      volumes["rest_volume"])],
+        pins=[{"particle": row_of[int(i)], "target": t.astype(np.float64).tolist(), "compliance": float(c)}
+              for i, t, c in zip(pins["particles"], pins["targets"], pins["compliance"])],
+        collision_exclusions=np.array([index(e) for e in world.excluded_pairs if all(int(v) in row_of for v in e)],
+                                      np.int64).reshape(-1, 2))
     return Scene(name=name, dim=world.dim, gravity=tuple(settings["gravity"]),
                  frame_dt=base.frame_dt if frame_dt is None and base else (frame_dt or 1 / 60),
                  frames=base.frames if frames is None and base else (frames or 600),
@@ -363,8 +508,7 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
                  break_strain=c["break_strain"].astype(np.float64), damping=c["damping"].astype(np.float64),
-                 rope=c["rope"], colliders=colliders,
-                 about=base.about if base else "")
+                 rope=c["rope"], colliders=colliders, about=base.about if base else "", **structures)
 
 
 def scene_to_dict(scene: Scene) -> dict:
@@ -403,6 +547,11 @@ def scene_to_dict(scene: Scene) -> dict:
     out["particles"] = particles
     out["distance_constraints"] = constraints
     out["colliders"] = scene.colliders
+    for key in ("angle_constraints", "shape_groups", "volume_constraints", "pins"):
+        if getattr(scene, key):
+            out[key] = getattr(scene, key)
+    if len(scene.collision_exclusions):
+        out["collision_exclusions"] = scene.collision_exclusions.tolist()
     return out
 
 
@@ -487,7 +636,93 @@ def reference_3d(seed: int = 0) -> Scene:
                                velocity=None, colliders=colliders)
 
 
+def _structure_scene(name: str, about: str, dim: int, build: Callable[[World, dict], None], frames: int = 600,
+                     **settings) -> Scene:
+    """A scene made with the builders: `build(world, materials)` fills a fresh world."""
+    from . import builders  # noqa: F401  (the builders import World; import them only when used)
+
+    world = World(dim=dim, **settings)
+    materials = {"default": world.add_material(0.5, 0.0), "bouncy": world.add_material(0.3, 0.5)}
+    build(world, materials)
+    world.scene = Scene(name=name, dim=dim, gravity=tuple(world.settings["gravity"]), frames=frames,
+                        about=about, materials={k: world.materials[v] for k, v in materials.items()})
+    scene = scene_from_world(world, name)
+    scene.about = about
+    return scene
+
+
+def bridge_scene() -> Scene:
+    """The seed's bridge: a truss over a gap that holds a light ball and breaks under a heavy one."""
+    from . import builders
+
+    def build(world: World, m: dict) -> None:
+        world.add_box((-7, 2), (2, 2), material=m["default"])          # the two ledges
+        world.add_box((7, 2), (2, 2), material=m["default"])
+        world.add_box((0, -0.5), (12, 0.5), material=m["default"])     # the valley floor
+        builders.bridge(world, (-5, 4.2), (5, 4.2), 24, material=m["default"])
+        load = world.add_particles([[-1.5, 5.0], [1.5, 9.0]], radius=[0.35, 0.5], mass=[5.0, 400.0],
+                                            material=m["default"])
+        world.groups["load"] = load
+
+    return _structure_scene("bridge", "A breakable truss bridge (2% strain): it holds a 5 kg ball, "
+                            "a 400 kg one breaks it.", 2, build, substeps=16, iterations=12)
+
+
+def cloth_scene() -> Scene:
+    """A 3D cloth pinned at two corners, swinging down onto a sphere, with balls dropped in."""
+    from . import builders
+
+    def build(world: World, m: dict) -> None:
+        world.add_box((0, -0.5, 0), (6, 0.5, 6), material=m["default"])
+        world.add_sphere((0.2, 1.2, 1.5), 1.0, material=m["default"])
+        builders.cloth(world, (-2, 4, -0.5), (4, 4), (28, 28), pinned=("top_left", "top_right"),
+                       bending_compliance=1e-3, material=m["default"])
+        world.groups["balls"] = world.add_particles([[-1, 7, 1.5], [1, 8, 2.5]], radius=0.3, material=m["bouncy"])
+
+    return _structure_scene("cloth", "A 28x28 cloth pinned at two corners drapes over a sphere; two balls fall in.",
+                            3, build)
+
+
+def blobs_scene() -> Scene:
+    """Soft blobs (area-preserving rings) of several pressures piling up in a box with a ramp."""
+    from . import builders
+
+    def build(world: World, m: dict) -> None:
+        for c in _container(2, 4.0, 6.0):
+            _add_collider(world, c, m["default"])
+        world.add_oriented_box((-1.5, 2.0), (2.0, 0.15), angle=-0.35, material=m["default"])
+        rng = np.random.default_rng(4)
+        for k in range(6):
+            center = (-2.5 + 1.0 * k, 4.0 + 1.3 * k)
+            builders.soft_blob(world, center, float(rng.uniform(0.35, 0.6)), 24, pressure=1.0 + 0.1 * (k % 3),
+                               material=m["bouncy"], group=f"blob{k}")
+
+    return _structure_scene("blobs", "Six soft blobs (springs + area constraint) slide down a ramp into a box.", 2, build)
+
+
+def tanks_scene() -> Scene:
+    """Sphere-composite rigid bodies (shape matching): two tanks, a stack of crates, a ramp."""
+    from . import builders
+
+    def build(world: World, m: dict) -> None:
+        world.add_box((0, -0.5), (14, 0.5), material=m["default"])
+        world.add_oriented_box((6, 0.6), (3, 0.2), angle=0.25, material=m["default"])
+        builders.tank(world, (-6, 0.3), material=m["default"], group="tank_a")
+        builders.tank(world, (5, 3.0), material=m["default"], group="tank_b")       # lands on the ramp
+        for k in range(3):                                                            # a stack of crates
+            builders.box_of_spheres(world, (-1 + 0.1 * k, 0.55 + 1.1 * k), (1.0, 1.0), 0.1,
+                                    material=m["default"], group=f"crate{k}")
+        builders.box_of_spheres(world, (-1.5, 6), (1.0, 1.0), 0.1, material=m["default"], group="tipping")
+
+    return _structure_scene("tanks", "Rigid bodies made of spheres: tanks on flat ground and a ramp, a stack of crates.",
+                            2, build)
+
+
 GENERATORS: dict[str, Callable[[], Scene]] = {
+    "bridge": bridge_scene,
+    "cloth": cloth_scene,
+    "blobs": blobs_scene,
+    "tanks": tanks_scene,
     "reference3d": reference_3d,
     "pile": lambda: pile(10_000, 2, radius_spread=0.4),
     "pile3d": lambda: pile(10_000, 3, radius_spread=0.4),

@@ -157,7 +157,7 @@ class World:
             volume = math.pi * r.astype(np.float64) ** 2 if self._dim == 2 else 4.0 / 3.0 * math.pi * r.astype(np.float64) ** 3
             m = density * volume
         else:
-            m = float_array(mass, "mass", (n,)).astype(np.float64)
+            m = float_array(mass, "mass", (n,), dtype=np.float64)  # float64: a saved 1 / w gives w back
             require(m > 0, "mass", "be > 0 (use kinematic=True for immovable particles)", m)
         inverse_mass = np.where(kin, 0.0, 1.0 / m).astype(np.float32)
         mat = self._material_index(material, "material", (n,))
@@ -359,14 +359,17 @@ class World:
         return {"ids": ids, "triples": np.stack([a, b, c], axis=1), "min_angle": low, "max_angle": high,
                 "compliance": compliance}
 
-    def add_shape_group(self, ids, stiffness: float = 1.0, *, collide_within: bool = False) -> int:
+    def add_shape_group(self, ids, stiffness: float = 1.0, *, collide_within: bool = False, rest_offsets=None,
+                        rotation=None) -> int:
         """Shape matching: the particles keep their current arrangement as a rest shape.
 
         Each substep pulls them ``stiffness`` (0..1) of the way to the rest shape moved by the
         best-fit rotation and translation of where they are (Mueller et al. 2005). With 1 the
         group is a rigid body made of spheres that tips, rolls and stacks; below 1 it is soft.
         Kinematic members stay put and do not weigh in the fit. ``collide_within=False`` stops
-        members that touch at rest from colliding with each other. Returns the group id.
+        members that touch at rest from colliding with each other. ``rest_offsets`` ((N, dim),
+        about the centre of mass) and ``rotation`` (2D angle, 3D quaternion x, y, z, w) restore
+        a saved group instead. Returns the group id.
         """
         ids = int_array(ids, "ids", (None,))
         require(len(ids) >= 1, "ids", "name at least one particle", len(ids))
@@ -375,9 +378,13 @@ class World:
         s = float(stiffness)
         require(math.isfinite(s) and 0.0 <= s <= 1.0, "stiffness", "be in [0, 1]", s)
         require(not self.kinematic[rows].all(), "ids", "include at least one dynamic particle")
-        group = int(self._core.add_shape_groups(np.array([len(ids)], np.int64), ids, np.array([s], np.float32)))
+        offsets = None if rest_offsets is None else float_array(rest_offsets, "rest_offsets", (len(ids), self._dim))
+        turn = None if rotation is None else float_array(rotation, "rotation", (1 if self._dim == 2 else 4,))
+        group = int(self._core.add_shape_groups(np.array([len(ids)], np.int64), ids, np.array([s], np.float32),
+                                                offsets, turn))
         if not collide_within and len(ids) > 1:
-            self._core.exclude_collisions(*_touching_pairs(self.positions[rows], self.radii[rows], ids))
+            shape = self.positions[rows] if offsets is None else offsets
+            self._core.exclude_collisions(*_touching_pairs(shape, self.radii[rows], ids))
         return group
 
     @property
@@ -390,7 +397,8 @@ class World:
                 "rotations": rotations.reshape(-1) if self._dim == 2 else rotations,
                 "rest_offsets": np.split(offsets, split)}
 
-    def add_volume_constraint(self, faces, pressure: float = 1.0, compliance: float = 0.0) -> int:
+    def add_volume_constraint(self, faces, pressure: float = 1.0, compliance: float = 0.0, *,
+                              rest_volume: float | None = None) -> int:
         """Keeps the area (2D) or volume (3D) inside a closed boundary; returns its id.
 
         Args:
@@ -398,6 +406,7 @@ class World:
                 3D (F, 3) triangles of a closed mesh, counter-clockwise seen from outside.
             pressure: target / rest measure (the rest is the current one); > 1 inflates.
             compliance: inverse stiffness, 1/(N m) in 2D, 1/N per m^2 in 3D; 0 is incompressible.
+            rest_volume: the rest measure (signed as the faces are oriented); None = the current one.
         """
         f = int_array(faces, "faces", (None, self._dim))
         for k in range(self._dim):
@@ -405,7 +414,11 @@ class World:
         p, c = float(pressure), float(compliance)
         require(math.isfinite(p) and p > 0, "pressure", "be finite and > 0", p)
         require(math.isfinite(c) and c >= 0, "compliance", "be finite and >= 0", c)
-        return int(self._core.add_volume_constraint(f, p, c))
+        rest = None
+        if rest_volume is not None:
+            rest = float(rest_volume)
+            require(math.isfinite(rest) and rest != 0, "rest_volume", "be finite and non-zero", rest)
+        return int(self._core.add_volume_constraint(f, p, c, rest))
 
     @property
     def volume_constraints(self) -> dict:
@@ -417,6 +430,11 @@ class World:
     def enclosed_volumes(self) -> np.ndarray:
         """(V,) area (2D) or volume (3D) enclosed by each volume constraint now."""
         return self._core.enclosed_volumes()
+
+    @property
+    def excluded_pairs(self) -> np.ndarray:
+        """(K, 2) particle ids that never collide with each other (a copy)."""
+        return self._core.excluded_pairs()
 
     def add_pins(self, ids, targets=None, compliance=0.0) -> np.ndarray:
         """Holds particles at world points (default: where they are now); returns pin ids.
@@ -453,6 +471,13 @@ class World:
         ids, a, b, rest, compliance, strain, damping, rope = self._core.distance_constraints()
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
                 "compliance": compliance, "break_strain": strain, "damping": damping, "rope": rope}
+
+    @property
+    def constraint_counts(self) -> dict:
+        """How many constraints of each type the world holds."""
+        c = self._core
+        return {"distance": len(c.distance_constraint_rows()), "angle": len(c.angle_constraints()[0]),
+                "shape": len(c.shape_groups()[0]), "volume": len(c.volume_constraints()[0]), "pin": len(c.pins()[0])}
 
     def constraint_strains(self) -> np.ndarray:
         """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""
@@ -587,7 +612,7 @@ class World:
         return self.ids[rows] if len(rows) else rows
 
     def __repr__(self) -> str:
-        return (f"World(dim={self._dim}, particles={len(self)}, constraints={len(self._core.distance_constraint_rows())}, "
+        return (f"World(dim={self._dim}, particles={len(self)}, constraints={sum(self.constraint_counts.values())}, "
                 f"colliders={len(self.colliders)})")
 
 

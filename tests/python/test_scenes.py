@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
+from verletpp import builders
 from verletpp import scenes
 
 
@@ -42,7 +43,7 @@ def test_packaged_scene_is_the_shared_reference():
         assert [c["center"] for c in scene.colliders] == [b["center"] for b in seed["boxes"]]
 
 
-@pytest.mark.parametrize("name", ["reference", "reference3d"])
+@pytest.mark.parametrize("name", ["reference", "reference3d", "bridge", "cloth", "blobs", "tanks"])
 def test_round_trip_gives_the_same_world(tmp_path, name):
     world = vp.load_scene(name)
     world.step(1 / 60, 30)  # moving, with velocities
@@ -54,9 +55,60 @@ def test_round_trip_gives_the_same_world(tmp_path, name):
     np.testing.assert_array_equal(again.distance_constraints["rest_length"], world.distance_constraints["rest_length"])
     assert again.colliders == world.colliders
     assert {g: list(v) for g, v in again.groups.items()} == {g: list(v) for g, v in world.groups.items()}
+    assert again.constraint_counts == world.constraint_counts
+    np.testing.assert_array_equal(again.excluded_pairs, world.excluded_pairs)
     # and a second round trip is a fixed point of the file itself
     path2 = vp.save_scene(again, tmp_path / "saved2.json")
     assert json.loads(path2.read_text()) == json.loads(path.read_text())
+    # The structures (rest shapes, fitted rotations, rest volumes, pins) came back exactly:
+    # both worlds go on in step.
+    world.step(1 / 60, 30)
+    again.step(1 / 60, 30)
+    assert again.state_hash() == world.state_hash()
+
+
+def test_every_structure_type_round_trips(tmp_path):
+    world = vp.World(dim=3)
+    ids = world.add_particles(np.random.default_rng(2).uniform(-1, 1, (12, 3)) + [0, 2, 0], radius=0.05)
+    world.add_angle_constraints([ids[:3]], compliance=1e-3)
+    world.add_angle_constraints([ids[3:6]], min_angle=0.5, max_angle=2.5)
+    world.add_shape_group(ids[6:10], stiffness=0.8)
+    builders.soft_blob(world, (3, 2, 0), 0.5, 12, pressure=1.1)
+    world.add_pins(ids[10:11], [[0, 3, 0]], compliance=1e-4)
+    world.exclude_collisions([[ids[0], ids[11]]])
+    world.step(1 / 60, 20)
+    again = vp.load_scene(vp.save_scene(world, tmp_path / "all.json"))
+    for key in ("angle_constraints", "pins", "volume_constraints"):
+        for field, value in getattr(world, key).items():
+            if field != "ids":
+                np.testing.assert_array_equal(np.concatenate(value) if isinstance(value, list) else value,
+                                              np.concatenate(getattr(again, key)[field])
+                                              if isinstance(value, list) else getattr(again, key)[field])
+    for field in ("stiffness", "centers", "rotations"):
+        np.testing.assert_array_equal(again.shape_groups[field], world.shape_groups[field])
+    np.testing.assert_array_equal(again.excluded_pairs, world.excluded_pairs)
+    world.step(1 / 60, 20)
+    again.step(1 / 60, 20)
+    assert again.state_hash() == world.state_hash()
+
+
+def test_a_hand_written_structure_scene(tmp_path):
+    doc = {"format": "verletpp-scene", "version": 1, "dim": 2,
+           "particles": [{"position": [x, 1.0], "radius": 0.1} for x in (0.0, 0.2, 0.4, 0.9)],
+           "angle_constraints": [{"particles": [0, 1, 2], "angle": 3.0}],
+           "shape_groups": [{"particles": [1, 2, 3]}],
+           "volume_constraints": [{"faces": [[0, 1], [1, 3], [3, 0]], "pressure": 1.0}],
+           "pins": [{"particle": 0}]}
+    doc["particles"][3]["position"] = [0.5, 1.5]
+    path = tmp_path / "hand.json"
+    path.write_text(json.dumps(doc))
+    world = vp.load_scene(path)
+    assert world.constraint_counts == {"distance": 0, "angle": 1, "shape": 1, "volume": 1, "pin": 1}
+    assert world.angle_constraints["min_angle"][0] == pytest.approx(3.0)
+    np.testing.assert_array_equal(world.pins["targets"], [[0.0, 1.0]])    # pinned where it is
+    assert len(world.excluded_pairs) > 0                                   # the group's touching members
+    world.step(1 / 60, 10)
+    assert np.all(np.isfinite(world.positions))
 
 
 def test_every_collider_type_round_trips(tmp_path):
@@ -113,6 +165,22 @@ BAD_FIELDS = [
     ("colliders[1].type", lambda d: d["colliders"][1].update(type="cone")),
     ("colliders[1].half_extents", lambda d: d["colliders"][1].update(half_extents=[1, 0])),
     ("colliders[1].center", lambda d: d["colliders"][1].pop("center")),
+    ("angle_constraints[0].particles", lambda d: d.update(angle_constraints=[{"particles": [0, 1]}])),
+    ("angle_constraints[0].particles", lambda d: d.update(angle_constraints=[{"particles": [0, 1, 1]}])),
+    ("angle_constraints[0]", lambda d: d.update(angle_constraints=[{"particles": [0, 1, 2], "min_angle": 1.0}])),
+    ("angle_constraints[0].max_angle", lambda d: d.update(
+        angle_constraints=[{"particles": [0, 1, 2], "min_angle": 1.0, "max_angle": 0.0}])),
+    ("shape_groups[0].particles", lambda d: d.update(shape_groups=[{"particles": [0, 99999]}])),
+    ("shape_groups[0].stiffness", lambda d: d.update(shape_groups=[{"particles": [0, 1], "stiffness": 2}])),
+    ("shape_groups[0].rest_offsets", lambda d: d.update(shape_groups=[{"particles": [0, 1], "rest_offsets": [[0, 0]]}])),
+    ("volume_constraints[0].faces", lambda d: d.update(volume_constraints=[{"faces": [[0, 1], [1, 2]]}])),
+    ("volume_constraints[0].faces[1]", lambda d: d.update(volume_constraints=[{"faces": [[0, 1], [1], [2, 0]]}])),
+    ("volume_constraints[0].pressure", lambda d: d.update(
+        volume_constraints=[{"faces": [[0, 1], [1, 2], [2, 0]], "pressure": 0}])),
+    ("pins[0].target", lambda d: d.update(pins=[{"particle": 0, "target": [1.0]}])),
+    ("pins[0].particle", lambda d: d.update(pins=[{"particle": -1}])),
+    ("collision_exclusions[0]", lambda d: d.update(collision_exclusions=[[0, 0]])),
+    ("collision_exclusions", lambda d: d.update(collision_exclusions={})),
 ]
 
 

@@ -70,16 +70,19 @@ template <int D> class World {
                                      const std::int64_t* c, const float* min_angles, const float* max_angles,
                                      const float* compliances);
 
-  /// Shape-matched groups: group g is the next sizes[g] ids of `ids`, with its current
-  /// positions as rest shape and stiffnesses[g] in [0, 1] (1 = rigid). Returns the first id.
+  /// Shape-matched groups: group g is the next sizes[g] ids of `ids`, with stiffnesses[g] in
+  /// [0, 1] (1 = rigid). rest_offsets (D per member, about the centre of mass) and rotations
+  /// (ShapeGroups::rotation_width per group) restore saved groups; null = the current
+  /// positions are the rest shape. Returns the first id.
   std::int64_t add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
-                                const float* stiffnesses);
+                                const float* stiffnesses, const float* rest_offsets = nullptr,
+                                const float* rotations = nullptr);
 
   /// An area (2D: faces are edges, 2 ids each, counter-clockwise) or volume (3D: triangles,
-  /// 3 ids each, outward) constraint over a closed boundary, with its current measure as
-  /// rest. Returns its id.
+  /// 3 ids each, outward) constraint over a closed boundary. rest_volume null = the current
+  /// measure. Returns its id.
   std::int64_t add_volume_constraint(std::size_t face_count, const std::int64_t* faces, float pressure,
-                                     float compliance);
+                                     float compliance, const float* rest_volume = nullptr);
   /// Current area / volume enclosed by each volume constraint, in row order.
   std::vector<float> enclosed_volumes() const;
 
