@@ -223,13 +223,16 @@ def rigid_body(world: World, sphere_centers, radii, *, mass: float | None = None
     return {"particles": ids, "shape": shape}
 
 
-def box_of_spheres(world: World, center, size, radius: float, **options) -> dict:
-    """A rigid box (2D rectangle, 3D cuboid) packed with spheres of `radius` on a square grid."""
+def box_of_spheres(world: World, center, size, radius: float, *, angle: float = 0.0, **options) -> dict:
+    """A rigid box (2D rectangle, 3D cuboid) packed with spheres of `radius` on a square grid,
+    turned by `angle` (radians, counter-clockwise about z). Options go to :func:`rigid_body`."""
     center = np.asarray(center, np.float64)
     counts = [max(1, int(round(float(s) / (2 * radius)))) for s in size]
     axes = [(np.arange(c) - (c - 1) / 2) * 2 * radius for c in counts]
-    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, world.dim) + center
-    return rigid_body(world, points, radius, **options)
+    local = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, world.dim)
+    turn = np.eye(world.dim)
+    turn[:2, :2] = [[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]
+    return rigid_body(world, local @ turn.T + center, radius, **options)
 
 
 def tank(world: World, position, *, scale: float = 1.0, mass: float | None = None, material=None,

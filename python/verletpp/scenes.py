@@ -712,9 +712,10 @@ def tanks_scene() -> Scene:
         for k in range(3):                                                            # a stack of crates
             builders.box_of_spheres(world, (-1 + 0.1 * k, 0.55 + 1.1 * k), (1.0, 1.0), 0.1,
                                     material=m["default"], group=f"crate{k}")
-        builders.box_of_spheres(world, (-1.5, 6), (1.0, 1.0), 0.1, material=m["default"], group="tipping")
+        builders.box_of_spheres(world, (-3.2, 3), (1.0, 1.0), 0.1, angle=0.9, material=m["default"], group="tipping")
 
-    return _structure_scene("tanks", "Rigid bodies made of spheres: tanks on flat ground and a ramp, a stack of crates.",
+    return _structure_scene("tanks", "Rigid bodies made of spheres: tanks on flat ground and a ramp, a stack of crates, "
+                            "a crate landing on its corner.",
                             2, build)
 
 

@@ -84,3 +84,17 @@ def test_demo_records_and_compares(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "reference.rrd").stat().st_size > 10_000
     assert "faster per frame" in out.stdout and "rerun" in out.stdout
+
+
+@pytest.mark.parametrize("scene", ["bridge", "tanks"])
+def test_run_a_structure_scene_with_a_recording(tmp_path, scene):
+    path = tmp_path / f"{scene}.rrd"
+    out = _run("run", scene, "--frames", "90", "--record", str(path))
+    assert out.returncode == 0, out.stderr
+    from verletpp.recording import read_recording
+
+    data = read_recording(path)
+    assert data["frames"] == 91                            # the initial state and 90 frames
+    if scene == "bridge":                                  # the heavy ball breaks it: marked in the recording
+        assert sum(data["scalars"]["stats/broken_constraints"].values()) > 0
+        assert any(len(p) for p in data["points"]["world/broken"].values())

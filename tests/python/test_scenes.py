@@ -250,3 +250,39 @@ def test_reference_run_is_stable_and_settles():
     speed = np.linalg.norm(world.velocities[free], axis=1)
     assert np.median(speed) < 0.05 and np.mean(speed < 0.2) > 0.85        # the free spheres have settled
     assert energy[-1] < 0.05 * max(energy)
+
+
+def test_the_bridge_scene_holds_the_light_ball_and_breaks_under_the_heavy_one():
+    world = vp.load_scene("bridge")
+    light, heavy = world.rows(world.groups["load"])
+    broken_at = []
+    for frame in range(150):
+        world.step(1 / 60)
+        broken_at += [frame] * len(world.broken_constraints[0])
+        if frame == 45:                                    # the 5 kg ball has landed and rests on the deck
+            assert not broken_at and world.positions[light, 1] > 4.0
+    assert broken_at and broken_at[0] > 45                 # the 400 kg ball lands at about frame 55
+    assert world.positions[heavy, 1] < 1.0                 # and falls through to the valley floor
+
+
+def test_the_tanks_and_crates_come_to_rest_stacked():
+    world = vp.load_scene("tanks")
+    world.step(1 / 60, 360)
+    assert np.abs(world.velocities).max() < 0.02
+    centers = {name: world.positions[world.rows(ids)].mean(axis=0) for name, ids in world.groups.items()}
+    assert centers["crate2"][1] > centers["crate1"][1] + 0.9 > centers["crate0"][1] + 1.8
+    assert np.all(np.abs(world.shape_groups["rotations"][:5]) < 0.3)   # tanks and stacked crates stay upright
+
+
+def test_the_blobs_and_cloth_scenes_keep_their_shape():
+    blobs = vp.load_scene("blobs")
+    target = blobs.volume_constraints["rest_volume"] * blobs.volume_constraints["pressure"]
+    blobs.step(1 / 60, 300)
+    assert np.all(np.abs(blobs.enclosed_volumes() / target - 1) < 0.05)
+    assert np.all(np.abs(blobs.positions[:, 0]) < 4.0) and blobs.positions[:, 1].min() > 0
+    cloth = vp.load_scene("cloth")
+    cloth.step(1 / 60, 240)
+    grid = cloth.groups["cloth"]
+    structural = np.isin(cloth.distance_constraints["pairs"], grid).all(axis=1)
+    assert np.all(np.isfinite(cloth.positions))
+    assert np.abs(cloth.constraint_strains()[structural][:1512]).max() < 0.05
