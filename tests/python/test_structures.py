@@ -397,3 +397,27 @@ def test_the_engine_records_events_every_frame_when_asked():
         assert {tuple(p) for p in ev["ended"]} == touching - pairs
         touching = pairs
     assert touching
+
+
+def test_the_most_loaded_link_breaks_first_at_the_closed_form_load():
+    # A vertical chain: anchor, four 1 kg links, a 10 kg ball; compliant links of length
+    # L = 0.2 stretch by compliance * tension, and the top link carries 14 kg. Gravity
+    # ramps up slowly (quasi-static), so the top link must break when
+    # compliance * 14 kg * g / L reaches break_strain, and no other link may break first.
+    L, compliance, limit = 0.2, 4e-5, 0.03
+    world = vp.World(dim=2, gravity=(0, 0), substeps=16, iterations=8)
+    ids = world.add_particles([[0, -L * k] for k in range(6)], radius=0.02, mass=[1, 1, 1, 1, 1, 10],
+                              kinematic=[True] + [False] * 5)
+    links = world.add_distance_constraints(np.column_stack([ids[:-1], ids[1:]]), compliance=compliance,
+                                           break_strain=limit, damping=30.0)
+    g_break = limit * L / (compliance * 14)            # 10.7 m/s^2
+    for frame in range(1, 600):
+        g = 12.0 * frame / 600
+        world.set_settings(gravity=(0, -g))
+        world.step(1 / 60)
+        broken, strains = world.broken_constraints
+        if len(broken):
+            break
+    assert broken.tolist() == [links[0]]
+    assert strains[0] == pytest.approx(limit, rel=0.05)
+    assert g == pytest.approx(g_break, rel=0.03)
