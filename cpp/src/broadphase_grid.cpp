@@ -12,24 +12,20 @@ namespace {
 // diameter must never land two cells apart.
 constexpr double kCellMargin = 1.0 + 1e-4;
 
+// One pass over all axes; min and max are exact, so the reduction order cannot change the result.
 template <int D> void bounding_box(const float* x, std::int64_t n, int threads, Vec<D>& lo, Vec<D>& hi) {
-  lo.setConstant(std::numeric_limits<float>::infinity());
-  hi.setConstant(-std::numeric_limits<float>::infinity());
-  for (int k = 0; k < D; ++k) {
-    float a = lo[k], b = hi[k];
-    // min and max are exact, so the reduction order cannot change the result.
-    if (threads_for(n, threads) == 1) {
-      for (std::int64_t i = 0; i < n; ++i) a = std::min(a, x[i * D + k]), b = std::max(b, x[i * D + k]);
-    } else {
-#pragma omp parallel for schedule(static) reduction(min : a) reduction(max : b) num_threads(threads)
-      for (std::int64_t i = 0; i < n; ++i) {
-        a = std::min(a, x[i * D + k]);
-        b = std::max(b, x[i * D + k]);
-      }
-    }
-    lo[k] = a;
-    hi[k] = b;
+  float a[D], b[D];
+  for (int k = 0; k < D; ++k) a[k] = std::numeric_limits<float>::infinity(), b[k] = -a[k];
+  const int nt = threads_for(static_cast<std::size_t>(n), threads, kParallelMinTrivialItems);
+  if (nt == 1) {
+    for (std::int64_t i = 0; i < n; ++i)
+      for (int k = 0; k < D; ++k) a[k] = std::min(a[k], x[i * D + k]), b[k] = std::max(b[k], x[i * D + k]);
+  } else {
+#pragma omp parallel for schedule(static) reduction(min : a[:D]) reduction(max : b[:D]) num_threads(nt)
+    for (std::int64_t i = 0; i < n; ++i)
+      for (int k = 0; k < D; ++k) a[k] = std::min(a[k], x[i * D + k]), b[k] = std::max(b[k], x[i * D + k]);
   }
+  for (int k = 0; k < D; ++k) lo[k] = a[k], hi[k] = b[k];
 }
 
 }  // namespace
@@ -62,7 +58,7 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   const std::int64_t cells = grid.cell_count;
   const double inverse = 1.0 / cell;
 
-  const int nt = threads_for(count, threads);
+  const int nt = threads_for(count, threads, kParallelMinTrivialItems);
   grid.cell_of.resize(count);
   grid.sorted.resize(count);
   grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);

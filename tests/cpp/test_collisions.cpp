@@ -1,6 +1,8 @@
 // Stage 2: pair separation closed forms, grid against brute force, thread invariance.
 #include <algorithm>
 
+#include <cmath>
+
 #include "check.h"
 #include "world_helpers.h"
 
@@ -73,11 +75,11 @@ TEST(grid_finds_the_same_contacts_as_brute_force_3d) {
   for (unsigned seed : {4u, 5u}) check_grid_matches_brute_force<3>(seed);
 }
 
-template <int D> std::uint64_t pile_hash(int threads, int frames) {
+template <int D> std::uint64_t pile_hash(int threads, int frames, int n = 6000) {
   WorldSettings s;
   s.threads = threads;
   World<D> world(s);
-  test::add_random<D>(world, 6000, D == 2 ? 20.0f : 6.0f, 0.2f, 7);
+  test::add_random<D>(world, n, (D == 2 ? 20.0f : 6.0f) * std::pow(n / 6000.0f, 1.0f / D), 0.2f, 7);
   Collider<D> floor;
   floor.type = ShapeType::HalfPlane;
   floor.center = Vec<D>::Zero();
@@ -89,3 +91,8 @@ template <int D> std::uint64_t pile_hash(int threads, int frames) {
 
 TEST(one_and_two_threads_give_the_same_bits_2d) { CHECK(pile_hash<2>(1, 60) == pile_hash<2>(2, 60)); }
 TEST(one_and_three_threads_give_the_same_bits_3d) { CHECK(pile_hash<3>(1, 30) == pile_hash<3>(3, 30)); }
+// Large enough (> kParallelMinTrivialItems) that every loop (integration, bounds, counting
+// sort, gather/scatter, colliders) runs in parallel too.
+TEST(one_and_two_threads_give_the_same_bits_with_every_loop_parallel) {
+  CHECK(pile_hash<2>(1, 2, 270000) == pile_hash<2>(2, 2, 270000));
+}
