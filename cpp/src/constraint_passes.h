@@ -1,12 +1,26 @@
 #pragma once
 // One solver pass of each constraint type; stage 3 (solve_constraints.cpp) runs them in turn.
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "verletpp/math.h"
 #include "verletpp/constraints.h"
 #include "verletpp/particles.h"
 
 namespace verletpp {
+
+constexpr float kPi = 3.14159265358979323846f;
+
+/// The angle AngleConstraints keeps, between arms u = a - b and v = c - b: 2D signed
+/// (counter-clockwise from u to v) in (-pi, pi], straight being +pi; 3D unsigned in [0, pi].
+template <int D> inline float angle_between(const Vec<D>& u, const Vec<D>& v) {
+  if constexpr (D == 2) {
+    const float angle = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+    return angle <= -kPi ? kPi : angle;
+  } else {
+    return std::atan2(u.cross(v).norm(), u.dot(v));
+  }
+}
 
 /// Moves particle `row` by `step`: position and displacement together, so x_prev stays
 /// where it was (exactly what Verlet does when a constraint moves a particle).
@@ -28,7 +42,11 @@ template <int D> void solve_volumes_pass(Particles<D>& p, VolumeConstraints& c, 
 /// Enclosed area (2D) or volume (3D) of volume constraint k at the current positions.
 template <int D> float enclosed_volume(const Particles<D>& p, const VolumeConstraints& c, std::size_t k);
 
-/// Best-fit rigid motion of shape group g: refreshes its center and rotation.
-template <int D> void fit_shape_group(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g);
+/// Shifts group g's rest offsets so that their mass-weighted mean (dynamic members) is zero.
+template <int D> void recentre_rest_offsets(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g);
+
+/// Best-fit rigid motion of shape group g: refreshes its center and rotation, and returns
+/// the centre of mass relative to the group's first member.
+template <int D> Vec<D> fit_shape_group(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g);
 
 }  // namespace verletpp

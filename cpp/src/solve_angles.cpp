@@ -7,7 +7,7 @@
 namespace verletpp {
 namespace {
 
-constexpr float kTwoPi = 6.28318530717958647692f;
+constexpr float kTwoPi = 2.0f * kPi;
 
 /// The angle at b and its gradients with respect to a and c (the one for b is -(ga + gc),
 /// since the angle does not change when all three move together).
@@ -22,14 +22,15 @@ template <int D> struct AngleAt {
 // 3D: theta = atan2(|u x v|, u . v). Moving a along e_u, the unit vector perpendicular to
 // u in the plane and pointing at v, closes the angle: d theta / d a = -e_u / |u|, with
 // e_u = (v^ - cos theta u^) / sin theta, and the same for c. At sin theta = 0 (straight or
-// folded) the plane and with it the direction are undefined: such a row waits for the
-// next pass, when any motion has chosen a plane.
+// folded) the plane is undefined: a fixed direction p perpendicular to the arms (+y made
+// perpendicular, or +x when the arms are vertical) chooses it, so that a straight row told
+// to bend bends towards p (e_u = e_v = p) and a folded one opens (e_u = p, e_v = -p).
 template <int D> AngleAt<D> angle_at(const Vec<D>& u, const Vec<D>& v) {
   AngleAt<D> r;
   if constexpr (D == 2) {
     const float uu = u.squaredNorm(), vv = v.squaredNorm();
     if (uu <= 0.0f || vv <= 0.0f) return r;
-    r.angle = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+    r.angle = angle_between<2>(u, v);
     r.ga = Vec<D>(u.y(), -u.x()) / uu;
     r.gc = Vec<D>(-v.y(), v.x()) / vv;
   } else {
@@ -37,10 +38,17 @@ template <int D> AngleAt<D> angle_at(const Vec<D>& u, const Vec<D>& v) {
     if (lu <= 0.0f || lv <= 0.0f) return r;
     const Vec<D> nu = u / lu, nv = v / lv;
     const float cosine = nu.dot(nv), sine = nu.cross(nv).norm();
-    if (sine < 1e-6f) return r;
     r.angle = std::atan2(sine, cosine);
-    r.ga = -(nv - cosine * nu) / (lu * sine);
-    r.gc = -(nu - cosine * nv) / (lv * sine);
+    if (sine >= 1e-6f) {
+      r.ga = -(nv - cosine * nu) / (lu * sine);
+      r.gc = -(nu - cosine * nv) / (lv * sine);
+    } else {
+      Vec<D> p = fallback_normal<D>() - nu.y() * nu;
+      if (p.squaredNorm() < 0.01f) p = Vec<D>::UnitX() - nu.x() * nu;
+      p.normalize();
+      r.ga = -p / lu;
+      r.gc = (cosine < 0.0f ? -p : p) / lv;
+    }
   }
   r.valid = true;
   return r;

@@ -53,7 +53,7 @@ template <int D> Mat<D> rotation_of(const ShapeGroups<D>& groups, std::size_t g)
 // Kinematic members (inverse mass 0) are not moved and do not weigh in the fit: the group
 // is the rigid motion of its dynamic members. Positions enter relative to the first
 // member, so far from the origin the sums keep their precision.
-template <int D> void fit_shape_group(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g) {
+template <int D> Vec<D> fit_shape_group(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g) {
   const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
   const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
   float total = 0.0f;
@@ -65,7 +65,7 @@ template <int D> void fit_shape_group(const Particles<D>& p, ShapeGroups<D>& gro
     total += 1.0f / w;
     moment += (row<D>(p.position.data(), i) - origin) / w;
   }
-  if (total <= 0.0f) return;
+  if (total <= 0.0f) return Vec<D>::Zero();
   const Vec<D> offset = moment / total;  // centre of mass minus origin
   Mat<D> a = Mat<D>::Zero();
   for (std::int32_t m = begin; m < end; ++m) {
@@ -82,28 +82,60 @@ template <int D> void fit_shape_group(const Particles<D>& p, ShapeGroups<D>& gro
     const Eigen::Quaternionf q = best_rotation(a, Eigen::Quaternionf(r[3], r[0], r[1], r[2]));
     r[0] = q.x(), r[1] = q.y(), r[2] = q.z(), r[3] = q.w();
   }
+  return offset;
+}
+
+template <int D> void recentre_rest_offsets(const Particles<D>& p, ShapeGroups<D>& groups, std::size_t g) {
+  float total = 0.0f;
+  Vec<D> mean = Vec<D>::Zero();
+  for (std::int32_t m = groups.member_begin[g]; m < groups.member_begin[g + 1]; ++m) {
+    const float w = p.inverse_mass[groups.members[m]];
+    if (w > 0.0f) total += 1.0f / w, mean += row<D>(groups.rest_offset.data(), m) / w;
+  }
+  if (total <= 0.0f) return;
+  mean /= total;
+  for (std::int32_t m = groups.member_begin[g]; m < groups.member_begin[g + 1]; ++m)
+    row<D>(groups.rest_offset.data(), m) -= mean;
 }
 
 // A stiffness s per substep spread over n passes: each pass closes 1 - (1 - s)^(1/n) of the
 // remaining gap, so the iteration count does not change how stiff a group is.
 template <int D> void solve_shape_groups_pass(Particles<D>& p, ShapeGroups<D>& groups, int iterations) {
   for (std::size_t g = 0; g < groups.size(); ++g) {
-    fit_shape_group<D>(p, groups, g);
+    const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
+    const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
+    const Vec<D> offset = fit_shape_group<D>(p, groups, g);
     const float s = groups.stiffness[g];
     const float fraction = s >= 1.0f ? 1.0f : 1.0f - std::pow(1.0f - s, 1.0f / static_cast<float>(iterations));
     const Mat<D> rotation = rotation_of<D>(groups, g);
-    const Vec<D> center = row<D>(groups.center.data(), g);
-    for (std::int32_t m = groups.member_begin[g]; m < groups.member_begin[g + 1]; ++m) {
+    // Goal minus position, relative to the first member (exact differences of nearby floats,
+    // so a body far from the origin keeps its precision).
+    auto to_goal = [&](std::int32_t m) {
+      const Vec<D> relative = row<D>(p.position.data(), groups.members[m]) - origin;
+      return Vec<D>(offset + rotation * row<D>(groups.rest_offset.data(), m) - relative);
+    };
+    // In exact arithmetic the corrections have zero mass-weighted mean (momentum is kept).
+    // In float they do not quite (offsets are centred only to rounding), and the same
+    // residual every pass would accelerate a resting body; so the mean is removed.
+    float total = 0.0f;
+    Vec<D> mean = Vec<D>::Zero();
+    for (std::int32_t m = begin; m < end; ++m) {
+      const float w = p.inverse_mass[groups.members[m]];
+      if (w > 0.0f) total += 1.0f / w, mean += to_goal(m) / w;
+    }
+    if (total <= 0.0f) continue;
+    mean /= total;
+    for (std::int32_t m = begin; m < end; ++m) {
       const std::size_t i = groups.members[m];
-      if (p.inverse_mass[i] <= 0.0f) continue;
-      const Vec<D> to_goal = (center - row<D>(p.position.data(), i)) + rotation * row<D>(groups.rest_offset.data(), m);
-      move_particle<D>(p, i, fraction * to_goal);
+      if (p.inverse_mass[i] > 0.0f) move_particle<D>(p, i, fraction * (to_goal(m) - mean));
     }
   }
 }
 
-template void fit_shape_group<2>(const Particles<2>&, ShapeGroups<2>&, std::size_t);
-template void fit_shape_group<3>(const Particles<3>&, ShapeGroups<3>&, std::size_t);
+template void recentre_rest_offsets<2>(const Particles<2>&, ShapeGroups<2>&, std::size_t);
+template void recentre_rest_offsets<3>(const Particles<3>&, ShapeGroups<3>&, std::size_t);
+template Vec<2> fit_shape_group<2>(const Particles<2>&, ShapeGroups<2>&, std::size_t);
+template Vec<3> fit_shape_group<3>(const Particles<3>&, ShapeGroups<3>&, std::size_t);
 template void solve_shape_groups_pass<2>(Particles<2>&, ShapeGroups<2>&, int);
 template void solve_shape_groups_pass<3>(Particles<3>&, ShapeGroups<3>&, int);
 

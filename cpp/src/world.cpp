@@ -45,8 +45,8 @@ template <int D> void World<D>::step(float dt, int frames) {
     stats_.broken_constraints = static_cast<std::int64_t>(broken_.size());
     stats_.substeps = settings_.substeps;
     stats_.threads = thread_count();
-    stats_.time.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
     if (settings_.contact_events) update_contact_events();
+    stats_.time.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
   }
 }
 

@@ -13,18 +13,16 @@
 namespace verletpp {
 namespace {
 
-constexpr float kPi = 3.14159265358979323846f;
-
-// The current angle at b, as AngleConstraints measures it (2D signed, 3D unsigned).
+// The current angle at b.
 template <int D> float current_angle(const Particles<D>& p, std::size_t a, std::size_t b, std::size_t c) {
-  const Vec<D> u = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
-  const Vec<D> v = row<D>(p.position.data(), c) - row<D>(p.position.data(), b);
-  if constexpr (D == 2) {
-    const float angle = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
-    return angle <= -kPi ? kPi : angle;  // (-pi, pi]: straight is +pi whichever side of zero
-  } else {
-    return std::atan2(u.cross(v).norm(), u.dot(v));
-  }
+  return angle_between<D>(Vec<D>(row<D>(p.position.data(), a) - row<D>(p.position.data(), b)),
+                          Vec<D>(row<D>(p.position.data(), c) - row<D>(p.position.data(), b)));
+}
+
+// True when every arm a - b, c - b has a length (an angle to hold needs two directions).
+template <int D> bool has_arms(const Particles<D>& p, std::size_t a, std::size_t b, std::size_t c) {
+  const Vec<D> xb = row<D>(p.position.data(), b);
+  return (row<D>(p.position.data(), a) - xb).squaredNorm() > 0.0f && (row<D>(p.position.data(), c) - xb).squaredNorm() > 0.0f;
 }
 
 // Keeps the ranges (groups) with keep[g]: `begin` has one entry per range plus one, and
@@ -59,6 +57,27 @@ bool remap_rows(std::int32_t* rows, std::size_t count, const std::vector<std::in
   return all;
 }
 
+// A closed oriented boundary: in 2D every member ends as many edges as it starts; in 3D
+// every directed edge i->j of a triangle meets its reverse j->i exactly once. Only then do
+// the volume gradients sum to zero (the constraint cannot push the body along).
+template <int D> bool is_closed(const std::vector<std::int32_t>& faces, std::size_t face_count, std::size_t members) {
+  if constexpr (D == 2) {
+    std::vector<int> balance(members, 0);
+    for (std::size_t f = 0; f < face_count; ++f) ++balance[faces[2 * f]], --balance[faces[2 * f + 1]];
+    return std::all_of(balance.begin(), balance.end(), [](int b) { return b == 0; });
+  } else {
+    std::vector<std::uint64_t> edges;
+    auto key = [](std::int32_t i, std::int32_t j) { return (std::uint64_t(std::uint32_t(i)) << 32) | std::uint32_t(j); };
+    for (std::size_t f = 0; f < face_count; ++f)
+      for (int e = 0; e < 3; ++e) edges.push_back(key(faces[3 * f + e], faces[3 * f + (e + 1) % 3]));
+    std::sort(edges.begin(), edges.end());
+    if (std::adjacent_find(edges.begin(), edges.end()) != edges.end()) return false;
+    return std::all_of(edges.begin(), edges.end(), [&](std::uint64_t k) {
+      return std::binary_search(edges.begin(), edges.end(), (k << 32) | (k >> 32));
+    });
+  }
+}
+
 }  // namespace
 
 template <int D>
@@ -74,7 +93,11 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
     require(ra[k] != rb[k] && rb[k] != rc[k] && ra[k] != rc[k],
             "angle constraint " + std::to_string(k) + " must join three different particles");
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
-    if (!min_angles) continue;
+    if (!min_angles) {
+      require(has_arms<D>(particles_, ra[k], rb[k], rc[k]),
+              "angle constraint " + std::to_string(k) + " has a zero-length arm: no current angle to hold");
+      continue;
+    }
     require_finite(min_angles[k], element("min_angle", k));
     require_finite(max_angles[k], element("max_angle", k));
     const float span = max_angles[k] - min_angles[k];
@@ -115,11 +138,13 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
   }
   std::vector<std::int32_t> rows(total);
   for (std::size_t k = 0; k < total; ++k) rows[k] = static_cast<std::int32_t>(particle_row(ids[k], element("ids", k).c_str()));
-  if (rest_offsets)
-    for (std::size_t k = 0; k < total * D; ++k) require_finite(rest_offsets[k], element("rest_offsets", k / D));
   constexpr int width = ShapeGroups<D>::rotation_width;
-  if (rotations)
-    for (std::size_t k = 0; k < group_count * width; ++k) require_finite(rotations[k], element("rotations", k / width));
+  require(!rotations || rest_offsets, "rotations restore saved groups and need their rest_offsets");
+  for (std::size_t g = 0; rotations && g < group_count; ++g) {
+    const Eigen::Map<const Eigen::Matrix<float, width, 1>> r(rotations + g * width);
+    require(r.allFinite() && (D == 2 || std::abs(r.norm() - 1.0f) < 1e-3f),
+            element("rotations", g) + (D == 2 ? " must be a finite angle" : " must be a unit quaternion (x, y, z, w)"));
+  }
   for (std::size_t g = 0, at = 0; g < group_count; at += static_cast<std::size_t>(sizes[g]), ++g) {
     std::vector<std::int32_t> sorted(rows.begin() + at, rows.begin() + at + sizes[g]);
     std::sort(sorted.begin(), sorted.end());
@@ -128,6 +153,20 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     bool dynamic = false;
     for (std::int32_t r : sorted) dynamic = dynamic || particles_.inverse_mass[r] > 0.0f;
     require(dynamic, "shape group " + std::to_string(g) + " has no dynamic particle");
+    if (!rest_offsets) continue;
+    // Offsets off their centre of mass would pull the body along forever.
+    float total = 0.0f, extent = 0.0f;
+    Vec<D> mean = Vec<D>::Zero();
+    for (std::size_t m = at; m < at + static_cast<std::size_t>(sizes[g]); ++m) {
+      const Vec<D> q = row<D>(rest_offsets, m);
+      require(q.allFinite(), element("rest_offsets", m) + " must be finite");
+      extent = std::max(extent, q.norm());
+      const float w = particles_.inverse_mass[rows[m]];
+      if (w > 0.0f) total += 1.0f / w, mean += q / w;
+    }
+    require((mean / total).norm() <= 1e-4f * extent + 1e-7f,
+            "rest_offsets of shape group " + std::to_string(g) + " must be centred on its centre of mass (mass-weighted mean " +
+                number((mean / total).norm()) + " from it)");
   }
   ShapeGroups<D>& s = constraints_.shapes;
   for (std::size_t g = 0, at = 0; g < group_count; at += static_cast<std::size_t>(sizes[g]), ++g) {
@@ -175,6 +214,10 @@ std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::
     for (int i = 0; i < D; ++i)
       for (int j = i + 1; j < D; ++j)
         require(local[f * D + i] != local[f * D + j], element("faces", f) + " repeats a particle");
+  require(is_closed<D>(local, face_count, members.size()),
+          std::string("faces must form a closed, consistently oriented boundary (") +
+              (D == 2 ? "every particle starts one edge and ends one" : "every edge i->j has exactly one j->i") +
+              "): an open one would push the body along");
   // Measure the rest volume on a one-row store first, so a degenerate input changes nothing.
   VolumeConstraints one;
   one.members = members;
@@ -219,33 +262,51 @@ template <int D> void World<D>::remap_constraints(const std::vector<std::int64_t
   for (auto* v : {&angles.min_angle, &angles.max_angle, &angles.compliance, &angles.lambda}) compact_rows(*v, angle_remap);
   angles.solve_order.dirty = true;
 
+  // A shape group loses only the removed members (a rigid body is chipped, not destroyed)
+  // and its rest offsets are re-centred on what remains; with no dynamic member left it goes.
   ShapeGroups<D>& shapes = constraints_.shapes;
-  keep.assign(shapes.size(), true);
-  for (std::size_t g = 0; g < shapes.size(); ++g)
-    keep[g] = remap_rows(shapes.members.data() + shapes.member_begin[g], shapes.member_begin[g + 1] - shapes.member_begin[g], remap);
+  std::vector<std::int64_t> member_keep(shapes.members.size()), group_keep(shapes.size());
+  std::vector<bool> lost(shapes.size(), false);
+  keep.assign(shapes.size(), false);
+  for (std::size_t g = 0; g < shapes.size(); ++g) {
+    for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1]; ++m) {
+      const std::int64_t row = remap[shapes.members[m]];
+      shapes.members[m] = static_cast<std::int32_t>(row);
+      member_keep[m] = row;
+      lost[g] = lost[g] || row < 0;
+      keep[g] = keep[g] || (row >= 0 && particles_.inverse_mass[row] > 0.0f);
+    }
+    group_keep[g] = keep[g] ? 0 : -1;
+    for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1] && !keep[g]; ++m) member_keep[m] = -1;
+  }
+  std::vector<std::int32_t> begin{0};
+  for (std::size_t g = 0; g < shapes.size(); ++g) {
+    if (!keep[g]) continue;
+    std::int32_t count = 0;
+    for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1]; ++m) count += member_keep[m] >= 0;
+    begin.push_back(begin.back() + count);
+  }
   shapes.ids.compact(keep);
-  const RangeCompactor groups{shapes.member_begin, keep};
-  groups.items(shapes.members, 1);
-  groups.items(shapes.rest_offset, D);
-  groups.offsets();
-  const std::vector<std::int64_t> group_remap = [&] {
-    std::vector<std::int64_t> r(keep.size());
-    for (std::size_t g = 0; g < keep.size(); ++g) r[g] = keep[g] ? 0 : -1;
-    return r;
-  }();
-  compact_rows(shapes.stiffness, group_remap);
-  compact_rows(shapes.rotation, group_remap, ShapeGroups<D>::rotation_width);
-  compact_rows(shapes.center, group_remap, D);
+  compact_rows(shapes.members, member_keep);
+  compact_rows(shapes.rest_offset, member_keep, D);
+  compact_rows(shapes.stiffness, group_keep);
+  compact_rows(shapes.rotation, group_keep, ShapeGroups<D>::rotation_width);
+  compact_rows(shapes.center, group_keep, D);
+  compact_rows(lost, group_keep);
+  shapes.member_begin = begin;
+  for (std::size_t g = 0; g < shapes.size(); ++g)
+    if (lost[g]) recentre_rest_offsets<D>(particles_, shapes, g);
 
   VolumeConstraints& volumes = constraints_.volumes;
   keep.assign(volumes.size(), true);
   for (std::size_t k = 0; k < volumes.size(); ++k)
     keep[k] = remap_rows(volumes.members.data() + volumes.member_begin[k], volumes.member_begin[k + 1] - volumes.member_begin[k], remap);
   const std::vector<std::int64_t> volume_remap = volumes.ids.compact(keep);
-  RangeCompactor{volumes.member_begin, keep}.items(volumes.members, 1);
-  RangeCompactor{volumes.face_begin, keep}.items(volumes.faces, D);
-  RangeCompactor{volumes.member_begin, keep}.offsets();
-  RangeCompactor{volumes.face_begin, keep}.offsets();
+  const RangeCompactor by_members{volumes.member_begin, keep}, by_faces{volumes.face_begin, keep};
+  by_members.items(volumes.members, 1);
+  by_faces.items(volumes.faces, D);
+  by_members.offsets();
+  by_faces.offsets();
   for (auto* v : {&volumes.rest_volume, &volumes.pressure, &volumes.compliance, &volumes.lambda}) compact_rows(*v, volume_remap);
 
   Pins<D>& pins = constraints_.pins;

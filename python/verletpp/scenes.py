@@ -132,7 +132,34 @@ class Scene:
 
 
 def _add_structures(world: World, scene: Scene, ids: np.ndarray) -> None:
-    """Angle constraints, shape groups, volumes, pins and exclusions, in that order."""
+    """Angle constraints, shape groups, volumes, pins and exclusions, in that order.
+
+    What the reader cannot check alone (a ring that encloses nothing, offsets off their
+    centre of mass) fails here, as a SceneError naming the scene and the entry."""
+    def each(section: str, items: list, add: Callable[[Any], Any]) -> None:
+        for k, item in enumerate(items):
+            try:
+                add(item)
+            except (ValueError, IndexError) as error:
+                raise SceneError(f"{scene.name}: {section}[{k}]: {error}") from None
+
+    try:
+        _add_angles(world, scene, ids)
+    except (ValueError, IndexError) as error:
+        raise SceneError(f"{scene.name}: angle_constraints: {error}") from None
+    each("shape_groups", scene.shape_groups, lambda g: world.add_shape_group(
+        ids[g["particles"]], g.get("stiffness", 1.0), collide_within=g.get("collide_within", False),
+        rest_offsets=g.get("rest_offsets"), rotation=g.get("rotation")))
+    each("volume_constraints", scene.volume_constraints, lambda v: world.add_volume_constraint(
+        ids[np.asarray(v["faces"], np.int64)], v.get("pressure", 1.0), v.get("compliance", 0.0),
+        rest_volume=v.get("rest_volume")))
+    each("pins", scene.pins, lambda p: world.add_pins(
+        ids[[p["particle"]]], None if p.get("target") is None else [p["target"]], p.get("compliance", 0.0)))
+    if len(scene.collision_exclusions):
+        world.exclude_collisions(ids[scene.collision_exclusions])
+
+
+def _add_angles(world: World, scene: Scene, ids: np.ndarray) -> None:
     if scene.angle_constraints:
         a = scene.angle_constraints
         triples = np.array([c["particles"] for c in a], np.int64)
@@ -146,16 +173,6 @@ def _add_structures(world: World, scene: Scene, ids: np.ndarray) -> None:
             a = []
         if a:
             world.add_angle_constraints(ids[triples], compliance=[c.get("compliance", 0.0) for c in a], **limits)
-    for g in scene.shape_groups:
-        world.add_shape_group(ids[g["particles"]], g.get("stiffness", 1.0), collide_within=g.get("collide_within", False),
-                              rest_offsets=g.get("rest_offsets"), rotation=g.get("rotation"))
-    for v in scene.volume_constraints:
-        world.add_volume_constraint(ids[np.asarray(v["faces"], np.int64)], v.get("pressure", 1.0), v.get("compliance", 0.0),
-                                    rest_volume=v.get("rest_volume"))
-    for p in scene.pins:
-        world.add_pins(ids[[p["particle"]]], None if p.get("target") is None else [p["target"]], p.get("compliance", 0.0))
-    if len(scene.collision_exclusions):
-        world.exclude_collisions(ids[scene.collision_exclusions])
 
 
 def _add_collider(world: World, c: dict, material: int) -> int:
@@ -402,6 +419,12 @@ def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
             entry.update(optional_number(c, "max_angle", where))
             if entry["max_angle"] < entry["min_angle"]:
                 r.fail(f"{where}.max_angle", f"must be >= min_angle, got {entry['max_angle']!r}")
+        if "min_angle" in entry:
+            key = "angle" if "angle" in c else "min_angle/max_angle"
+            if dim == 3 and not 0 <= entry["min_angle"] <= entry["max_angle"] <= math.pi:
+                r.fail(f"{where}.{key}", f"must lie in [0, pi] in 3D, got {entry['min_angle']!r}..{entry['max_angle']!r}")
+            if dim == 2 and entry["max_angle"] - entry["min_angle"] > 2 * math.pi:
+                r.fail(f"{where}.max_angle", "must lie within 2 pi above min_angle")
         angles.append(entry)
     shapes = []
     for k, g in enumerate(section("shape_groups")):
@@ -420,7 +443,11 @@ def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
                 r.fail(f"{where}.rest_offsets", f"must list one offset per particle ({len(members)})")
             entry["rest_offsets"] = [r.vector(o, f"{where}.rest_offsets[{i}]", dim) for i, o in enumerate(offsets)]
         if g.get("rotation") is not None:
+            if "rest_offsets" not in entry:
+                r.fail(f"{where}.rotation", "restores a saved group and needs its rest_offsets")
             entry["rotation"] = r.vector(g["rotation"], f"{where}.rotation", 1 if dim == 2 else 4)
+            if dim == 3 and abs(math.hypot(*entry["rotation"]) - 1) > 1e-3:
+                r.fail(f"{where}.rotation", f"must be a unit quaternion [x, y, z, w], got {entry['rotation']!r}")
         shapes.append(entry)
     volumes = []
     for k, v in enumerate(section("volume_constraints")):

@@ -329,8 +329,10 @@ class World:
         m = t.shape[0]
         for k in range(3):
             self.rows(t[:, k], f"triples[:, {k}]")
-        distinct = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
-        require(distinct, "triples", "name three different particles", t[:, 1])
+        repeated = np.flatnonzero((t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2]))
+        if len(repeated):
+            k = int(repeated[0])
+            raise ValueError(f"triples must name three different particles, got {t[k].tolist()} at index {k}")
         if angle is not None and (min_angle is not None or max_angle is not None):
             raise ValueError("give either angle or min_angle/max_angle, not both")
         if (min_angle is None) != (max_angle is None):
@@ -378,7 +380,11 @@ class World:
         s = float(stiffness)
         require(math.isfinite(s) and 0.0 <= s <= 1.0, "stiffness", "be in [0, 1]", s)
         require(not self.kinematic[rows].all(), "ids", "include at least one dynamic particle")
-        offsets = None if rest_offsets is None else float_array(rest_offsets, "rest_offsets", (len(ids), self._dim))
+        offsets = None
+        if rest_offsets is not None:
+            if np.shape(rest_offsets) != (len(ids), self._dim):   # one offset per member, never broadcast
+                raise ValueError(f"rest_offsets must have shape ({len(ids)}, {self._dim}), got {np.shape(rest_offsets)}")
+            offsets = float_array(rest_offsets, "rest_offsets", (len(ids), self._dim))
         turn = None if rotation is None else float_array(rotation, "rotation", (1 if self._dim == 2 else 4,))
         group = int(self._core.add_shape_groups(np.array([len(ids)], np.int64), ids, np.array([s], np.float32),
                                                 offsets, turn))
@@ -590,7 +596,11 @@ class World:
         """
         if not self._core.settings()["contact_events"]:
             self._core.update_contact_events()
-        return self._core.contact_events()
+        events = self._core.contact_events()
+        # The names of verletpp 0.1's first release, kept for its callers.
+        events["collider_particles"] = events["collider_pairs"][:, 0]
+        events["collider_index"] = events["collider_pairs"][:, 1]
+        return events
 
     @property
     def stats(self) -> dict:
@@ -617,8 +627,15 @@ class World:
 
 
 def _touching_pairs(x: np.ndarray, r: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Id pairs of a group whose spheres touch or nearly touch (within 10% of their radii)."""
-    x = x.astype(np.float64)
-    a, b = np.triu_indices(len(ids), 1)
-    near = np.linalg.norm(x[a] - x[b], axis=1) <= 1.1 * (r[a] + r[b])
-    return ids[a[near]].copy(), ids[b[near]].copy()
+    """Id pairs of a group whose spheres touch or nearly touch (within 10% of their radii).
+
+    Blocks of 1024 rows against all later rows: memory stays O(1024 N) for big bodies."""
+    x, r = x.astype(np.float64), r.astype(np.float64)
+    firsts, seconds = [], []
+    for start in range(0, len(ids), 1024):
+        rows = np.arange(start, min(start + 1024, len(ids)))
+        gap = np.linalg.norm(x[rows, None, :] - x[None, :, :], axis=2) - 1.1 * (r[rows, None] + r[None, :])
+        i, j = np.nonzero((gap <= 0) & (np.arange(len(ids))[None, :] > rows[:, None]))
+        firsts.append(ids[rows[i]])
+        seconds.append(ids[j])
+    return np.concatenate(firsts), np.concatenate(seconds)

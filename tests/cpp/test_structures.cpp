@@ -67,9 +67,8 @@ TEST(shape_fit_recovers_rotation_and_centre) {
   CHECK_NEAR(g.center[1], -3.0, 1e-5);
 }
 
-// A ring squeezed by a kinematic particle keeps its area; removing one of its particles
-// removes the area constraint and the shape group, and other ids stay valid.
-TEST(ring_area_is_kept_and_removal_drops_the_structures) {
+// A ring squashed flat on one side gets its area back within a frame.
+TEST(ring_area_is_restored) {
   WorldSettings s;
   s.gravity = {0, 0, 0};
   World<2> world(s);
@@ -82,26 +81,57 @@ TEST(ring_area_is_kept_and_removal_drops_the_structures) {
   world.add_volume_constraint(n, faces.data(), 1.0f, 0.0f);
   const float rest = world.volume_constraints().rest_volume[0];
   CHECK_NEAR(rest, 0.5f * n * std::sin(2 * kPi / n), 1e-5);  // the polygon's area
-  // Squash: move half the ring inward; the constraint restores the area in one frame.
   float* p = world.particles().position.data();
   for (int i = 0; i < n / 2; ++i) p[2 * i + 1] *= 0.5f;
   world.refresh_previous_positions();
   world.step(1.0f / 60.0f);
   CHECK_NEAR(world.enclosed_volumes()[0], rest, 1e-4 * rest);
+}
 
-  const std::vector<std::int64_t> members{4, 5, 6};
-  const std::int64_t size = 3;
-  const float stiffness = 1.0f;
-  world.add_shape_groups(1, &size, members.data(), &stiffness);
-  const std::int64_t a = 3, b = 4, c = 5;
-  world.add_angle_constraints(1, &a, &b, &c, nullptr, nullptr, &stiffness);
-  const std::int64_t gone = 5;
+// Two rings, each with a shape group and an angle constraint. Removing a particle of the
+// first drops its ring's area and angle constraints, chips its group (re-centred), and
+// leaves the second ring's structures exactly as they were, on their new rows.
+TEST(removal_drops_or_shrinks_only_what_lost_a_particle) {
+  WorldSettings s;
+  s.gravity = {0, 0, 0};
+  World<2> world(s);
+  std::vector<float> x;
+  for (int ring = 0; ring < 2; ++ring)
+    for (int i = 0; i < 6; ++i) x.insert(x.end(), {5.0f * ring + std::cos(kPi * i / 3), std::sin(kPi * i / 3)});
+  test::add<2>(world, x, 0.1f);
+  for (std::int64_t first : {0, 6}) {
+    std::vector<std::int64_t> faces, members;
+    for (int i = 0; i < 6; ++i) faces.insert(faces.end(), {first + i, first + (i + 1) % 6}), members.push_back(first + i);
+    world.add_volume_constraint(6, faces.data(), 1.0f, 0.0f);
+    const std::int64_t size = 6;
+    const float stiffness = 1.0f;
+    world.add_shape_groups(1, &size, members.data(), &stiffness);
+    const std::int64_t a = first, b = first + 1, c = first + 2;
+    world.add_angle_constraints(1, &a, &b, &c, nullptr, nullptr, &stiffness);
+  }
+  const std::vector<float> second_offsets(world.shape_groups().rest_offset.begin() + 12, world.shape_groups().rest_offset.end());
+  const float second_rest = world.volume_constraints().rest_volume[1];
+  const std::int64_t gone = 1;
   world.remove_particles(&gone, 1);
-  CHECK(world.volume_constraints().size() == 0);
-  CHECK(world.volume_constraints().member_begin.size() == 1);
-  CHECK(world.shape_groups().size() == 0);
-  CHECK(world.angle_constraints().size() == 0);
-  CHECK(world.particle_row(6) == 5);
+
+  const VolumeConstraints& v = world.volume_constraints();
+  CHECK(v.size() == 1 && v.rest_volume[0] == second_rest);
+  CHECK(v.member_begin.size() == 2 && v.members.size() == 6 && v.members[0] == 5);  // particle 6 is row 5 now
+  CHECK(v.face_begin.back() == 6 && v.faces.size() == 12);
+  const AngleConstraints& angles = world.angle_constraints();
+  CHECK(angles.size() == 1 && angles.a[0] == 5 && angles.b[0] == 6 && angles.c[0] == 7);
+  const ShapeGroups<2>& g = world.shape_groups();
+  CHECK(g.size() == 2 && g.member_begin[1] == 5 && g.member_begin[2] == 11);
+  CHECK(std::vector<float>(g.rest_offset.begin() + 10, g.rest_offset.end()) == second_offsets);
+  float mx = 0, my = 0;
+  for (int m = 0; m < 5; ++m) mx += g.rest_offset[2 * m], my += g.rest_offset[2 * m + 1];
+  CHECK_NEAR(mx, 0.0, 1e-6);
+  CHECK_NEAR(my, 0.0, 1e-6);
+  world.step(1.0f / 60.0f, 30);  // the chipped group keeps its place: no drift from its offsets
+  const float* p = world.particles().position.data();
+  float cx = 0, start = 0;
+  for (int i = 0; i < 5; ++i) cx += p[2 * i] / 5, start += x[2 * (i < 1 ? i : i + 1)] / 5;
+  CHECK_NEAR(cx, start, 1e-5);  // where the five kept particles started, on average
 }
 
 TEST(contact_events_report_begin_and_end) {

@@ -125,6 +125,12 @@ BAD_CALLS = [
     ("faces", lambda w: w.add_volume_constraint([[0, 1, 2]])),
     ("faces", lambda w: w.add_volume_constraint([[0, 1], [1, 99], [99, 0]])),
     ("pressure", lambda w: w.add_volume_constraint([[0, 1], [1, 2], [2, 0]], pressure=0.0)),
+    ("faces", lambda w: w.add_volume_constraint([[0, 1], [1, 2], [0, 2]], rest_volume=1.0)),   # not a closed ring
+    ("rest_volume", lambda w: w.add_volume_constraint([[0, 1], [1, 2], [2, 0]], rest_volume=0.0)),
+    ("rest_offsets", lambda w: w.add_shape_group([0, 1], rest_offsets=[[0, 0], [1, 0]])),     # not centred
+    ("rest_offsets", lambda w: w.add_shape_group([0, 1], rest_offsets=[[0, 0]])),
+    ("rotation", lambda w: w.add_shape_group([0, 1], rotation=[0.5])),                         # without offsets
+    ("triples", lambda w: w.add_angle_constraints([[0, 1, 2], [2, 2, 1]])),
 ]
 
 
@@ -135,7 +141,8 @@ def test_bad_input_raises_naming_the_argument_and_changes_nothing(argument, call
     def snapshot():
         return (world.state_hash(), len(world), len(world.distance_constraints["ids"]), len(world.colliders),
                 len(world.materials), world.settings, len(world.angle_constraints["ids"]),
-                len(world.shape_groups["ids"]), len(world.volume_constraints["ids"]))
+                len(world.shape_groups["ids"]), len(world.volume_constraints["ids"]), len(world.pins["ids"]),
+                world.excluded_pairs.tolist())
 
     before = snapshot()
     with pytest.raises((ValueError, TypeError, IndexError)) as error:

@@ -181,7 +181,27 @@ BAD_FIELDS = [
     ("pins[0].particle", lambda d: d.update(pins=[{"particle": -1}])),
     ("collision_exclusions[0]", lambda d: d.update(collision_exclusions=[[0, 0]])),
     ("collision_exclusions", lambda d: d.update(collision_exclusions={})),
+    ("shape_groups[0].rotation", lambda d: d.update(shape_groups=[{"particles": [0, 1], "rotation": [0.5]}])),
+    ("angle_constraints[0].max_angle", lambda d: d.update(
+        angle_constraints=[{"particles": [0, 1, 2], "min_angle": -4.0, "max_angle": 4.0}])),
 ]
+
+
+def test_structures_the_reader_cannot_check_fail_at_build_naming_the_entry(tmp_path):
+    doc = _reference_doc()
+    doc["volume_constraints"] = [{"faces": [[0, 1], [1, 2], [2, 0]]}, {"faces": [[0, 1], [1, 2], [0, 2]]}]
+    path = tmp_path / "open.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(vp.SceneError) as error:
+        vp.load_scene(path)
+    assert "volume_constraints[1]" in str(error.value) and "closed" in str(error.value)
+    doc = {"format": "verletpp-scene", "version": 1, "dim": 3,
+           "particles": [{"position": [x, 0.0, 0.0], "radius": 0.1} for x in (0.0, 0.3, 0.6)],
+           "angle_constraints": [{"particles": [0, 1, 2], "angle": 4.0}]}     # > pi: no 3D angle
+    path.write_text(json.dumps(doc))
+    with pytest.raises(vp.SceneError) as error:
+        vp.load_scene(path)
+    assert str(path) in str(error.value) and "angle_constraints[0].angle" in str(error.value)
 
 
 @pytest.mark.parametrize("field,spoil", BAD_FIELDS, ids=[f for f, _ in BAD_FIELDS])
@@ -267,8 +287,8 @@ def test_the_bridge_scene_holds_the_light_ball_and_breaks_under_the_heavy_one():
 
 def test_the_tanks_and_crates_come_to_rest_stacked():
     world = vp.load_scene("tanks")
-    world.step(1 / 60, 360)
-    assert np.abs(world.velocities).max() < 0.02
+    world.step(1 / 60, 480)                                # the crate stack sways a while before it settles
+    assert np.abs(world.velocities).max() < 0.01
     centers = {name: world.positions[world.rows(ids)].mean(axis=0) for name, ids in world.groups.items()}
     assert centers["crate2"][1] > centers["crate1"][1] + 0.9 > centers["crate0"][1] + 1.8
     assert np.all(np.abs(world.shape_groups["rotations"][:5]) < 0.3)   # tanks and stacked crates stay upright
@@ -282,7 +302,8 @@ def test_the_blobs_and_cloth_scenes_keep_their_shape():
     assert np.all(np.abs(blobs.positions[:, 0]) < 4.0) and blobs.positions[:, 1].min() > 0
     cloth = vp.load_scene("cloth")
     cloth.step(1 / 60, 240)
-    grid = cloth.groups["cloth"]
-    structural = np.isin(cloth.distance_constraints["pairs"], grid).all(axis=1)
+    rest = cloth.distance_constraints["rest_length"]
+    structural = rest < 1.01 * rest.min()             # grid neighbours: the shortest links
+    assert structural.sum() == 2 * 28 * 27
     assert np.all(np.isfinite(cloth.positions))
-    assert np.abs(cloth.constraint_strains()[structural][:1512]).max() < 0.05
+    assert np.abs(cloth.constraint_strains()[structural]).max() < 0.05

@@ -323,13 +323,21 @@ def test_shape_fit_recovers_a_rigid_motion_exactly():
     np.testing.assert_allclose(_rotation_matrix(g["rotations"][0], 3), _rotation_matrix(q, 3), atol=1e-5)
 
 
-def test_a_tank_drives_nowhere_but_rests_level_on_its_tracks():
+def test_a_tank_falls_straight_and_rests_level_without_creeping():
     world = vp.World(dim=2)
     grip = world.add_material(friction=0.8)
     world.add_box((0, -1), (20, 1), material=grip)
     made = builders.tank(world, (0, 0.5), material=grip)
-    world.step(1 / 60, 300)
+    start = world.shape_groups["centers"][0].copy()
+    world.step(1 / 60, 15)
+    falling = world.shape_groups["centers"][0].copy()          # just before it lands (frame 18)
+    world.step(1 / 60, 45)
+    landed = world.shape_groups["centers"][0].copy()
+    world.step(1 / 60, 240)
     g = world.shape_groups
+    assert abs(falling[0] - start[0]) < 1e-4                     # free fall: no sideways drift at all
+    assert abs(g["centers"][0][0] - landed[0]) < 1e-4           # at rest: no creep
+    assert abs(landed[0] - start[0]) < 0.02                     # the landing itself shifts it ~1 cm
     assert abs(g["rotations"][0]) < 0.01
     assert world.positions[world.rows(made["particles"])][:, 1].min() == pytest.approx(0.1, abs=0.005)
 
@@ -421,3 +429,24 @@ def test_the_most_loaded_link_breaks_first_at_the_closed_form_load():
     assert broken.tolist() == [links[0]]
     assert strains[0] == pytest.approx(limit, rel=0.05)
     assert g == pytest.approx(g_break, rel=0.03)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_free_rigid_body_keeps_its_momentum(dim):
+    # No gravity, a spin and a push: shape matching must not add momentum of its own
+    # (float rounding once made resting bodies drift at 1 cm/s).
+    world = vp.World(dim=dim, gravity=[0.0] * dim)
+    made = builders.tank(world, [0.0] * dim)
+    rows = world.rows(made["particles"])
+    x = world.positions[rows].astype(np.float64)
+    center = x.mean(axis=0)
+    spin = np.zeros_like(x)
+    spin[:, 0], spin[:, 1] = -(x[:, 1] - center[1]), x[:, 0] - center[0]      # 1 rad/s about z
+    push = np.zeros(dim)
+    push[0] = 0.5
+    world.set_velocities(spin + push)
+    world.step(1 / 60, 120)
+    m = world.masses[rows][:, None]
+    momentum = (m * world.velocities[rows]).sum(axis=0) / m.sum()
+    np.testing.assert_allclose(momentum, push, atol=1e-4)
+    np.testing.assert_allclose(world.shape_groups["centers"][0], center + push * 2.0, atol=1e-3)

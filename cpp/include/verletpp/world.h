@@ -71,9 +71,10 @@ template <int D> class World {
                                      const float* compliances);
 
   /// Shape-matched groups: group g is the next sizes[g] ids of `ids`, with stiffnesses[g] in
-  /// [0, 1] (1 = rigid). rest_offsets (D per member, about the centre of mass) and rotations
-  /// (ShapeGroups::rotation_width per group) restore saved groups; null = the current
-  /// positions are the rest shape. Returns the first id.
+  /// [0, 1] (1 = rigid). rest_offsets (D per member, centred on the group's centre of mass)
+  /// restore saved groups, with their rotations (ShapeGroups::rotation_width per group, the
+  /// fit's warm start; null = fitted now); rest_offsets null = the current positions are the
+  /// rest shape. Removing a member shrinks its group. Returns the first id.
   std::int64_t add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
                                 const float* stiffnesses, const float* rest_offsets = nullptr,
                                 const float* rotations = nullptr);
