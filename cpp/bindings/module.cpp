@@ -275,6 +275,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.set_pin_targets(ids.data(), ids.size(), targets.data());
       })
       .def("remove_pins", [](W& w, Array<std::int64_t> ids) { w.remove_pins(ids.data(), ids.size()); })
+      .def("remove_distance_constraints", [](W& w, Array<std::int64_t> ids) { w.remove_distance_constraints(ids.data(), ids.size()); })
+      .def("remove_angle_constraints", [](W& w, Array<std::int64_t> ids) { w.remove_angle_constraints(ids.data(), ids.size()); })
+      .def("remove_shape_groups", [](W& w, Array<std::int64_t> ids) { w.remove_shape_groups(ids.data(), ids.size()); })
+      .def("remove_volume_constraints", [](W& w, Array<std::int64_t> ids) { w.remove_volume_constraints(ids.data(), ids.size()); })
       .def("pins", [](const W& w) {
         const Pins<D>& p = w.pins();
         const std::size_t n = p.size();

@@ -41,7 +41,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
   return c.ids.append(count);
 }
 
-template <int D> void World<D>::remove_constraint_rows(const std::vector<bool>& keep) {
+template <int D> void World<D>::remove_distance_rows(const std::vector<bool>& keep) {
   DistanceConstraints& c = constraints_.distance;
   const std::vector<std::int64_t> remap = c.ids.compact(keep);
   compact_rows(c.a, remap);
@@ -126,7 +126,7 @@ template <int D> void World<D>::remove_broken_constraints() {
     broken_.push_back(BrokenConstraint{constraints_.distance.ids.id_of(static_cast<std::size_t>(k)), strain});
     keep[static_cast<std::size_t>(k)] = false;
   }
-  remove_constraint_rows(keep);
+  remove_distance_rows(keep);
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
@@ -138,7 +138,7 @@ template <int D> void World<D>::remove_broken_constraints() {
   template void World<D>::remove_pins(const std::int64_t*, std::size_t);                                          \
   template void World<D>::remove_pin_rows(const std::vector<bool>&);                                              \
   template void World<D>::exclude_collisions(const std::int64_t*, const std::int64_t*, std::size_t);              \
-  template void World<D>::remove_constraint_rows(const std::vector<bool>&);                                       \
+  template void World<D>::remove_distance_rows(const std::vector<bool>&);                                       \
   template void World<D>::remove_broken_constraints();
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

@@ -251,21 +251,18 @@ template <int D> void World<D>::remap_constraints(const std::vector<std::int64_t
   std::vector<bool> keep(distance.size());
   for (std::size_t k = 0; k < distance.size(); ++k)
     keep[k] = remap_rows(&distance.a[k], 1, remap) & remap_rows(&distance.b[k], 1, remap);
-  remove_constraint_rows(keep);
+  remove_distance_rows(keep);
 
   AngleConstraints& angles = constraints_.angles;
   keep.assign(angles.size(), true);
   for (std::size_t k = 0; k < angles.size(); ++k)
     keep[k] = remap_rows(&angles.a[k], 1, remap) & remap_rows(&angles.b[k], 1, remap) & remap_rows(&angles.c[k], 1, remap);
-  const std::vector<std::int64_t> angle_remap = angles.ids.compact(keep);
-  for (auto* v : {&angles.a, &angles.b, &angles.c}) compact_rows(*v, angle_remap);
-  for (auto* v : {&angles.min_angle, &angles.max_angle, &angles.compliance, &angles.lambda}) compact_rows(*v, angle_remap);
-  angles.solve_order.dirty = true;
+  remove_angle_rows(keep);
 
   // A shape group loses only the removed members (a rigid body is chipped, not destroyed)
   // and its rest offsets are re-centred on what remains; with no dynamic member left it goes.
   ShapeGroups<D>& shapes = constraints_.shapes;
-  std::vector<std::int64_t> member_keep(shapes.members.size()), group_keep(shapes.size());
+  std::vector<std::int64_t> member_keep(shapes.members.size());
   std::vector<bool> lost(shapes.size(), false);
   keep.assign(shapes.size(), false);
   for (std::size_t g = 0; g < shapes.size(); ++g) {
@@ -276,15 +273,48 @@ template <int D> void World<D>::remap_constraints(const std::vector<std::int64_t
       lost[g] = lost[g] || row < 0;
       keep[g] = keep[g] || (row >= 0 && particles_.inverse_mass[row] > 0.0f);
     }
-    group_keep[g] = keep[g] ? 0 : -1;
-    for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1] && !keep[g]; ++m) member_keep[m] = -1;
   }
+  remove_shape_rows(keep, member_keep);
+  for (std::size_t g = 0, kept = 0; g < lost.size(); ++g) {
+    if (!keep[g]) continue;
+    if (lost[g]) recentre_rest_offsets<D>(particles_, shapes, kept);  // kept = its row now
+    ++kept;
+  }
+
+  VolumeConstraints& volumes = constraints_.volumes;
+  keep.assign(volumes.size(), true);
+  for (std::size_t k = 0; k < volumes.size(); ++k)
+    keep[k] = remap_rows(volumes.members.data() + volumes.member_begin[k], volumes.member_begin[k + 1] - volumes.member_begin[k], remap);
+  remove_volume_rows(keep);
+
+  Pins<D>& pins = constraints_.pins;
+  keep.assign(pins.size(), true);
+  for (std::size_t k = 0; k < pins.size(); ++k) keep[k] = remap_rows(&pins.particle[k], 1, remap);
+  remove_pin_rows(keep);
+}
+
+template <int D> void World<D>::remove_angle_rows(const std::vector<bool>& keep) {
+  AngleConstraints& angles = constraints_.angles;
+  const std::vector<std::int64_t> remap = angles.ids.compact(keep);
+  for (auto* v : {&angles.a, &angles.b, &angles.c}) compact_rows(*v, remap);
+  for (auto* v : {&angles.min_angle, &angles.max_angle, &angles.compliance, &angles.lambda}) compact_rows(*v, remap);
+  angles.solve_order.dirty = true;
+}
+
+// Keeps the groups with keep[g] and, inside them, the members with member_keep[m] >= 0.
+template <int D>
+void World<D>::remove_shape_rows(const std::vector<bool>& keep, std::vector<std::int64_t> member_keep) {
+  ShapeGroups<D>& shapes = constraints_.shapes;
+  std::vector<std::int64_t> group_keep(shapes.size());
   std::vector<std::int32_t> begin{0};
   for (std::size_t g = 0; g < shapes.size(); ++g) {
-    if (!keep[g]) continue;
+    group_keep[g] = keep[g] ? 0 : -1;
     std::int32_t count = 0;
-    for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1]; ++m) count += member_keep[m] >= 0;
-    begin.push_back(begin.back() + count);
+    for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1]; ++m) {
+      if (!keep[g]) member_keep[m] = -1;
+      count += member_keep[m] >= 0;
+    }
+    if (keep[g]) begin.push_back(begin.back() + count);
   }
   shapes.ids.compact(keep);
   compact_rows(shapes.members, member_keep);
@@ -292,27 +322,47 @@ template <int D> void World<D>::remap_constraints(const std::vector<std::int64_t
   compact_rows(shapes.stiffness, group_keep);
   compact_rows(shapes.rotation, group_keep, ShapeGroups<D>::rotation_width);
   compact_rows(shapes.center, group_keep, D);
-  compact_rows(lost, group_keep);
   shapes.member_begin = begin;
-  for (std::size_t g = 0; g < shapes.size(); ++g)
-    if (lost[g]) recentre_rest_offsets<D>(particles_, shapes, g);
+}
 
+template <int D> void World<D>::remove_volume_rows(const std::vector<bool>& keep) {
   VolumeConstraints& volumes = constraints_.volumes;
-  keep.assign(volumes.size(), true);
-  for (std::size_t k = 0; k < volumes.size(); ++k)
-    keep[k] = remap_rows(volumes.members.data() + volumes.member_begin[k], volumes.member_begin[k + 1] - volumes.member_begin[k], remap);
-  const std::vector<std::int64_t> volume_remap = volumes.ids.compact(keep);
+  const std::vector<std::int64_t> remap = volumes.ids.compact(keep);
   const RangeCompactor by_members{volumes.member_begin, keep}, by_faces{volumes.face_begin, keep};
   by_members.items(volumes.members, 1);
   by_faces.items(volumes.faces, D);
   by_members.offsets();
   by_faces.offsets();
-  for (auto* v : {&volumes.rest_volume, &volumes.pressure, &volumes.compliance, &volumes.lambda}) compact_rows(*v, volume_remap);
+  for (auto* v : {&volumes.rest_volume, &volumes.pressure, &volumes.compliance, &volumes.lambda}) compact_rows(*v, remap);
+}
 
-  Pins<D>& pins = constraints_.pins;
-  keep.assign(pins.size(), true);
-  for (std::size_t k = 0; k < pins.size(); ++k) keep[k] = remap_rows(&pins.particle[k], 1, remap);
-  remove_pin_rows(keep);
+namespace {
+
+// keep[row] = false for each listed id; throws naming ids[k] before anything changes.
+std::vector<bool> keep_all_but(const IdMap& ids, const std::int64_t* remove, std::size_t count, const char* what) {
+  std::vector<bool> keep(ids.size(), true);
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::int64_t row = ids.index_of(remove[k]);
+    if (row < 0) throw std::out_of_range(element("ids", k) + ": no " + what + " with id " + std::to_string(remove[k]));
+    keep[static_cast<std::size_t>(row)] = false;
+  }
+  return keep;
+}
+
+}  // namespace
+
+template <int D> void World<D>::remove_distance_constraints(const std::int64_t* ids, std::size_t count) {
+  remove_distance_rows(keep_all_but(constraints_.distance.ids, ids, count, "distance constraint"));
+}
+template <int D> void World<D>::remove_angle_constraints(const std::int64_t* ids, std::size_t count) {
+  remove_angle_rows(keep_all_but(constraints_.angles.ids, ids, count, "angle constraint"));
+}
+template <int D> void World<D>::remove_shape_groups(const std::int64_t* ids, std::size_t count) {
+  remove_shape_rows(keep_all_but(constraints_.shapes.ids, ids, count, "shape group"),
+                    std::vector<std::int64_t>(constraints_.shapes.members.size(), 0));
+}
+template <int D> void World<D>::remove_volume_constraints(const std::int64_t* ids, std::size_t count) {
+  remove_volume_rows(keep_all_but(constraints_.volumes.ids, ids, count, "volume constraint"));
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                     \
@@ -324,7 +374,14 @@ template <int D> void World<D>::remap_constraints(const std::vector<std::int64_t
   template std::int64_t World<D>::add_volume_constraint(std::size_t, const std::int64_t*, float, float,             \
                                                         const float*);                                              \
   template std::vector<float> World<D>::enclosed_volumes() const;                                                   \
-  template void World<D>::remap_constraints(const std::vector<std::int64_t>&);
+  template void World<D>::remap_constraints(const std::vector<std::int64_t>&);                                      \
+  template void World<D>::remove_angle_rows(const std::vector<bool>&);                                              \
+  template void World<D>::remove_shape_rows(const std::vector<bool>&, std::vector<std::int64_t>);                  \
+  template void World<D>::remove_volume_rows(const std::vector<bool>&);                                             \
+  template void World<D>::remove_distance_constraints(const std::int64_t*, std::size_t);                           \
+  template void World<D>::remove_angle_constraints(const std::int64_t*, std::size_t);                              \
+  template void World<D>::remove_shape_groups(const std::int64_t*, std::size_t);                                   \
+  template void World<D>::remove_volume_constraints(const std::int64_t*, std::size_t);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

@@ -437,6 +437,16 @@ class World:
         """(V,) area (2D) or volume (3D) enclosed by each volume constraint now."""
         return self._core.enclosed_volumes()
 
+    def remove_constraints(self, kind: str, ids) -> None:
+        """Removes constraints of one kind by id: ``"distance"`` (cut a rope), ``"angle"``,
+        ``"shape"`` (release a rigid body's spheres) or ``"volume"``. Other ids stay valid;
+        an unknown id raises IndexError and removes nothing. Pins: :meth:`remove_pins`."""
+        remove = {"distance": self._core.remove_distance_constraints, "angle": self._core.remove_angle_constraints,
+                  "shape": self._core.remove_shape_groups, "volume": self._core.remove_volume_constraints}
+        if kind not in remove:
+            raise ValueError(f"kind must be one of {sorted(remove)}, got {kind!r}")
+        remove[kind](int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1))
+
     @property
     def excluded_pairs(self) -> np.ndarray:
         """(K, 2) particle ids that never collide with each other (a copy)."""

@@ -450,3 +450,33 @@ def test_a_free_rigid_body_keeps_its_momentum(dim):
     momentum = (m * world.velocities[rows]).sum(axis=0) / m.sum()
     np.testing.assert_allclose(momentum, push, atol=1e-4)
     np.testing.assert_allclose(world.shape_groups["centers"][0], center + push * 2.0, atol=1e-3)
+
+
+def test_cutting_a_rope_and_releasing_a_body():
+    world = vp.World(dim=2)
+    world.add_box((0, -1), (20, 1))
+    hanging = builders.rope(world, (0, 6), (0, 3), 10, 0.05, rigid=True, bending_compliance=1e-2)
+    ball = world.add_particles((0, 2.8), radius=0.2)
+    world.add_distance_constraints([[hanging["particles"][-1], ball[0]]])
+    blob = builders.soft_blob(world, (4, 2), 0.5, 16)
+    crate = builders.box_of_spheres(world, (-4, 2), (0.6, 0.6), 0.1)
+    world.step(1 / 60, 30)
+    cut = hanging["constraints"][5]
+    counts = world.constraint_counts
+    world.remove_constraints("distance", [cut])
+    world.remove_constraints("angle", hanging["bending"][4:6])
+    world.remove_constraints("volume", [blob["volume"]])
+    world.remove_constraints("shape", [crate["shape"]])
+    assert world.constraint_counts == {**counts, "distance": counts["distance"] - 1, "angle": counts["angle"] - 2,
+                                       "volume": 0, "shape": 0}
+    assert cut not in world.distance_constraints["ids"]
+    world.step(1 / 60, 60)
+    x = world.positions
+    assert x[world.rows(ball)[0], 1] < 0.5                        # the cut end fell to the floor
+    assert x[world.rows(hanging["particles"][:5]), 1].min() > 4.0  # the top half still hangs
+    before = world.constraint_counts
+    with pytest.raises(IndexError, match="ids"):
+        world.remove_constraints("distance", [hanging["constraints"][0], cut])   # cut is gone already
+    assert world.constraint_counts == before
+    with pytest.raises(ValueError, match="kind"):
+        world.remove_constraints("springs", [0])

@@ -87,6 +87,13 @@ template <int D> class World {
   /// Current area / volume enclosed by each volume constraint, in row order.
   std::vector<float> enclosed_volumes() const;
 
+  /// Removes constraints by id (cutting a rope, releasing a body); other ids stay valid.
+  /// Throws std::out_of_range for an unknown id before removing anything.
+  void remove_distance_constraints(const std::int64_t* ids, std::size_t count);
+  void remove_angle_constraints(const std::int64_t* ids, std::size_t count);
+  void remove_shape_groups(const std::int64_t* ids, std::size_t count);
+  void remove_volume_constraints(const std::int64_t* ids, std::size_t count);
+
   /// Pins particle ids[k] to targets[k] (count x D) with XPBD compliance; returns the first pin id.
   std::int64_t add_pins(std::size_t count, const std::int64_t* ids, const float* targets, const float* compliances);
   /// Moves pins to new targets (e.g. every frame, to drag particles).
@@ -137,8 +144,11 @@ template <int D> class World {
   void substep(float h);
   void rebuild_contact_materials();
   void remove_broken_constraints();
-  void remove_constraint_rows(const std::vector<bool>& keep);
+  void remove_distance_rows(const std::vector<bool>& keep);
   void remove_pin_rows(const std::vector<bool>& keep);
+  void remove_angle_rows(const std::vector<bool>& keep);
+  void remove_shape_rows(const std::vector<bool>& keep, std::vector<std::int64_t> member_keep);
+  void remove_volume_rows(const std::vector<bool>& keep);
   void remap_constraints(const std::vector<std::int64_t>& particle_remap);
   int thread_count() const;
   ContactContext contact_context(float h) const;
