@@ -297,12 +297,12 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.exclude_collisions(a.data(), b.data(), a.size());
       })
       .def("distance_constraints", [](const W& w) {
-        // (ids, a ids, b ids, rest, compliance, break_strain, damping, rope) as arrays: a copy.
+        // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();
         const std::size_t n = c.size();
         Array<std::int64_t> id(n), a(n), b(n);
         Array<float> rest(n), compliance(n), strain(n), damping(n);
-        Array<bool> tether(n);
+        Array<std::uint8_t> tether(n);
         for (std::size_t k = 0; k < n; ++k) {
           id.mutable_data()[k] = c.ids.id_of(k);
           a.mutable_data()[k] = w.particles().ids.id_of(c.a[k]);
@@ -311,7 +311,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           compliance.mutable_data()[k] = c.compliance[k];
           strain.mutable_data()[k] = c.break_strain[k];
           damping.mutable_data()[k] = c.damping[k];
-          tether.mutable_data()[k] = c.tether[k] != 0;
+          tether.mutable_data()[k] = c.tether[k];
         }
         return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether);
       })

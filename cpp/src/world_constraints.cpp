@@ -23,6 +23,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
+    if (tethers) require(tethers[k] <= 2, element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
   }
   DistanceConstraints& c = constraints_.distance;
   for (std::size_t k = 0; k < count; ++k) {
@@ -34,7 +35,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     c.compliance.push_back(compliances[k]);
     c.break_strain.push_back(break_strains[k]);
     c.damping.push_back(dampings ? dampings[k] : 0.0f);
-    c.tether.push_back(tethers && tethers[k] ? 1 : 0);
+    c.tether.push_back(tethers ? tethers[k] : 0);
   }
   c.lambda.resize(c.size(), 0.0f);
   c.solve_order.dirty = true;

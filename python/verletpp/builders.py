@@ -26,14 +26,18 @@ def _add_group(world: World, name: str | None, ids: np.ndarray) -> None:
 def rope(world: World, start, end, segments: int, radius: float, *, mass: float | None = None,
          pinned: tuple[bool, bool] = (True, False), slack: float = 0.0, rigid: bool = False,
          compliance: float = 0.0, break_strain: float | None = None, bending_compliance: float | None = None,
-         material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
+         long_range: bool = True, material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
     """A rope of `segments` links from `start` to `end`.
 
     Ropes are tethers: each link resists stretching only (never longer than its length) and
     goes slack when pushed together. ``rigid=True`` makes a chain instead (links keep their
     length both ways). ``slack`` > 0 makes each link that fraction longer than the spacing.
     ``bending_compliance`` (rad/(N m)) adds angle constraints that keep it straight, like a
-    cable or a rod. Returns ``{"particles": ids, "constraints": ids, "bending": ids}``.
+    cable or a rod. ``long_range`` (default on) tethers every particle to each pinned end
+    with the rope's length to there, so that a heavy load cannot stretch the rope (Kim et al.
+    2012, long-range attachments); breakable ropes (``break_strain``) get none, since the
+    tethers would carry the load their links must feel. Returns ``{"particles": ids,
+    "constraints": ids, "bending": ids, "long_range": ids}``.
     """
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
@@ -45,12 +49,49 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
     links = world.add_distance_constraints(np.column_stack([ids[:-1], ids[1:]]), rest_length=spacing * (1 + slack),
                                            compliance=compliance, break_strain=break_strain, rope=not rigid,
                                            collide=collide_neighbours)
+    attachments = []
+    if long_range and break_strain is None and compliance == 0.0 and segments >= 2:
+        link = spacing * (1 + slack)
+        for end, anchored in ((0, pinned[0]), (segments, pinned[1])):
+            if not anchored:
+                continue
+            others = np.array([k for k in range(segments + 1) if abs(k - end) >= 2])
+            attachments.append(world.add_distance_constraints(
+                np.column_stack([np.full(len(others), ids[end]), ids[others]]),
+                rest_length=np.abs(others - end) * link, long_range=True))
     bending = np.zeros(0, np.int64)
     if bending_compliance is not None and segments >= 2:
         bending = world.add_angle_constraints(np.column_stack([ids[:-2], ids[1:-1], ids[2:]]),
                                               compliance=bending_compliance)
     _add_group(world, group, ids)
-    return {"particles": ids, "constraints": links, "bending": bending}
+    return {"particles": ids, "constraints": links, "bending": bending,
+            "long_range": np.concatenate(attachments) if attachments else np.zeros(0, np.int64)}
+
+
+def cut(world: World, made: dict, link: int) -> None:
+    """Cuts link `link` (0 = the one at `start`) of a rope or chain made by :func:`rope`.
+
+    Removes the link, the long-range attachments that reach across it (they would hold the
+    loose end), and the bending constraints at its two ends.
+    """
+    links = made["constraints"]
+    if not 0 <= link < len(links):
+        raise IndexError(f"link must be in [0, {len(links)}), got {link}")
+    particles = made["particles"]
+    present = set(world.distance_constraints["ids"].tolist())
+    if int(links[link]) not in present:
+        raise ValueError(f"link {link} is already cut or broken")
+    # An attachment from an anchor reaches across the cut when its far particle lies beyond it.
+    position = {int(p): k for k, p in enumerate(particles)}
+    table = world.distance_constraints
+    across = [int(i) for i, (a, b) in zip(table["ids"], table["pairs"])
+              if int(i) in set(made["long_range"].tolist())
+              and (position[int(a)] <= link) != (position[int(b)] <= link)]
+    world.remove_constraints("distance", [int(links[link])] + across)
+    bends = [int(b) for k, b in enumerate(made["bending"]) if k in (link - 1, link)]
+    bends = [b for b in bends if b in set(world.angle_constraints["ids"].tolist())]
+    if bends:
+        world.remove_constraints("angle", bends)
 
 
 def chain(world: World, start, end, links: int, radius: float, **options) -> dict:

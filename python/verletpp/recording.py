@@ -536,13 +536,14 @@ class Recorder:
         buf.add("world/particles", self._points, frame, n, **points)
 
         # constraints, coloured by strain
-        rows = world._core.distance_constraint_rows()
         table = world.distance_constraints
+        visible = ~table["long_range"]                     # long-range attachments are not links
+        rows = world._core.distance_constraint_rows()[visible]
         max_strain = 0.0
         if len(rows) or self._constraints_seen:
             self._constraints_seen = True
-            strains = world.constraint_strains()
-            scale = np.where(table["break_strain"] > 0, table["break_strain"], self.strain_scale)
+            strains = world.constraint_strains()[visible]
+            scale = np.where(table["break_strain"][visible] > 0, table["break_strain"][visible], self.strain_scale)
             strips = x[rows.astype(np.intp)] if len(rows) else np.zeros((0, 2, self._dim), np.float32)
             buf.add("world/constraints", self._lines, frame, len(rows),
                     strips=strips, colors=_strain_colors(strains / scale))

@@ -64,6 +64,7 @@ class Scene:
     break_strain: np.ndarray = None      # 0 = never breaks
     damping: np.ndarray = None           # 1/s along the constraint
     rope: np.ndarray = None              # True: resists stretching only
+    long_range: np.ndarray = None        # True: a long-range attachment (implies rope)
     colliders: list = dataclasses.field(default_factory=list)
     #: Structures as JSON-ready dicts with particle indices of this scene (see docs/scene-format.md).
     angle_constraints: list = dataclasses.field(default_factory=list)
@@ -89,6 +90,7 @@ class Scene:
         self.break_strain = np.zeros(m) if self.break_strain is None else np.broadcast_to(np.asarray(self.break_strain, np.float64), (m,)).copy()
         self.damping = np.zeros(m) if self.damping is None else np.broadcast_to(np.asarray(self.damping, np.float64), (m,)).copy()
         self.rope = np.zeros(m, bool) if self.rope is None else np.broadcast_to(np.asarray(self.rope, bool), (m,)).copy()
+        self.long_range = np.zeros(m, bool) if self.long_range is None else np.broadcast_to(np.asarray(self.long_range, bool), (m,)).copy()
         self.collision_exclusions = (np.zeros((0, 2), np.int64) if self.collision_exclusions is None
                                      else np.asarray(self.collision_exclusions, np.int64).reshape(-1, 2))
 
@@ -122,7 +124,8 @@ class Scene:
             current = np.linalg.norm(self.positions[self.pairs[:, 0]] - self.positions[self.pairs[:, 1]], axis=1)
             rest[np.isnan(rest)] = current[np.isnan(rest)]
             world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
-                                           break_strain=self.break_strain, damping=self.damping, rope=self.rope)
+                                           break_strain=self.break_strain, damping=self.damping, rope=self.rope,
+                                           long_range=self.long_range)
         _add_structures(world, self, ids)
         for c in self.colliders:
             _add_collider(world, c, index[c.get("material", next(iter(self.materials)))])
@@ -320,7 +323,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     m = len(constraints)
     pairs = np.zeros((m, 2), np.int64)
     rest, compliance, break_strain = np.full(m, np.nan), np.zeros(m), np.zeros(m)
-    damping, rope = np.zeros(m), np.zeros(m, bool)
+    damping, rope, long_range = np.zeros(m), np.zeros(m, bool), np.zeros(m, bool)
     for k, c in enumerate(constraints):
         where = f"distance_constraints[{k}]"
         for j, end in enumerate(("a", "b")):
@@ -336,10 +339,11 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         if c.get("break_strain") is not None:
             break_strain[k] = r.number(c["break_strain"], f"{where}.break_strain", 0)
         damping[k] = r.number(r.get(c, "damping", where, 0.0), f"{where}.damping", 0)
-        flag = r.get(c, "rope", where, False)
-        if not isinstance(flag, bool):
-            r.fail(f"{where}.rope", f"must be true or false, got {flag!r}")
-        rope[k] = flag
+        for key, flags in (("rope", rope), ("long_range", long_range)):
+            flag = r.get(c, key, where, False)
+            if not isinstance(flag, bool):
+                r.fail(f"{where}.{key}", f"must be true or false, got {flag!r}")
+            flags[k] = flag
 
     structures = _read_structures(r, data, n, dim)
 
@@ -380,7 +384,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  density=float(density), settings=settings, materials=materials, positions=positions, radius=radius,
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, pairs=pairs, rest_length=rest,
-                 compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, colliders=colliders,
+                 compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, long_range=long_range,
+                 colliders=colliders,
                  **structures)
 
 
@@ -535,7 +540,8 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
                  break_strain=c["break_strain"].astype(np.float64), damping=c["damping"].astype(np.float64),
-                 rope=c["rope"], colliders=colliders, about=base.about if base else "", **structures)
+                 rope=c["rope"], long_range=c["long_range"], colliders=colliders, about=base.about if base else "",
+                 **structures)
 
 
 def scene_to_dict(scene: Scene) -> dict:
@@ -563,7 +569,9 @@ def scene_to_dict(scene: Scene) -> dict:
             c["break_strain"] = f(scene.break_strain[k])
         if scene.damping[k]:
             c["damping"] = f(scene.damping[k])
-        if scene.rope[k]:
+        if scene.long_range[k]:
+            c["long_range"] = True
+        elif scene.rope[k]:
             c["rope"] = True
         constraints.append(c)
     out = {"format": FORMAT, "version": VERSION, "name": scene.name, "about": scene.about, "dim": scene.dim,

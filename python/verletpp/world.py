@@ -255,7 +255,7 @@ class World:
 
     # -------------------------------------------------------------- constraints
     def add_distance_constraints(self, pairs, rest_length=None, compliance=0.0, break_strain=None, *,
-                                 damping=0.0, rope=False, collide: bool = True) -> np.ndarray:
+                                 damping=0.0, rope=False, long_range=False, collide: bool = True) -> np.ndarray:
         """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
 
         Args:
@@ -266,6 +266,9 @@ class World:
                 reported in :attr:`broken_constraints`); None never breaks.
             damping: rate (1/s) at which relative speed along the constraint dies out.
             rope: True for ropes/tethers: they resist stretching only (slack when shorter).
+            long_range: True for long-range attachments: tethers from a rope's anchor to
+                particles down the rope (rest = the rope's length to there), which stop heavy
+                loads stretching it; not drawn in recordings. Implies ``rope``.
             collide: False stops the two joined particles colliding with each other.
         """
         p = int_array(pairs, "pairs", (None, 2))
@@ -285,10 +288,13 @@ class World:
         require(b >= 0, "break_strain", "be >= 0", b)
         d = float_array(damping, "damping", (m,))
         require(d >= 0, "damping", "be >= 0", d)
-        tether = np.asarray(rope)
-        if tether.dtype != bool:
-            raise TypeError(f"rope must be a bool or an array of bools, got dtype {tether.dtype}")
-        tether = np.broadcast_to(tether, (m,)).astype(np.uint8)
+        flags = {}
+        for name, value in (("rope", rope), ("long_range", long_range)):
+            flags[name] = np.asarray(value)
+            if flags[name].dtype != bool:
+                raise TypeError(f"{name} must be a bool or an array of bools, got dtype {flags[name].dtype}")
+            flags[name] = np.broadcast_to(flags[name], (m,))
+        tether = np.where(flags["long_range"], 2, np.where(flags["rope"], 1, 0)).astype(np.uint8)
         first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether)
         if not collide and m:
             self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
@@ -483,10 +489,12 @@ class World:
 
     @property
     def distance_constraints(self) -> dict:
-        """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``."""
-        ids, a, b, rest, compliance, strain, damping, rope = self._core.distance_constraints()
+        """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``,
+        ``damping``, ``rope`` and ``long_range`` flags."""
+        ids, a, b, rest, compliance, strain, damping, tether = self._core.distance_constraints()
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
-                "compliance": compliance, "break_strain": strain, "damping": damping, "rope": rope}
+                "compliance": compliance, "break_strain": strain, "damping": damping, "rope": tether > 0,
+                "long_range": tether == 2}
 
     @property
     def constraint_counts(self) -> dict:

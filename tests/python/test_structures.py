@@ -164,7 +164,7 @@ def test_thread_count_invariance_with_every_constraint_type():
         world.add_angle_constraints([limited], min_angle=2.5, max_angle=3.5)
         # Long enough that each colour of its links and bends (> 4096 rows) is solved in parallel.
         builders.rope(world, (-50, 45), (50, 45), 13000, 0.003, pinned=(True, True), bending_compliance=1e-2,
-                      group="long")
+                      long_range=False, group="long")
         world.add_half_plane((0, 0), (0, 1))
         world.step(1 / 60, 200)
         hashes.append(world.state_hash())
@@ -463,12 +463,13 @@ def test_cutting_a_rope_and_releasing_a_body():
     world.step(1 / 60, 30)
     cut = hanging["constraints"][5]
     counts = world.constraint_counts
-    world.remove_constraints("distance", [cut])
-    world.remove_constraints("angle", hanging["bending"][4:6])
+    builders.cut(world, hanging, 5)     # the link, the 5 attachments reaching past it, 2 bends
     world.remove_constraints("volume", [blob["volume"]])
     world.remove_constraints("shape", [crate["shape"]])
-    assert world.constraint_counts == {**counts, "distance": counts["distance"] - 1, "angle": counts["angle"] - 2,
+    assert world.constraint_counts == {**counts, "distance": counts["distance"] - 6, "angle": counts["angle"] - 2,
                                        "volume": 0, "shape": 0}
+    with pytest.raises(ValueError, match="already cut"):
+        builders.cut(world, hanging, 5)
     assert cut not in world.distance_constraints["ids"]
     world.step(1 / 60, 60)
     x = world.positions
@@ -480,3 +481,22 @@ def test_cutting_a_rope_and_releasing_a_body():
     assert world.constraint_counts == before
     with pytest.raises(ValueError, match="kind"):
         world.remove_constraints("springs", [0])
+
+
+def test_long_range_attachments_keep_a_rope_from_stretching_under_a_heavy_load():
+    # A 5 kg ball on a rope of 8 g links (600:1) swinging down from horizontal: at the
+    # default 4 iterations the links alone stretch 15% at the bottom of the swing; with the
+    # anchor tethered to every particle (the builder's default) the rope stays within 1%.
+    peaks = {}
+    for long_range in (False, True):
+        world = vp.World(dim=2)
+        made = builders.rope(world, (0, 5), (3, 5), 10, 0.05, long_range=long_range)
+        ball = world.add_particles((3.3, 5), radius=0.2, mass=5.0)
+        world.add_distance_constraints([[made["particles"][-1], ball[0]]], rope=True)
+        links = np.isin(world.distance_constraints["ids"], made["constraints"])
+        peaks[long_range] = 0.0
+        for _ in range(240):
+            world.step(1 / 60)
+            peaks[long_range] = max(peaks[long_range], float(world.constraint_strains()[links].max()))
+        assert len(made["long_range"]) == (9 if long_range else 0)
+    assert peaks[False] > 0.05 and peaks[True] < 0.01

@@ -28,6 +28,9 @@ struct DistanceConstraints {
   /// Damping rate (1/s) of the relative speed along the constraint: a damped spring.
   std::vector<float> damping;
   /// 1 = a rope or tether: it resists stretching only and is slack when shorter than rest.
+  /// 2 = a long-range attachment: a tether from a rope's anchor to a particle further down,
+  /// with the rope's length to there as rest (Kim et al. 2012): heavy loads cannot stretch
+  /// the rope however few iterations run. Solved like 1; not a visible link.
   std::vector<std::uint8_t> tether;
   /// Accumulated XPBD multiplier of the current substep.
   std::vector<float> lambda;

@@ -57,7 +57,8 @@ template <int D> class World {
 
   /// Adds distance constraints between particle ids a[k], b[k]. rest_lengths null = current
   /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
-  /// dampings (1/s) and tethers (1 = rope: resists stretching only) may be null (0).
+  /// dampings (1/s) and tethers (1 = rope: resists stretching only; 2 = long-range
+  /// attachment, see DistanceConstraints) may be null (0).
   std::int64_t add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
                                         const float* rest_lengths, const float* compliances,
                                         const float* break_strains, const float* dampings = nullptr,
