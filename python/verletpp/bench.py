@@ -57,6 +57,37 @@ def scaling(sizes: list[int], dims: list[int], threads: list[int], warmup: int, 
     return rows
 
 
+STRUCTURE_SCENES = ("bridge", "cloth", "blobs", "tanks")
+
+
+def structure_scenes(frames: int) -> list[dict]:
+    """The packaged builder scenes: frame time, per-stage time and what the structures did."""
+    rows = []
+    for name in STRUCTURE_SCENES:
+        world = read_scene(name).build()
+        rest = world.volume_constraints["rest_volume"] * world.volume_constraints["pressure"]
+        times, stages, broken, peak_strain, worst_volume = [], {}, 0, 0.0, 0.0
+        for _ in range(frames):
+            start = time.perf_counter()
+            world.step(1 / 60)
+            times.append((time.perf_counter() - start) * 1e3)
+            for stage, ms in world.stats["time_ms"].items():
+                stages[stage] = stages.get(stage, 0.0) + ms / frames
+            broken += len(world.broken_constraints[0])
+            visible = ~world.distance_constraints["long_range"]
+            strains = world.constraint_strains()[visible]
+            peak_strain = max(peak_strain, float(np.abs(strains).max()) if len(strains) else 0.0)
+            if len(rest):
+                worst_volume = max(worst_volume, float(np.abs(world.enclosed_volumes() / rest - 1).max()))
+        rows.append({"scene": name, "particles": len(world), "constraints": sum(world.constraint_counts.values()),
+                     "median_ms": float(np.median(times)), "broken": broken, "peak_strain_pct": 100 * peak_strain,
+                     "worst_volume_error_pct": 100 * worst_volume, "max_speed_end": float(np.abs(world.velocities).max()),
+                     **{f"stage_{k}_ms": v for k, v in stages.items()}})
+        print(f"  {name:<7} {rows[-1]['median_ms']:7.3f} ms/frame, {broken} broken, peak strain "
+              f"{rows[-1]['peak_strain_pct']:.2f}%", flush=True)
+    return rows
+
+
 def pymunk_scaling(sizes: list[int], warmup: int, frames: int) -> list[dict]:
     """pymunk (defaults: 10 iterations, one step a frame) on the same 2D piles."""
     from .compare import build_pymunk
@@ -210,7 +241,8 @@ def _quality_table(runs: dict) -> list[str]:
     return lines
 
 
-def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict) -> list[str]:
+def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
+                 structures: list[dict] | None = None) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     files = _plots(out, runs, rows, read_scene("reference"))
     with open(out / "results.csv", "w", newline="") as f:
@@ -244,6 +276,13 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         up = f"{base / r['median_ms']:.2f}x" if base and r["engine"] == "verletpp" else ""
         lines.append(f"| {r['engine']} | {r['dim']} | {r['n']} | {r['threads']} | {r['median_ms']:.3f} | "
                      f"{r['ns_per_particle_substep']:.2f} | {r['m_particle_substeps_per_s']:.1f} | {up} |")
+    if structures:
+        lines += ["", f"## Structure scenes ({settings['structure_frames']} frames each, default settings of each scene)", "",
+                  "| scene | particles | constraints | median ms/frame | constraints ms | broken | peak link strain | "
+                  "worst area/volume error | max speed at the end |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {r['scene']} | {r['particles']} | {r['constraints']} | {r['median_ms']:.3f} | "
+                  f"{r['stage_solve_constraints_ms']:.3f} | {r['broken']} | {r['peak_strain_pct']:.2f}% | "
+                  f"{r['worst_volume_error_pct']:.2f}% | {r['max_speed_end']:.3f} m/s |" for r in structures]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle (RSS growth) |", "|---|---|"]
         lines += [f"| {k} | {v:.0f} |" for k, v in memory.items()]
@@ -258,11 +297,11 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     out = Path(out)
     if quick:
         settings = dict(ref_frames=120, warmup=10, repetitions=1, sizes=[1_000, 10_000], dims=[2, 3], threads=[1, 2],
-                        scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[])
+                        scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[], structure_frames=60)
     else:
         settings = dict(ref_frames=600, warmup=30, repetitions=3, sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3],
                         threads=[1, 2], scale_warmup=20, scale_frames=10, pymunk_sizes=[1_000, 10_000],
-                        memory=[(1_000_000, 2)])
+                        memory=[(1_000_000, 2)], structure_frames=600)
     print("reference scene, side by side ...", flush=True)
     runs = reference_comparison(settings["ref_frames"], settings["warmup"], settings["repetitions"])
     for label, r in runs.items():
@@ -274,11 +313,13 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     rows = scaling(settings["sizes"], settings["dims"], settings["threads"], settings["scale_warmup"],
                    settings["scale_frames"])
     rows += pymunk_scaling(settings["pymunk_sizes"], settings["scale_warmup"], settings["scale_frames"])
+    print("structure scenes ...", flush=True)
+    structures = structure_scenes(settings["structure_frames"])
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         print(f"  memory pile({n}, {dim}D): {memory[f'pile({n}, {dim}D)']:.0f} bytes/particle", flush=True)
-    files = write_report(out, runs, rows, memory, stages, settings)
+    files = write_report(out, runs, rows, memory, stages, settings, structures)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 
