@@ -712,11 +712,11 @@ def cloth_scene() -> Scene:
         world.add_sphere((0.2, 1.2, 1.5), 1.0, material=m["default"])
         builders.cloth(world, (-2, 4, -0.5), (4, 4), (28, 28), pinned=("top_left", "top_right"),
                        bending_compliance=1e-3, material=m["default"])
-        world.groups["balls"] = world.add_particles([[-1, 7, 1.5], [1, 8, 2.5]], radius=0.15, mass=2.0,
+        world.groups["balls"] = world.add_particles([[-1, 7, 1.5], [1, 8, 2.5]], radius=0.15, mass=0.05,
                                                   material=m["bouncy"])
 
     return _structure_scene("cloth", "A 28x28 cloth pinned at two corners drapes over a sphere; two balls fall in.",
-                            3, build)
+                            3, build, iterations=8)
 
 
 def blobs_scene() -> Scene:
