@@ -41,18 +41,19 @@ void colour_rows(ColouredOrder& out, std::size_t count, int arity, std::size_t p
   out.dirty = false;
 }
 
-/// solve(k) for every row, colour after colour; the rows of one colour may run in parallel.
+/// solve(s) for every slot s of the solve order (row order.order[s]), colour after colour;
+/// the slots of one colour may run in parallel.
 template <typename Solve> void for_each_coloured(const ColouredOrder& order, int threads, Solve&& solve) {
   for (int col = 0; col < kMaxColours; ++col) {
     const std::int64_t begin = order.colour_begin[col], end = order.colour_begin[col + 1];
     // The overflow colour may share particles between rows: it always runs serially.
     const int nt = col == kMaxColours - 1 ? 1 : threads_for(static_cast<std::size_t>(end - begin), threads);
     if (nt == 1) {
-      for (std::int64_t s = begin; s < end; ++s) solve(order.order[s]);
+      for (std::int64_t s = begin; s < end; ++s) solve(s);
       continue;
     }
 #pragma omp parallel for schedule(static) num_threads(nt)
-    for (std::int64_t s = begin; s < end; ++s) solve(order.order[s]);
+    for (std::int64_t s = begin; s < end; ++s) solve(s);
   }
 }
 

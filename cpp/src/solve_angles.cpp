@@ -97,8 +97,10 @@ template <int D> void solve_angles_pass(Particles<D>& p, AngleConstraints& c, fl
       return static_cast<std::size_t>(j == 0 ? c.a[k] : j == 1 ? c.b[k] : c.c[k]);
     });
   }
-  for_each_coloured(c.solve_order, threads,
-                    [&](std::int32_t k) { project_angle<D>(p, c, static_cast<std::size_t>(k), c.compliance[k] * inverse_h2); });
+  for_each_coloured(c.solve_order, threads, [&](std::int64_t s) {
+    const std::size_t k = static_cast<std::size_t>(c.solve_order.order[s]);
+    project_angle<D>(p, c, k, c.compliance[k] * inverse_h2);
+  });
 }
 
 template void solve_angles_pass<2>(Particles<2>&, AngleConstraints&, float, int);

@@ -14,24 +14,34 @@ namespace {
 //   x_a += w_a dlambda n, x_b -= w_b dlambda n.
 // Positions and displacements move together (x_prev is untouched, as in Verlet).
 template <int D>
-inline void project(Particles<D>& p, DistanceConstraints& c, std::int32_t k, float alpha) {
-  const std::size_t a = c.a[k], b = c.b[k];
+inline void project(Particles<D>& p, DistanceConstraints::Packed& c, float inverse_h2) {
+  const std::size_t a = static_cast<std::size_t>(c.a), b = static_cast<std::size_t>(c.b);
   const float wa = p.inverse_mass[a], wb = p.inverse_mass[b];
+  const float alpha = c.compliance * inverse_h2;
   const float denominator = wa + wb + alpha;
   if (denominator <= 0.0f) return;  // two kinematic ends, rigid
-  auto xa = row<D>(p.position.data(), a);
-  auto xb = row<D>(p.position.data(), b);
-  const Vec<D> delta = xa - xb;
+  const Vec<D> delta = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
   const float length = delta.norm();
   // Coincident ends have no direction: use the fixed one rather than dividing by zero.
   const Vec<D> n = length > 0.0f ? Vec<D>(delta / length) : fallback_normal<D>();
-  const float violation = length - c.rest_length[k];
-  if (c.tether[k] && violation <= 0.0f) return;  // a slack rope pulls nothing
-  const float dlambda = (-violation - alpha * c.lambda[k]) / denominator;
-  c.lambda[k] += dlambda;
+  const float violation = length - c.rest_length;
+  if (c.tether && violation <= 0.0f) return;  // a slack rope pulls nothing
+  const float dlambda = (-violation - alpha * c.lambda) / denominator;
+  c.lambda += dlambda;
   const Vec<D> step = dlambda * n;
   move_particle<D>(p, a, wa * step);
   move_particle<D>(p, b, -wb * step);
+}
+
+// Colours the rows and lays them out packed in solve order.
+void prepare(DistanceConstraints& c, std::size_t particle_count) {
+  colour_rows(c.solve_order, c.size(), 2, particle_count,
+              [&](std::size_t k, int j) { return static_cast<std::size_t>(j == 0 ? c.a[k] : c.b[k]); });
+  c.packed.resize(c.size());
+  for (std::size_t s = 0; s < c.size(); ++s) {
+    const std::size_t k = static_cast<std::size_t>(c.solve_order.order[s]);
+    c.packed[s] = {c.a[k], c.b[k], c.rest_length[k], c.compliance[k], c.tether[k], 0.0f};
+  }
 }
 
 }  // namespace
@@ -76,16 +86,14 @@ void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, flo
   if (constraints.size() == 0) return;
   DistanceConstraints& distance = constraints.distance;
   Pins<D>& pins = constraints.pins;
-  if (distance.solve_order.dirty) {
-    colour_rows(distance.solve_order, distance.size(), 2, particles.size(),
-                [&](std::size_t k, int j) { return static_cast<std::size_t>(j == 0 ? distance.a[k] : distance.b[k]); });
-  }
-  for (auto* lambda : {&distance.lambda, &constraints.angles.lambda, &constraints.volumes.lambda, &pins.lambda})
+  if (distance.solve_order.dirty) prepare(distance, particles.size());
+  for (DistanceConstraints::Packed& c : distance.packed) c.lambda = 0.0f;
+  for (auto* lambda : {&constraints.angles.lambda, &constraints.volumes.lambda, &pins.lambda})
     std::fill(lambda->begin(), lambda->end(), 0.0f);
   const float inverse_h2 = 1.0f / (h * h);
   for (int pass = 0; pass < iterations; ++pass) {
     for_each_coloured(distance.solve_order, threads,
-                      [&](std::int32_t k) { project<D>(particles, distance, k, distance.compliance[k] * inverse_h2); });
+                      [&](std::int64_t s) { project<D>(particles, distance.packed[s], inverse_h2); });
     if (constraints.angles.size()) solve_angles_pass<D>(particles, constraints.angles, inverse_h2, threads);
     if (constraints.volumes.size()) solve_volumes_pass<D>(particles, constraints.volumes, inverse_h2);
     if (constraints.shapes.size()) solve_shape_groups_pass<D>(particles, constraints.shapes, iterations);

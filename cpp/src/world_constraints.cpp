@@ -37,7 +37,6 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     c.damping.push_back(dampings ? dampings[k] : 0.0f);
     c.tether.push_back(tethers ? tethers[k] : 0);
   }
-  c.lambda.resize(c.size(), 0.0f);
   c.solve_order.dirty = true;
   return c.ids.append(count);
 }
@@ -50,7 +49,6 @@ template <int D> void World<D>::remove_distance_rows(const std::vector<bool>& ke
   compact_rows(c.rest_length, remap);
   compact_rows(c.compliance, remap);
   compact_rows(c.break_strain, remap);
-  compact_rows(c.lambda, remap);
   compact_rows(c.damping, remap);
   compact_rows(c.tether, remap);
   c.solve_order.dirty = true;

@@ -32,10 +32,19 @@ struct DistanceConstraints {
   /// with the rope's length to there as rest (Kim et al. 2012): heavy loads cannot stretch
   /// the rope however few iterations run. Solved like 1; not a visible link.
   std::vector<std::uint8_t> tether;
-  /// Accumulated XPBD multiplier of the current substep.
-  std::vector<float> lambda;
   IdMap ids;
   ColouredOrder solve_order;
+
+  /// The rows in solve order, packed with what a pass reads and the XPBD multiplier it
+  /// accumulates, rebuilt with the colouring: a pass streams through it instead of
+  /// gathering six arrays through the order.
+  struct Packed {
+    std::int32_t a, b;
+    float rest_length, compliance;
+    std::uint32_t tether;
+    float lambda;
+  };
+  std::vector<Packed> packed;
 
   std::size_t size() const { return a.size(); }
 };
