@@ -46,6 +46,7 @@ WorldSettings settings_from(py::dict d) {
   if (d.contains("substeps")) s.substeps = d["substeps"].cast<int>();
   if (d.contains("iterations")) s.iterations = d["iterations"].cast<int>();
   if (d.contains("threads")) s.threads = d["threads"].cast<int>();
+  if (d.contains("parallel_min_items")) s.parallel_min_items = d["parallel_min_items"].cast<int>();
   if (d.contains("damping")) s.damping = d["damping"].cast<float>();
   if (d.contains("cell_size")) s.cell_size = d["cell_size"].cast<float>();
   if (d.contains("restitution_threshold")) s.restitution_threshold = d["restitution_threshold"].cast<float>();
@@ -67,6 +68,7 @@ template <int D> py::dict settings_dict(const WorldSettings& s) {
   d["substeps"] = s.substeps;
   d["iterations"] = s.iterations;
   d["threads"] = s.threads;
+  d["parallel_min_items"] = s.parallel_min_items;
   d["damping"] = s.damping;
   d["cell_size"] = s.cell_size;
   d["restitution_threshold"] = s.restitution_threshold;

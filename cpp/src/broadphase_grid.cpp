@@ -16,7 +16,7 @@ constexpr double kCellMargin = 1.0 + 1e-4;
 template <int D> void bounding_box(const float* x, std::int64_t n, int threads, Vec<D>& lo, Vec<D>& hi) {
   float a[D], b[D];
   for (int k = 0; k < D; ++k) a[k] = std::numeric_limits<float>::infinity(), b[k] = -a[k];
-  const int nt = threads_for(static_cast<std::size_t>(n), threads, kParallelMinTrivialItems);
+  const int nt = threads_for(static_cast<std::size_t>(n), threads, min_parallel_items(Work::Trivial));
   if (nt == 1) {
     for (std::int64_t i = 0; i < n; ++i)
       for (int k = 0; k < D; ++k) a[k] = std::min(a[k], x[i * D + k]), b[k] = std::max(b[k], x[i * D + k]);
@@ -58,7 +58,7 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   const std::int64_t cells = grid.cell_count;
   const double inverse = 1.0 / cell;
 
-  const int nt = threads_for(count, threads, kParallelMinTrivialItems);
+  const int nt = threads_for(count, threads, min_parallel_items(Work::Trivial));
   grid.cell_of.resize(count);
   grid.sorted.resize(count);
   grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);

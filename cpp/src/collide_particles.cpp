@@ -135,7 +135,7 @@ std::int64_t collide_particles_grid(Particles<D>& particles, const Grid<D>& grid
   const std::uint32_t* rows = grid.sorted.data();
   const std::int64_t columns = grid.dims[0];
   // Columns of one parity never share a particle; few particles means one thread anyway.
-  const int nt = particles.size() < kParallelMinItems ? 1 : threads;
+  const int nt = particles.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
   std::int64_t contacts = 0;
   for (int parity = 0; parity < 2; ++parity) {
     contacts += parallel_count((columns - parity + 1) / 2, nt, [&](std::int64_t k) {

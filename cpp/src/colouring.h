@@ -47,7 +47,8 @@ template <typename Solve> void for_each_coloured(const ColouredOrder& order, int
   for (int col = 0; col < kMaxColours; ++col) {
     const std::int64_t begin = order.colour_begin[col], end = order.colour_begin[col + 1];
     // The overflow colour may share particles between rows: it always runs serially.
-    const int nt = col == kMaxColours - 1 ? 1 : threads_for(static_cast<std::size_t>(end - begin), threads);
+    const int nt = col == kMaxColours - 1 ? 1 : threads_for(static_cast<std::size_t>(end - begin), threads,
+                                                                   min_parallel_items(Work::Light));
     if (nt == 1) {
       for (std::int64_t s = begin; s < end; ++s) solve(s);
       continue;

@@ -16,7 +16,7 @@ void integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_
     auto displacement = row<D>(d, i);
     if (w[i] > 0.0f) displacement = damping_factor * displacement + gravity_h2;
     row<D>(x, i) += displacement;
-  }, kParallelMinTrivialItems);
+  }, Work::Trivial);
 }
 
 template void integrate<2>(Particles<2>&, const Vec<2>&, float, int);

@@ -3,7 +3,10 @@
 // independent ranges, so results never depend on how many threads run it.
 #include <algorithm>
 #include <cstddef>
+#include <cctype>
 #include <cstdint>
+#include <cstdlib>
+#include <string>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -11,17 +14,51 @@
 
 namespace verletpp {
 
-/// Below these sizes a loop runs on one thread. Waking a team costs about a microsecond
-/// with spinning waits but 50-60 us with OMP_WAIT_POLICY=passive (measured on the 2-core
-/// CI machine: 8 substeps x 7 regions made 2 threads slower than 1 at 10k particles), so a
-/// loop goes parallel only when its serial time is several times that.
-/// Heavy items (~50 ns: a particle's contact search, a column of cells):
-constexpr std::size_t kParallelMinItems = 4096;
-/// Light items (3-10 ns: copying a particle's state, a particle against the colliders):
-constexpr std::size_t kParallelMinLightItems = 65536;
-/// Trivial items (~1 ns: integrating, bounds) and the counting sort, whose three barriers
-/// cost as much as a region each:
-constexpr std::size_t kParallelMinTrivialItems = 262144;
+/// How much work a loop's items are, which sets the size below which it runs on one thread.
+///   Heavy: ~50 ns an item (a particle's contact search, a constraint row's projection).
+///   Light: 3-10 ns (copying a particle's state, a particle against the colliders).
+///   Trivial: ~1 ns (integrating, bounds), and the counting sort, whose three barriers
+///   cost as much as a region each.
+enum class Work { Heavy, Light, Trivial };
+
+/// True when OpenMP threads sleep while they wait (OMP_WAIT_POLICY=passive, as on shared
+/// machines and in CI). Waking a team then costs 50-60 us instead of a microsecond or two
+/// (measured on the 2-core CI machine: with the spinning sizes, 2 threads were slower than
+/// 1 at 10k particles), so loops need several times more work to gain from a second thread.
+inline bool passive_waits() {
+  static const bool passive = [] {
+    const char* policy = std::getenv("OMP_WAIT_POLICY");
+    if (!policy) return false;
+    std::string text(policy);
+    for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return text == "passive";
+  }();
+  return passive;
+}
+
+/// WorldSettings::parallel_min_items of the world stepping on this thread (0 = automatic);
+/// World::step sets it for its duration (ParallelMinItemsScope).
+inline thread_local std::size_t forced_min_parallel_items = 0;
+
+struct ParallelMinItemsScope {
+  explicit ParallelMinItemsScope(int items) : saved(forced_min_parallel_items) {
+    forced_min_parallel_items = static_cast<std::size_t>(items);
+  }
+  ~ParallelMinItemsScope() { forced_min_parallel_items = saved; }
+  std::size_t saved;
+};
+
+/// Items below which a loop of this work runs inline (thread counts never change results).
+inline std::size_t min_parallel_items(Work work) {
+  if (forced_min_parallel_items > 0) return forced_min_parallel_items;
+  const bool passive = passive_waits();
+  switch (work) {
+    case Work::Heavy: return passive ? 32768 : 4096;
+    case Work::Light: return passive ? 65536 : 16384;
+    case Work::Trivial: break;
+  }
+  return passive ? 262144 : 65536;
+}
 
 inline int available_threads() {
 #ifdef _OPENMP
@@ -32,7 +69,7 @@ inline int available_threads() {
 }
 
 /// Threads worth using for `items` items when `threads` are allowed.
-inline int threads_for(std::size_t items, int threads, std::size_t min_items = kParallelMinItems) {
+inline int threads_for(std::size_t items, int threads, std::size_t min_items) {
   if (items < min_items) return 1;
   return std::max(1, threads);
 }
@@ -41,7 +78,8 @@ inline int threads_for(std::size_t items, int threads, std::size_t min_items = k
 /// run inline (entering an OpenMP region costs a microsecond even with one thread, most of
 /// a substep on a scene of a few hundred particles).
 template <typename Body>
-inline void parallel_for(std::int64_t count, int threads, Body&& body, std::size_t min_items = kParallelMinLightItems) {
+inline void parallel_for(std::int64_t count, int threads, Body&& body, Work work = Work::Light) {
+  const std::size_t min_items = min_parallel_items(work);
   const int nt = threads_for(static_cast<std::size_t>(count), threads, min_items);
   if (nt == 1) {
     for (std::int64_t i = 0; i < count; ++i) body(i);
@@ -55,7 +93,7 @@ inline void parallel_for(std::int64_t count, int threads, Body&& body, std::size
 /// themselves big (columns of cells) lower `min_items`.
 template <typename Body>
 inline std::int64_t parallel_count(std::int64_t count, int threads, Body&& body,
-                                   std::size_t min_items = kParallelMinLightItems) {
+                                   std::size_t min_items = min_parallel_items(Work::Light)) {
   const int nt = threads_for(static_cast<std::size_t>(count), threads, min_items);
   std::int64_t total = 0;
   if (nt == 1) {

@@ -12,6 +12,8 @@ void WorldSettings::validate() const {
   if (substeps < 1) throw std::invalid_argument("substeps must be >= 1, got " + std::to_string(substeps));
   if (iterations < 0) throw std::invalid_argument("iterations must be >= 0, got " + std::to_string(iterations));
   if (threads < 0) throw std::invalid_argument("threads must be >= 0 (0 = all), got " + std::to_string(threads));
+  if (parallel_min_items < 0)
+    throw std::invalid_argument("parallel_min_items must be >= 0 (0 = automatic), got " + std::to_string(parallel_min_items));
   if (!std::isfinite(damping) || damping < 0.0f) throw std::invalid_argument("damping must be finite and >= 0, got " + std::to_string(damping));
   if (!std::isfinite(cell_size) || cell_size < 0.0f) throw std::invalid_argument("cell_size must be finite and >= 0 (0 = auto), got " + std::to_string(cell_size));
   if (!std::isfinite(restitution_threshold) || restitution_threshold < 0.0f)

@@ -32,6 +32,7 @@ template <int D> void World<D>::step(float dt, int frames) {
     for (float& v : particles_.displacement) v *= scale;
     substep_dt_ = h;
   }
+  const ParallelMinItemsScope parallel(settings_.parallel_min_items);
   for (int frame = 0; frame < frames; ++frame) {
     const Clock::time_point start = Clock::now();
     stats_ = FrameStats{};

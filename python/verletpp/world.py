@@ -11,7 +11,7 @@ from . import _core
 from ._validate import float_array, int_array, require
 
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
-_SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "damping", "cell_size",
+_SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
                   "restitution_threshold", "max_push_speed", "broadphase", "contact_events")
 
 
@@ -28,6 +28,8 @@ class World:
         substeps: substeps per frame (>= 1).
         iterations: constraint passes per substep (>= 0).
         threads: OpenMP threads, 0 for all. Results are bit-identical for any value.
+        parallel_min_items: loops of at least this many items may use several threads; 0
+            (default) decides by each loop's cost and OMP_WAIT_POLICY. Results never change.
         damping: linear damping rate in 1/s (>= 0).
         cell_size: broadphase cell edge, 0 for automatic (largest diameter).
         restitution_threshold: normal speed (m/s) below which contacts do not bounce.
@@ -42,6 +44,7 @@ class World:
 
     def __init__(self, dim: int = 2, gravity: Sequence[float] | None = None, substeps: int = 8,
                  iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
+                 parallel_min_items: int = 0,
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0,
                  broadphase: str = "grid", contact_events: bool = False) -> None:
         if dim not in (2, 3):
@@ -49,7 +52,8 @@ class World:
         self._dim = dim
         settings = self._checked_settings(dict(
             gravity=_DEFAULT_GRAVITY[dim] if gravity is None else gravity, substeps=substeps,
-            iterations=iterations, threads=threads, damping=damping, cell_size=cell_size,
+            iterations=iterations, threads=threads, parallel_min_items=parallel_min_items, damping=damping,
+            cell_size=cell_size,
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
             broadphase=broadphase, contact_events=contact_events))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
@@ -80,7 +84,7 @@ class World:
     def _checked_settings(self, s: dict) -> dict:
         s = dict(s)
         s["gravity"] = [float(g) for g in float_array(s["gravity"], "gravity", (self._dim,))]
-        for name, low in (("substeps", 1), ("iterations", 0), ("threads", 0)):
+        for name, low in (("substeps", 1), ("iterations", 0), ("threads", 0), ("parallel_min_items", 0)):
             value = s[name]
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise TypeError(f"{name} must be an integer, got {value!r}")

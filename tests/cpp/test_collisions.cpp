@@ -75,9 +75,10 @@ TEST(grid_finds_the_same_contacts_as_brute_force_3d) {
   for (unsigned seed : {4u, 5u}) check_grid_matches_brute_force<3>(seed);
 }
 
-template <int D> std::uint64_t pile_hash(int threads, int frames, int n = 6000) {
+template <int D> std::uint64_t pile_hash(int threads, int frames, int n = 6000, int parallel_min_items = 1) {
   WorldSettings s;
   s.threads = threads;
+  s.parallel_min_items = parallel_min_items;  // 1: every parallel path runs, whatever the wait policy
   World<D> world(s);
   test::add_random<D>(world, n, (D == 2 ? 20.0f : 6.0f) * std::pow(n / 6000.0f, 1.0f / D), 0.2f, 7);
   Collider<D> floor;
@@ -91,8 +92,8 @@ template <int D> std::uint64_t pile_hash(int threads, int frames, int n = 6000) 
 
 TEST(one_and_two_threads_give_the_same_bits_2d) { CHECK(pile_hash<2>(1, 60) == pile_hash<2>(2, 60)); }
 TEST(one_and_three_threads_give_the_same_bits_3d) { CHECK(pile_hash<3>(1, 30) == pile_hash<3>(3, 30)); }
-// Large enough (> kParallelMinTrivialItems) that every loop (integration, bounds, counting
-// sort, gather/scatter, colliders) runs in parallel too.
-TEST(one_and_two_threads_give_the_same_bits_with_every_loop_parallel) {
-  CHECK(pile_hash<2>(1, 2, 270000) == pile_hash<2>(2, 2, 270000));
+// With the automatic sizes: large enough that every loop runs in parallel even with
+// passive waits (the largest automatic size is 262144 items).
+TEST(one_and_two_threads_give_the_same_bits_with_automatic_sizes) {
+  CHECK(pile_hash<2>(1, 2, 270000, 0) == pile_hash<2>(2, 2, 270000, 0));
 }

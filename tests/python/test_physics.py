@@ -168,7 +168,9 @@ def test_grid_and_brute_force_agree_on_a_pile_statistically(dim):
 def test_thread_count_does_not_change_a_single_bit(dim):
     hashes = []
     for threads in (1, 2, 4):
-        world = random_world(dim, 6000 if dim == 2 else 5000, 25.0 if dim == 2 else 7.0, 0.2, 3, threads=threads)
+        # parallel_min_items=1: every loop that can run in parallel does, whatever OMP_WAIT_POLICY says.
+        world = random_world(dim, 6000 if dim == 2 else 5000, 25.0 if dim == 2 else 7.0, 0.2, 3, threads=threads,
+                             parallel_min_items=1)
         world.add_half_plane(-26 * np.eye(dim)[1], np.eye(dim)[1], material=world.add_material(0.4, 0.2))
         ids = world.ids
         world.add_distance_constraints(np.column_stack([ids[:-1:2], ids[1::2]]), compliance=1e-4)

@@ -145,7 +145,7 @@ def test_contact_events_match_brute_force_and_callbacks_run_once_per_frame():
 def test_thread_count_invariance_with_every_constraint_type():
     hashes = []
     for threads in (1, 2):
-        world = vp.World(dim=2, threads=threads)
+        world = vp.World(dim=2, threads=threads, parallel_min_items=1)   # every parallel path runs
         rng = np.random.default_rng(1)
         world.add_particles(rng.uniform(-8, 8, (5000, 2)) + [0, 10], radius=0.08, material=world.add_material(0.3, 0.2))
         builders.rope(world, (-6, 20), (-2, 20), 20, 0.05)
@@ -162,14 +162,13 @@ def test_thread_count_invariance_with_every_constraint_type():
         limited = world.add_particles([[8, 30], [8.5, 30], [9, 30]], radius=0.05, kinematic=[True, False, False])
         world.add_distance_constraints([limited[:2], limited[1:]])
         world.add_angle_constraints([limited], min_angle=2.5, max_angle=3.5)
-        # Long enough that each colour of its links and bends (> 4096 rows) is solved in parallel.
-        builders.rope(world, (-50, 45), (50, 45), 13000, 0.003, pinned=(True, True), bending_compliance=1e-2,
+        builders.rope(world, (-10, 45), (10, 45), 400, 0.02, pinned=(True, True), bending_compliance=1e-2,
                       long_range=False, group="long")
         world.add_half_plane((0, 0), (0, 1))
-        world.step(1 / 60, 200)
+        world.step(1 / 60, 100)
         hashes.append(world.state_hash())
     assert hashes[0] == hashes[1]
-    assert world.stats["constraints"] > 26000
+    assert world.stats["constraints"] > 1200
 
 
 # ------------------------------------------------------------------ angle constraints

@@ -15,6 +15,10 @@ struct WorldSettings {
   int iterations = 4;
   /// OpenMP threads; 0 means the OpenMP default. Results never depend on it.
   int threads = 0;
+  /// Loops of at least this many items may run on several threads; 0 = automatic (by the
+  /// loop's cost and OMP_WAIT_POLICY). Results never depend on it; tests set 1 so that every
+  /// parallel path runs on small scenes.
+  int parallel_min_items = 0;
   /// Linear damping rate in 1/s: velocity decays as exp(-damping t).
   float damping = 0.0f;
   /// Broadphase cell edge; 0 means twice the largest radius (the smallest correct size).
