@@ -53,6 +53,7 @@ _UNGROUPED_COLOR = (170, 170, 170, 255)
 _COLLIDER_COLOR = (140, 145, 160, 255)
 _BROKEN_COLOR = (255, 0, 200, 255)
 _CONTACT_COLOR = (255, 235, 60, 255)
+_AXIS_COLORS = ((230, 60, 60, 255), (60, 200, 60, 255), (70, 110, 240, 255))  # body x, y, z axes
 _GROUP_PALETTE = np.array([
     (230, 120, 50), (70, 150, 230), (110, 200, 90), (215, 80, 150), (240, 205, 60),
     (150, 110, 220), (60, 200, 190), (200, 90, 70), (160, 160, 60), (120, 120, 200)], np.uint8)
@@ -113,6 +114,18 @@ def _quaternion_z_to(direction) -> np.ndarray:
         return np.array([1.0, 0.0, 0.0, 0.0])
     q = np.array([-u[1], u[0], 0.0, 1.0 + u[2]])  # (z x u, 1 + z.u), normalised
     return q / np.linalg.norm(q)
+
+
+def _rotation_matrix(rotation, dim: int) -> np.ndarray:
+    """A shape group's rotation as a matrix: 2D from its angle, 3D from its xyzw quaternion."""
+    r = np.atleast_1d(np.asarray(rotation, np.float64))
+    if dim == 2:
+        c, s = math.cos(r[0]), math.sin(r[0])
+        return np.array([[c, -s], [s, c]])
+    x, y, z, w = r
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def _circle_2d(center, radius: float, segments: int = 64) -> np.ndarray:
@@ -295,6 +308,7 @@ class Recorder:
         self._dim = int(world.dim)
         self._points = rr.Points2D if self._dim == 2 else rr.Points3D
         self._lines = rr.LineStrips2D if self._dim == 2 else rr.LineStrips3D
+        self._arrows = rr.Arrows2D if self._dim == 2 else rr.Arrows3D
 
         if stream is not None:
             if path is not None or spawn:
@@ -327,6 +341,8 @@ class Recorder:
         self._closed = False
         self._particle_signature: tuple | None = None
         self._constraints_seen = False
+        self._bodies_seen = False
+        self._volumes_seen = False
         self._pending_broken: list[np.ndarray] = []
         self._reported_broken: set[int] = set()
         self._constraint_ids, self._constraint_pairs = self._constraint_table()
@@ -560,6 +576,8 @@ class Recorder:
             buf.add_scalar("stats/broken_constraints", frame, len(broken))
         self._constraint_ids, self._constraint_pairs = table["ids"], table["pairs"]
 
+        self._log_bodies(frame)
+
         if self.contacts:
             pairs = world._core.find_contacts("grid").astype(np.intp).reshape(-1, 2)
             mid = (0.5 * (x[pairs[:, 0]] + x[pairs[:, 1]])).astype(np.float32)
@@ -582,6 +600,29 @@ class Recorder:
         buf.add_scalar("stats/kinetic_energy", frame, kinetic)
         for stage, ms in stats["time_ms"].items():
             buf.add_scalar(f"stats/time_ms/{stage}", frame, ms)
+
+    def _log_bodies(self, frame: int) -> None:
+        """Shape groups as their body axes (arrows from the centre of mass, as long as the
+        body's extent along them), and the largest area/volume error of the volume constraints."""
+        world, buf = self.world, self._buffer
+        ids, sizes, _, _, offsets, centers, rotations = world._core.shape_groups()
+        if len(ids) or self._bodies_seen:
+            self._bodies_seen = True
+            extent = np.array([np.abs(part).max(initial=0.0) for part in np.split(offsets, np.cumsum(sizes)[:-1])]
+                              if len(ids) else np.zeros(0), np.float32)
+            axes = np.stack([_rotation_matrix(r, self._dim) for r in rotations]) if len(ids) else \
+                np.zeros((0, self._dim, self._dim))
+            # Columns of each rotation are the body's axes in world space.
+            vectors = (np.swapaxes(axes, 1, 2) * extent[:, None, None]).reshape(-1, self._dim).astype(np.float32)
+            origins = np.repeat(centers, self._dim, axis=0).astype(np.float32)
+            colors = np.tile(np.array(_AXIS_COLORS[:self._dim], np.uint8), (len(ids), 1))
+            buf.add("world/bodies", self._arrows, frame, len(vectors), origins=origins, vectors=vectors, colors=colors)
+        rest = world._core.volume_constraints()[3]
+        if len(rest) or self._volumes_seen:
+            self._volumes_seen = True
+            target = rest * world._core.volume_constraints()[4]
+            error = float(np.abs(world.enclosed_volumes() / target - 1).max()) if len(rest) else 0.0
+            buf.add_scalar("stats/max_volume_error", frame, error)
 
     def _broken_midpoints(self, broken: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Midpoints of broken constraints whose particles are known and still exist."""
@@ -666,7 +707,7 @@ def read_recording(path: str | os.PathLike) -> dict:
             out["sim_time"].update(zip(chunk_frames, (ns / 1e9).tolist()))
         for name in data:
             component = name.split(":", 1)[-1]
-            if component not in ("positions", "strips", "scalars"):
+            if component not in ("positions", "origins", "strips", "scalars"):
                 continue
             rows = _list_rows(batch.column(name))
             for frame, value in zip(chunk_frames, rows):
@@ -676,7 +717,7 @@ def read_recording(path: str | os.PathLike) -> dict:
                     out["scalars"].setdefault(entity, {})[frame] = float(value[0])
                     continue
                 out["counts"].setdefault(entity, {})[frame] = len(value)
-                if component == "positions":
+                if component in ("positions", "origins"):
                     out["points"].setdefault(entity, {})[frame] = np.asarray(value, np.float32)
     out["positions"] = out["points"].get("world/particles", {})
     out["frame_values"] = sorted(frames)

@@ -354,3 +354,22 @@ def test_import_verletpp_does_not_import_rerun():
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "clean"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_bodies_show_their_axes_and_blobs_their_volume_error(rr, tmp_path, dim):
+    from verletpp import builders
+
+    world = vp.World(dim=dim)
+    world.add_box([0, -1, 0][:dim], [10, 1, 10][:dim])
+    builders.tank(world, [0, 1, 0][:dim])
+    builders.soft_blob(world, [3, 2, 0][:dim], 0.5, 16 if dim == 2 else 42)
+    centers = []
+    world.on_frame(lambda w: centers.append(w.shape_groups["centers"].copy()))
+    data, _, _ = record(world, tmp_path / "bodies.rrd", frames=20)
+    assert data["counts"]["world/bodies"] == {f: dim for f in range(20)}        # one arrow per axis
+    for frame in (0, 19):
+        np.testing.assert_allclose(data["points"]["world/bodies"][frame], np.repeat(centers[frame], dim, axis=0),
+                                   atol=1e-6)
+    errors = data["scalars"]["stats/max_volume_error"]
+    assert len(errors) == 20 and 0 <= max(errors.values()) < 0.05
