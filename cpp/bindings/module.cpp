@@ -298,6 +298,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(b, a.size(), "b");
         w.exclude_collisions(a.data(), b.data(), a.size());
       })
+      .def("include_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) {
+        require_length(b, a.size(), "b");
+        w.include_collisions(a.data(), b.data(), a.size());
+      })
       .def("distance_constraints", [](const W& w) {
         // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();

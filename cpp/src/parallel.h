@@ -15,8 +15,9 @@
 namespace verletpp {
 
 /// How much work a loop's items are, which sets the size below which it runs on one thread.
-///   Heavy: ~50 ns an item (a particle's contact search, a constraint row's projection).
-///   Light: 3-10 ns (copying a particle's state, a particle against the colliders).
+///   Heavy: ~50 ns an item (a particle's contact search).
+///   Light: 3-10 ns (a constraint row's projection, copying a particle's state, a particle
+///   against the colliders).
 ///   Trivial: ~1 ns (integrating, bounds), and the counting sort, whose three barriers
 ///   cost as much as a region each.
 enum class Work { Heavy, Light, Trivial };

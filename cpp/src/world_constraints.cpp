@@ -117,6 +117,24 @@ template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const 
   excluded_.erase(std::unique(excluded_.begin(), excluded_.end()), excluded_.end());
 }
 
+template <int D> void World<D>::include_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count) {
+  for (std::size_t k = 0; k < count; ++k) {
+    particle_row(a[k], element("a", k).c_str());
+    particle_row(b[k], element("b", k).c_str());
+  }
+  std::vector<std::uint64_t> drop(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::uint64_t lo = static_cast<std::uint64_t>(std::min(a[k], b[k]));
+    const std::uint64_t hi = static_cast<std::uint64_t>(std::max(a[k], b[k]));
+    drop[k] = (lo << 32) | hi;
+  }
+  std::sort(drop.begin(), drop.end());
+  // has_exclusions stays set: a flagged particle without pairs only searches the list in vain.
+  excluded_.erase(std::remove_if(excluded_.begin(), excluded_.end(),
+                                 [&](std::uint64_t key) { return std::binary_search(drop.begin(), drop.end(), key); }),
+                  excluded_.end());
+}
+
 template <int D> void World<D>::remove_broken_constraints() {
   const std::vector<std::pair<std::int64_t, float>> broken = strained_past_breaking<D>(particles_, constraints_.distance);
   if (broken.empty()) return;
@@ -137,6 +155,7 @@ template <int D> void World<D>::remove_broken_constraints() {
   template void World<D>::remove_pins(const std::int64_t*, std::size_t);                                          \
   template void World<D>::remove_pin_rows(const std::vector<bool>&);                                              \
   template void World<D>::exclude_collisions(const std::int64_t*, const std::int64_t*, std::size_t);              \
+  template void World<D>::include_collisions(const std::int64_t*, const std::int64_t*, std::size_t);              \
   template void World<D>::remove_distance_rows(const std::vector<bool>&);                                       \
   template void World<D>::remove_broken_constraints();
 VERLETPP_INSTANTIATE(2)

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "parallel.h"
 #include "stages.h"
 #include "validate.h"
 #include "verletpp/world.h"
@@ -101,6 +102,7 @@ template <int D> void World<D>::refresh_previous_positions() {
 
 template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase method) {
+  const ParallelMinItemsScope parallel(settings_.parallel_min_items);
   const ContactContext context = contact_context(substep_dt_);
   if (method == Broadphase::BruteForce) return find_contacts_brute_force<D>(particles_, context);
   build_grid<D>(grid_, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,

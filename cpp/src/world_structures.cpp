@@ -154,7 +154,7 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     for (std::int32_t r : sorted) dynamic = dynamic || particles_.inverse_mass[r] > 0.0f;
     require(dynamic, "shape group " + std::to_string(g) + " has no dynamic particle");
     if (!rest_offsets) continue;
-    // Offsets off their centre of mass would pull the body along forever.
+    // Offsets say where each member sits relative to the centre of mass: they must average to it.
     float total = 0.0f, extent = 0.0f;
     Vec<D> mean = Vec<D>::Zero();
     for (std::size_t m = at; m < at + static_cast<std::size_t>(sizes[g]); ++m) {

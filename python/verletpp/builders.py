@@ -26,18 +26,23 @@ def _add_group(world: World, name: str | None, ids: np.ndarray) -> None:
 def rope(world: World, start, end, segments: int, radius: float, *, mass: float | None = None,
          pinned: tuple[bool, bool] = (True, False), slack: float = 0.0, rigid: bool = False,
          compliance: float = 0.0, break_strain: float | None = None, bending_compliance: float | None = None,
-         long_range: bool = True, material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
+         long_range: bool = False, material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
     """A rope of `segments` links from `start` to `end`.
 
     Ropes are tethers: each link resists stretching only (never longer than its length) and
     goes slack when pushed together. ``rigid=True`` makes a chain instead (links keep their
     length both ways). ``slack`` > 0 makes each link that fraction longer than the spacing.
     ``bending_compliance`` (rad/(N m)) adds angle constraints that keep it straight, like a
-    cable or a rod. ``long_range`` (default on) tethers every particle to each pinned end
-    with the rope's length to there, so that a heavy load cannot stretch the rope (Kim et al.
-    2012, long-range attachments); breakable ropes (``break_strain``) get none, since the
-    tethers would carry the load their links must feel. Returns ``{"particles": ids,
-    "constraints": ids, "bending": ids, "long_range": ids}``.
+    cable or a rod.
+
+    ``long_range=True`` tethers every particle to each pinned end with the rope's length to
+    there (long-range attachments, Kim et al. 2012), so that a heavy load cannot stretch the
+    rope however few iterations run: at 4 iterations a 600:1 load stretches the links 0.7%
+    instead of 15%. The tethers are invisible and hold the rope wherever it is cut, so cut
+    such a rope with :func:`cut`, not by removing its links or particles. Ropes that break
+    (``break_strain``) or stretch (``compliance`` > 0) get none: the tethers would carry the
+    load their links must feel. Returns ``{"particles": ids, "constraints": ids,
+    "bending": ids, "long_range": ids}``.
     """
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
@@ -52,13 +57,16 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
     attachments = []
     if long_range and break_strain is None and compliance == 0.0 and segments >= 2:
         link = spacing * (1 + slack)
-        for end, anchored in ((0, pinned[0]), (segments, pinned[1])):
+        for anchor, anchored in ((0, pinned[0]), (segments, pinned[1])):
             if not anchored:
                 continue
-            others = np.array([k for k in range(segments + 1) if abs(k - end) >= 2])
-            attachments.append(world.add_distance_constraints(
-                np.column_stack([np.full(len(others), ids[end]), ids[others]]),
-                rest_length=np.abs(others - end) * link, long_range=True))
+            # Every particle two or more links away, except a pinned far end (both fixed).
+            others = np.array([k for k in range(segments + 1)
+                               if abs(k - anchor) >= 2 and not kinematic[k]])
+            if len(others):
+                attachments.append(world.add_distance_constraints(
+                    np.column_stack([np.full(len(others), ids[anchor]), ids[others]]),
+                    rest_length=np.abs(others - anchor) * link, long_range=True))
     bending = np.zeros(0, np.int64)
     if bending_compliance is not None and segments >= 2:
         bending = world.add_angle_constraints(np.column_stack([ids[:-2], ids[1:-1], ids[2:]]),
@@ -83,13 +91,13 @@ def cut(world: World, made: dict, link: int) -> None:
         raise ValueError(f"link {link} is already cut or broken")
     # An attachment from an anchor reaches across the cut when its far particle lies beyond it.
     position = {int(p): k for k, p in enumerate(particles)}
+    attachments = set(made["long_range"].tolist())
     table = world.distance_constraints
     across = [int(i) for i, (a, b) in zip(table["ids"], table["pairs"])
-              if int(i) in set(made["long_range"].tolist())
-              and (position[int(a)] <= link) != (position[int(b)] <= link)]
+              if int(i) in attachments and (position[int(a)] <= link) != (position[int(b)] <= link)]
     world.remove_constraints("distance", [int(links[link])] + across)
-    bends = [int(b) for k, b in enumerate(made["bending"]) if k in (link - 1, link)]
-    bends = [b for b in bends if b in set(world.angle_constraints["ids"].tolist())]
+    angles = set(world.angle_constraints["ids"].tolist())
+    bends = [int(b) for k, b in enumerate(made["bending"]) if k in (link - 1, link) and int(b) in angles]
     if bends:
         world.remove_constraints("angle", bends)
 

@@ -608,12 +608,14 @@ class Recorder:
         ids, sizes, _, _, offsets, centers, rotations = world._core.shape_groups()
         if len(ids) or self._bodies_seen:
             self._bodies_seen = True
-            extent = np.array([np.abs(part).max(initial=0.0) for part in np.split(offsets, np.cumsum(sizes)[:-1])]
-                              if len(ids) else np.zeros(0), np.float32)
+            # Rest offsets are in the body's frame: their largest |coordinate| per axis is the
+            # body's half extent along that axis.
+            extent = np.array([np.abs(part).max(axis=0) for part in np.split(offsets, np.cumsum(sizes)[:-1])]
+                              if len(ids) else np.zeros((0, self._dim)), np.float32)
             axes = np.stack([_rotation_matrix(r, self._dim) for r in rotations]) if len(ids) else \
                 np.zeros((0, self._dim, self._dim))
             # Columns of each rotation are the body's axes in world space.
-            vectors = (np.swapaxes(axes, 1, 2) * extent[:, None, None]).reshape(-1, self._dim).astype(np.float32)
+            vectors = (np.swapaxes(axes, 1, 2) * extent[:, :, None]).reshape(-1, self._dim).astype(np.float32)
             origins = np.repeat(centers, self._dim, axis=0).astype(np.float32)
             colors = np.tile(np.array(_AXIS_COLORS[:self._dim], np.uint8), (len(ids), 1))
             buf.add("world/bodies", self._arrows, frame, len(vectors), origins=origins, vectors=vectors, colors=colors)

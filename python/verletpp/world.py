@@ -28,8 +28,6 @@ class World:
         substeps: substeps per frame (>= 1).
         iterations: constraint passes per substep (>= 0).
         threads: OpenMP threads, 0 for all. Results are bit-identical for any value.
-        parallel_min_items: loops of at least this many items may use several threads; 0
-            (default) decides by each loop's cost and OMP_WAIT_POLICY. Results never change.
         damping: linear damping rate in 1/s (>= 0).
         cell_size: broadphase cell edge, 0 for automatic (largest diameter).
         restitution_threshold: normal speed (m/s) below which contacts do not bounce.
@@ -37,6 +35,8 @@ class World:
             spawned or squeezed overlaps do not launch particles; ``math.inf`` is plain Verlet.
         broadphase: ``"grid"`` or ``"brute_force"`` (the O(n^2) reference).
         contact_events: record :meth:`contact_events` after every frame (in C++; off costs nothing).
+        parallel_min_items: loops of at least this many items may use several threads; 0
+            (default) decides by each loop's cost and OMP_WAIT_POLICY. Results never change.
 
     Particle ids are stable: they never change when other particles are removed. Arrays such
     as :attr:`positions` list particles by row; :attr:`ids` gives the id of each row.
@@ -44,9 +44,8 @@ class World:
 
     def __init__(self, dim: int = 2, gravity: Sequence[float] | None = None, substeps: int = 8,
                  iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
-                 parallel_min_items: int = 0,
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0,
-                 broadphase: str = "grid", contact_events: bool = False) -> None:
+                 broadphase: str = "grid", contact_events: bool = False, parallel_min_items: int = 0) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim
@@ -88,8 +87,8 @@ class World:
             value = s[name]
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise TypeError(f"{name} must be an integer, got {value!r}")
-            if value < low:
-                raise ValueError(f"{name} must be >= {low}, got {value}")
+            if not low <= value <= 2**31 - 1:
+                raise ValueError(f"{name} must be in [{low}, 2**31 - 1], got {value}")
             s[name] = int(value)
         for name in ("damping", "cell_size", "restitution_threshold"):
             value = float(s[name])
@@ -448,19 +447,44 @@ class World:
         return self._core.enclosed_volumes()
 
     def remove_constraints(self, kind: str, ids) -> None:
-        """Removes constraints of one kind by id: ``"distance"`` (cut a rope), ``"angle"``,
-        ``"shape"`` (release a rigid body's spheres) or ``"volume"``. Other ids stay valid;
-        an unknown id raises IndexError and removes nothing. Pins: :meth:`remove_pins`."""
+        """Removes constraints of one kind by id: ``"distance"``, ``"angle"``, ``"shape"`` or
+        ``"volume"``. Other ids stay valid; an unknown id raises IndexError and removes nothing.
+
+        Releasing a shape group lets its touching members collide with each other again (the
+        exclusions :meth:`add_shape_group` made go with it). To cut a rope made with
+        ``builders.rope(long_range=True)`` use ``builders.cut``, which also removes the
+        rope's long-range attachments. Pins: :meth:`remove_pins`.
+        """
         remove = {"distance": self._core.remove_distance_constraints, "angle": self._core.remove_angle_constraints,
                   "shape": self._core.remove_shape_groups, "volume": self._core.remove_volume_constraints}
         if kind not in remove:
             raise ValueError(f"kind must be one of {sorted(remove)}, got {kind!r}")
-        remove[kind](int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1))
+        ids = int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
+        released = []
+        if kind == "shape":
+            groups = self.shape_groups
+            position = {int(g): k for k, g in enumerate(groups["ids"])}
+            for g in ids:
+                if int(g) in position:     # unknown ids fail in the engine, before anything changes
+                    k = position[int(g)]
+                    members = groups["members"][k]
+                    released.append(_touching_pairs(groups["rest_offsets"][k], self.radii[self.rows(members)], members))
+        remove[kind](ids)
+        for a, b in released:
+            self._core.include_collisions(a, b)
 
     @property
     def excluded_pairs(self) -> np.ndarray:
         """(K, 2) particle ids that never collide with each other (a copy)."""
         return self._core.excluded_pairs()
+
+    def include_collisions(self, pairs) -> None:
+        """Lets particle id pairs excluded by :meth:`exclude_collisions` collide again."""
+        p = int_array(pairs, "pairs", (None, 2))
+        if len(p):
+            self.rows(p[:, 0], "pairs[:, 0]")
+            self.rows(p[:, 1], "pairs[:, 1]")
+            self._core.include_collisions(p[:, 0].copy(), p[:, 1].copy())
 
     def add_pins(self, ids, targets=None, compliance=0.0) -> np.ndarray:
         """Holds particles at world points (default: where they are now); returns pin ids.

@@ -127,7 +127,7 @@ TEST(removal_drops_or_shrinks_only_what_lost_a_particle) {
   for (int m = 0; m < 5; ++m) mx += g.rest_offset[2 * m], my += g.rest_offset[2 * m + 1];
   CHECK_NEAR(mx, 0.0, 1e-6);
   CHECK_NEAR(my, 0.0, 1e-6);
-  world.step(1.0f / 60.0f, 30);  // the chipped group keeps its place: no drift from its offsets
+  world.step(1.0f / 60.0f, 30);  // the chipped group keeps its place
   const float* p = world.particles().position.data();
   float cx = 0, start = 0;
   for (int i = 0; i < 5; ++i) cx += p[2 * i] / 5, start += x[2 * (i < 1 ? i : i + 1)] / 5;

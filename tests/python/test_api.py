@@ -108,6 +108,8 @@ BAD_CALLS = [
     ("friction", lambda w: w.add_material(friction=-0.1)),
     ("restitution", lambda w: w.add_material(restitution=1.5)),
     ("contact_events", lambda w: w.set_settings(contact_events=1)),
+    ("parallel_min_items", lambda w: w.set_settings(parallel_min_items=2**40)),
+    ("threads", lambda w: w.set_settings(threads=-1)),
     ("triples", lambda w: w.add_angle_constraints([[0, 0, 1]])),
     ("triples", lambda w: w.add_angle_constraints([[0, 1, 99]])),
     ("triples", lambda w: w.add_angle_constraints([[0, 1]])),

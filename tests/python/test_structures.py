@@ -155,7 +155,7 @@ def test_thread_count_invariance_with_every_constraint_type():
         springs = world.add_particles([[0, 30], [0.6, 30]], radius=0.05)
         world.add_springs([springs], stiffness=100.0, damping=1.0)
         world.add_pins(springs[:1])
-        builders.rope(world, (-6, 28), (-2, 28), 20, 0.05, bending_compliance=1e-3, group="cable")
+        builders.rope(world, (-6, 28), (-2, 28), 20, 0.05, bending_compliance=1e-3, long_range=True, group="cable")
         builders.soft_blob(world, (4, 32), 0.6, 24)
         builders.tank(world, (-4, 34))
         builders.box_of_spheres(world, (0, 36), (0.8, 0.8), 0.1, stiffness=0.7)
@@ -163,7 +163,7 @@ def test_thread_count_invariance_with_every_constraint_type():
         world.add_distance_constraints([limited[:2], limited[1:]])
         world.add_angle_constraints([limited], min_angle=2.5, max_angle=3.5)
         builders.rope(world, (-10, 45), (10, 45), 400, 0.02, pinned=(True, True), bending_compliance=1e-2,
-                      long_range=False, group="long")
+                      group="long")
         world.add_half_plane((0, 0), (0, 1))
         world.step(1 / 60, 100)
         hashes.append(world.state_hash())
@@ -454,7 +454,7 @@ def test_a_free_rigid_body_keeps_its_momentum(dim):
 def test_cutting_a_rope_and_releasing_a_body():
     world = vp.World(dim=2)
     world.add_box((0, -1), (20, 1))
-    hanging = builders.rope(world, (0, 6), (0, 3), 10, 0.05, rigid=True, bending_compliance=1e-2)
+    hanging = builders.rope(world, (0, 6), (0, 3), 10, 0.05, rigid=True, bending_compliance=1e-2, long_range=True)
     ball = world.add_particles((0, 2.8), radius=0.2)
     world.add_distance_constraints([[hanging["particles"][-1], ball[0]]])
     blob = builders.soft_blob(world, (4, 2), 0.5, 16)
@@ -474,6 +474,11 @@ def test_cutting_a_rope_and_releasing_a_body():
     x = world.positions
     assert x[world.rows(ball)[0], 1] < 0.5                        # the cut end fell to the floor
     assert x[world.rows(hanging["particles"][:5]), 1].min() > 4.0  # the top half still hangs
+    # The released crate is loose spheres again: they collide with each other, none inside another.
+    spheres = x[world.rows(crate["particles"])].astype(np.float64)
+    a, b = np.triu_indices(len(spheres), 1)
+    assert np.linalg.norm(spheres[a] - spheres[b], axis=1).min() > 0.9 * 0.2
+    assert len(world.excluded_pairs) == 0 or not np.isin(world.excluded_pairs, crate["particles"]).any()
     before = world.constraint_counts
     with pytest.raises(IndexError, match="ids"):
         world.remove_constraints("distance", [hanging["constraints"][0], cut])   # cut is gone already

@@ -105,6 +105,8 @@ template <int D> class World {
   /// Pairs of particle ids that never collide with each other (e.g. neighbours joined by a
   /// constraint), whatever their collision bits say.
   void exclude_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count);
+  /// Lets excluded pairs collide again (pairs that were not excluded are ignored).
+  void include_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count);
   const std::vector<std::uint64_t>& excluded_pairs() const { return excluded_; }
 
   /// Adds a static collider (validated, bounds computed) and returns its index.
