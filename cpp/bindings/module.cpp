@@ -256,7 +256,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       })
       .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
                                           Array<float> compliance, Array<float> break_strain, Array<float> damping,
-                                          Array<std::uint8_t> tether) {
+                                          Array<std::uint8_t> tether, std::optional<Array<std::int64_t>> path) {
         const std::size_t n = a.size();
         require_length(b, n, "b");
         if (rest) require_length(*rest, n, "rest_length");
@@ -264,8 +264,15 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(break_strain, n, "break_strain");
         require_length(damping, n, "damping");
         require_length(tether, n, "rope");
+        // path: (n, 2) link id ranges of long-range attachments, -1 for other rows.
+        std::vector<std::int64_t> first, last;
+        if (path) {
+          require_length(*path, 2 * n, "path");
+          for (std::size_t k = 0; k < n; ++k) first.push_back(path->data()[2 * k]), last.push_back(path->data()[2 * k + 1]);
+        }
         return w.add_distance_constraints(n, a.data(), b.data(), rest ? rest->data() : nullptr, compliance.data(),
-                                          break_strain.data(), damping.data(), tether.data());
+                                          break_strain.data(), damping.data(), tether.data(),
+                                          path ? first.data() : nullptr, path ? last.data() : nullptr);
       })
       .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) {
         require_length(targets, ids.size() * D, "targets");
@@ -303,7 +310,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.include_collisions(a.data(), b.data(), a.size());
       })
       .def("distance_constraints", [](const W& w) {
-        // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2) as arrays: a copy.
+        // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2, path) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();
         const std::size_t n = c.size();
         Array<std::int64_t> id(n), a(n), b(n);
@@ -319,7 +326,9 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           damping.mutable_data()[k] = c.damping[k];
           tether.mutable_data()[k] = c.tether[k];
         }
-        return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether);
+        Array<std::int64_t> path({static_cast<py::ssize_t>(n), py::ssize_t{2}});
+        for (std::size_t k = 0; k < n; ++k) path.mutable_data()[2 * k] = c.path_first[k], path.mutable_data()[2 * k + 1] = c.path_last[k];
+        return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether, path);
       })
       .def("constraint_strains", [](const W& w) {
         // (length - rest) / rest per distance constraint row (0 for rest 0), without copying the store.
@@ -396,6 +405,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("enclosed_volumes", [](const W& w) { return copy_of(w.enclosed_volumes()); })
       .def("update_contact_events", &W::update_contact_events)
       .def("contact_events", [](const W& w) { return events_dict<D>(w.contact_events()); })
+      .def("next_distance_constraint_id", [](const W& w) { return w.distance_constraints().ids.issued(); })
       .def("distance_constraint_rows", [](const W& w) {
         const DistanceConstraints& c = w.distance_constraints();
         Array<std::int32_t> out({static_cast<py::ssize_t>(c.size()), py::ssize_t{2}});

@@ -13,7 +13,9 @@ template <int D>
 std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
                                                 const float* rest_lengths, const float* compliances,
                                                 const float* break_strains, const float* dampings,
-                                                const std::uint8_t* tethers) {
+                                                const std::uint8_t* tethers, const std::int64_t* path_first,
+                                                const std::int64_t* path_last) {
+  require((path_first == nullptr) == (path_last == nullptr), "path_first and path_last must be given together");
   std::vector<std::int32_t> rows_a(count), rows_b(count);
   for (std::size_t k = 0; k < count; ++k) {
     rows_a[k] = static_cast<std::int32_t>(particle_row(a[k], element("a", k).c_str()));
@@ -24,6 +26,17 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
     if (tethers) require(tethers[k] <= 2, element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
+    if (path_first && path_first[k] >= 0) {
+      require(tethers && tethers[k] == 2, element("path", k) + ": only long-range attachments have a path");
+      // Ids of this call's own rows count as existing (a scene adds links and attachments at once).
+      const IdMap& ids = constraints_.distance.ids;
+      auto exists = [&](std::int64_t id) {
+        return ids.index_of(id) >= 0 || (id >= ids.issued() && id < ids.issued() + static_cast<std::int64_t>(count));
+      };
+      require(path_first[k] <= path_last[k] && exists(path_first[k]) && exists(path_last[k]),
+              element("path", k) + " must name distance constraint ids first <= last, got " +
+                  std::to_string(path_first[k]) + ".." + std::to_string(path_last[k]));
+    }
   }
   DistanceConstraints& c = constraints_.distance;
   for (std::size_t k = 0; k < count; ++k) {
@@ -36,13 +49,29 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     c.break_strain.push_back(break_strains[k]);
     c.damping.push_back(dampings ? dampings[k] : 0.0f);
     c.tether.push_back(tethers ? tethers[k] : 0);
+    const bool has_path = path_first && path_first[k] >= 0;
+    c.path_first.push_back(has_path ? path_first[k] : -1);
+    c.path_last.push_back(has_path ? path_last[k] : -1);
   }
   c.solve_order.dirty = true;
   return c.ids.append(count);
 }
 
-template <int D> void World<D>::remove_distance_rows(const std::vector<bool>& keep) {
+// Also drops the long-range attachments whose path loses a link: with present[id] over the
+// ids that stay, a prefix sum tells in O(1) per attachment whether its id range is whole.
+template <int D> void World<D>::remove_distance_rows(std::vector<bool> keep) {
   DistanceConstraints& c = constraints_.distance;
+  if (std::find_if(c.path_first.begin(), c.path_first.end(), [](std::int64_t f) { return f >= 0; }) != c.path_first.end()) {
+    const std::size_t issued = static_cast<std::size_t>(c.ids.issued());
+    std::vector<std::int64_t> present_before(issued + 1, 0);
+    std::vector<bool> present(issued, false);
+    for (std::size_t row = 0; row < c.size(); ++row) present[static_cast<std::size_t>(c.ids.id_of(row))] = keep[row];
+    for (std::size_t id = 0; id < issued; ++id) present_before[id + 1] = present_before[id] + present[id];
+    for (std::size_t row = 0; row < c.size(); ++row) {
+      const std::int64_t first = c.path_first[row], last = c.path_last[row];
+      if (first >= 0 && present_before[last + 1] - present_before[first] != last - first + 1) keep[row] = false;
+    }
+  }
   const std::vector<std::int64_t> remap = c.ids.compact(keep);
   compact_rows(c.a, remap);
   compact_rows(c.b, remap);
@@ -51,6 +80,8 @@ template <int D> void World<D>::remove_distance_rows(const std::vector<bool>& ke
   compact_rows(c.break_strain, remap);
   compact_rows(c.damping, remap);
   compact_rows(c.tether, remap);
+  compact_rows(c.path_first, remap);
+  compact_rows(c.path_last, remap);
   c.solve_order.dirty = true;
 }
 
@@ -149,14 +180,15 @@ template <int D> void World<D>::remove_broken_constraints() {
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
   template std::int64_t World<D>::add_distance_constraints(std::size_t, const std::int64_t*, const std::int64_t*, \
                                                            const float*, const float*, const float*,              \
-                                                           const float*, const std::uint8_t*);                    \
+                                                           const float*, const std::uint8_t*, const std::int64_t*, \
+                                                           const std::int64_t*);                                  \
   template std::int64_t World<D>::add_pins(std::size_t, const std::int64_t*, const float*, const float*);         \
   template void World<D>::set_pin_targets(const std::int64_t*, std::size_t, const float*);                        \
   template void World<D>::remove_pins(const std::int64_t*, std::size_t);                                          \
   template void World<D>::remove_pin_rows(const std::vector<bool>&);                                              \
   template void World<D>::exclude_collisions(const std::int64_t*, const std::int64_t*, std::size_t);              \
   template void World<D>::include_collisions(const std::int64_t*, const std::int64_t*, std::size_t);              \
-  template void World<D>::remove_distance_rows(const std::vector<bool>&);                                       \
+  template void World<D>::remove_distance_rows(std::vector<bool>);                                              \
   template void World<D>::remove_broken_constraints();
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

@@ -26,7 +26,7 @@ def _add_group(world: World, name: str | None, ids: np.ndarray) -> None:
 def rope(world: World, start, end, segments: int, radius: float, *, mass: float | None = None,
          pinned: tuple[bool, bool] = (True, False), slack: float = 0.0, rigid: bool = False,
          compliance: float = 0.0, break_strain: float | None = None, bending_compliance: float | None = None,
-         long_range: bool = False, material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
+         long_range: bool = True, material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
     """A rope of `segments` links from `start` to `end`.
 
     Ropes are tethers: each link resists stretching only (never longer than its length) and
@@ -35,11 +35,11 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
     ``bending_compliance`` (rad/(N m)) adds angle constraints that keep it straight, like a
     cable or a rod.
 
-    ``long_range=True`` tethers every particle to each pinned end with the rope's length to
-    there (long-range attachments, Kim et al. 2012), so that a heavy load cannot stretch the
-    rope however few iterations run: at 4 iterations a 600:1 load stretches the links 0.7%
-    instead of 15%. The tethers are invisible and hold the rope wherever it is cut, so cut
-    such a rope with :func:`cut`, not by removing its links or particles. Ropes that break
+    ``long_range`` (default on) tethers every particle to each pinned end with the rope's
+    length to there (long-range attachments, Kim et al. 2012), so that a heavy load cannot
+    stretch the rope however few iterations run: at 4 iterations a 600:1 load stretches the
+    links 0.7% instead of 15%. Each attachment knows the links it spans and goes when one of
+    them goes (cut, or a particle removed), so a cut rope falls. Ropes that break
     (``break_strain``) or stretch (``compliance`` > 0) get none: the tethers would carry the
     load their links must feel. Returns ``{"particles": ids, "constraints": ids,
     "bending": ids, "long_range": ids}``.
@@ -64,9 +64,11 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
             others = np.array([k for k in range(segments + 1)
                                if abs(k - anchor) >= 2 and not kinematic[k]])
             if len(others):
+                # Links between the anchor and particle k: k.. below it, ..k-1 above it.
+                spans = np.column_stack([np.minimum(others, anchor), np.maximum(others, anchor) - 1])
                 attachments.append(world.add_distance_constraints(
                     np.column_stack([np.full(len(others), ids[anchor]), ids[others]]),
-                    rest_length=np.abs(others - anchor) * link, long_range=True))
+                    rest_length=np.abs(others - anchor) * link, long_range=True, path=links[spans]))
     bending = np.zeros(0, np.int64)
     if bending_compliance is not None and segments >= 2:
         bending = world.add_angle_constraints(np.column_stack([ids[:-2], ids[1:-1], ids[2:]]),
@@ -77,25 +79,15 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
 
 
 def cut(world: World, made: dict, link: int) -> None:
-    """Cuts link `link` (0 = the one at `start`) of a rope or chain made by :func:`rope`.
-
-    Removes the link, the long-range attachments that reach across it (they would hold the
-    loose end), and the bending constraints at its two ends.
-    """
+    """Cuts link `link` (0 = the one at `start`) of a rope or chain made by :func:`rope`, and
+    the bending constraints at its two ends (the engine drops the long-range attachments
+    that spanned it)."""
     links = made["constraints"]
     if not 0 <= link < len(links):
         raise IndexError(f"link must be in [0, {len(links)}), got {link}")
-    particles = made["particles"]
-    present = set(world.distance_constraints["ids"].tolist())
-    if int(links[link]) not in present:
+    if int(links[link]) not in set(world.distance_constraints["ids"].tolist()):
         raise ValueError(f"link {link} is already cut or broken")
-    # An attachment from an anchor reaches across the cut when its far particle lies beyond it.
-    position = {int(p): k for k, p in enumerate(particles)}
-    attachments = set(made["long_range"].tolist())
-    table = world.distance_constraints
-    across = [int(i) for i, (a, b) in zip(table["ids"], table["pairs"])
-              if int(i) in attachments and (position[int(a)] <= link) != (position[int(b)] <= link)]
-    world.remove_constraints("distance", [int(links[link])] + across)
+    world.remove_constraints("distance", [int(links[link])])
     angles = set(world.angle_constraints["ids"].tolist())
     bends = [int(b) for k, b in enumerate(made["bending"]) if k in (link - 1, link) and int(b) in angles]
     if bends:

@@ -65,6 +65,7 @@ class Scene:
     damping: np.ndarray = None           # 1/s along the constraint
     rope: np.ndarray = None              # True: resists stretching only
     long_range: np.ndarray = None        # True: a long-range attachment (implies rope)
+    path: np.ndarray = None              # (M, 2) constraint indices of an attachment's links; -1 none
     colliders: list = dataclasses.field(default_factory=list)
     #: Structures as JSON-ready dicts with particle indices of this scene (see docs/scene-format.md).
     angle_constraints: list = dataclasses.field(default_factory=list)
@@ -91,6 +92,7 @@ class Scene:
         self.damping = np.zeros(m) if self.damping is None else np.broadcast_to(np.asarray(self.damping, np.float64), (m,)).copy()
         self.rope = np.zeros(m, bool) if self.rope is None else np.broadcast_to(np.asarray(self.rope, bool), (m,)).copy()
         self.long_range = np.zeros(m, bool) if self.long_range is None else np.broadcast_to(np.asarray(self.long_range, bool), (m,)).copy()
+        self.path = np.full((m, 2), -1, np.int64) if self.path is None else np.asarray(self.path, np.int64).reshape(m, 2)
         self.collision_exclusions = (np.zeros((0, 2), np.int64) if self.collision_exclusions is None
                                      else np.asarray(self.collision_exclusions, np.int64).reshape(-1, 2))
 
@@ -123,9 +125,14 @@ class Scene:
             rest = self.rest_length.copy()
             current = np.linalg.norm(self.positions[self.pairs[:, 0]] - self.positions[self.pairs[:, 1]], axis=1)
             rest[np.isnan(rest)] = current[np.isnan(rest)]
+            # Constraint k of the file gets id first + k, so a path of indices becomes one of ids.
+            path = None
+            if np.any(self.path >= 0):
+                next_id = world._core.next_distance_constraint_id()
+                path = np.where(self.path >= 0, self.path + next_id, -1)
             world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
                                            break_strain=self.break_strain, damping=self.damping, rope=self.rope,
-                                           long_range=self.long_range)
+                                           long_range=self.long_range, path=path)
         _add_structures(world, self, ids)
         for c in self.colliders:
             _add_collider(world, c, index[c.get("material", next(iter(self.materials)))])
@@ -324,6 +331,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     pairs = np.zeros((m, 2), np.int64)
     rest, compliance, break_strain = np.full(m, np.nan), np.zeros(m), np.zeros(m)
     damping, rope, long_range = np.zeros(m), np.zeros(m, bool), np.zeros(m, bool)
+    path = np.full((m, 2), -1, np.int64)
     for k, c in enumerate(constraints):
         where = f"distance_constraints[{k}]"
         for j, end in enumerate(("a", "b")):
@@ -344,6 +352,15 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
             if not isinstance(flag, bool):
                 r.fail(f"{where}.{key}", f"must be true or false, got {flag!r}")
             flags[k] = flag
+        if c.get("path") is not None:
+            span = c["path"]
+            if not long_range[k]:
+                r.fail(f"{where}.path", "belongs to long-range attachments only")
+            if (not isinstance(span, list) or len(span) != 2
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in span)
+                    or not 0 <= span[0] <= span[1] < m):
+                r.fail(f"{where}.path", f"must be [first, last] constraint indices of this file, got {span!r}")
+            path[k] = span
 
     structures = _read_structures(r, data, n, dim)
 
@@ -385,7 +402,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, pairs=pairs, rest_length=rest,
                  compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, long_range=long_range,
-                 colliders=colliders,
+                 path=path, colliders=colliders,
                  **structures)
 
 
@@ -501,6 +518,10 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
         group[rows] = g
     c = world.distance_constraints
     pairs = np.array([[row_of[int(a)], row_of[int(b)]] for a, b in c["pairs"]], np.int64).reshape(-1, 2)
+    # Attachment paths as constraint indices of the file (the rows, which follow ids).
+    index_of_id = {int(i): k for k, i in enumerate(c["ids"])}
+    path = np.array([[index_of_id[int(f)], index_of_id[int(l)]] if f >= 0 else [-1, -1] for f, l in c["path"]],
+                    np.int64).reshape(-1, 2)
     colliders = []
     for d in world.colliders:
         d = dict(d)
@@ -540,8 +561,8 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
                  break_strain=c["break_strain"].astype(np.float64), damping=c["damping"].astype(np.float64),
-                 rope=c["rope"], long_range=c["long_range"], colliders=colliders, about=base.about if base else "",
-                 **structures)
+                 rope=c["rope"], long_range=c["long_range"], path=path, colliders=colliders,
+                 about=base.about if base else "", **structures)
 
 
 def scene_to_dict(scene: Scene) -> dict:
@@ -571,6 +592,8 @@ def scene_to_dict(scene: Scene) -> dict:
             c["damping"] = f(scene.damping[k])
         if scene.long_range[k]:
             c["long_range"] = True
+            if scene.path[k, 0] >= 0:
+                c["path"] = [int(scene.path[k, 0]), int(scene.path[k, 1])]
         elif scene.rope[k]:
             c["rope"] = True
         constraints.append(c)

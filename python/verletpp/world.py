@@ -258,7 +258,7 @@ class World:
 
     # -------------------------------------------------------------- constraints
     def add_distance_constraints(self, pairs, rest_length=None, compliance=0.0, break_strain=None, *,
-                                 damping=0.0, rope=False, long_range=False, collide: bool = True) -> np.ndarray:
+                                 damping=0.0, rope=False, long_range=False, path=None, collide: bool = True) -> np.ndarray:
         """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
 
         Args:
@@ -272,6 +272,9 @@ class World:
             long_range: True for long-range attachments: tethers from a rope's anchor to
                 particles down the rope (rest = the rope's length to there), which stop heavy
                 loads stretching it; not drawn in recordings. Implies ``rope``.
+            path: (M, 2) for long-range attachments: the first and last id of the (consecutive)
+                link constraints between anchor and particle; when any of them goes (cut,
+                broken, a particle removed) the attachment goes too. -1 rows have none.
             collide: False stops the two joined particles colliding with each other.
         """
         p = int_array(pairs, "pairs", (None, 2))
@@ -298,7 +301,8 @@ class World:
                 raise TypeError(f"{name} must be a bool or an array of bools, got dtype {flags[name].dtype}")
             flags[name] = np.broadcast_to(flags[name], (m,))
         tether = np.where(flags["long_range"], 2, np.where(flags["rope"], 1, 0)).astype(np.uint8)
-        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether)
+        links = None if path is None else int_array(path, "path", (m, 2))
+        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether, links)
         if not collide and m:
             self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
         return np.arange(first, first + m, dtype=np.int64)
@@ -451,9 +455,8 @@ class World:
         ``"volume"``. Other ids stay valid; an unknown id raises IndexError and removes nothing.
 
         Releasing a shape group lets its touching members collide with each other again (the
-        exclusions :meth:`add_shape_group` made go with it). To cut a rope made with
-        ``builders.rope(long_range=True)`` use ``builders.cut``, which also removes the
-        rope's long-range attachments. Pins: :meth:`remove_pins`.
+        exclusions :meth:`add_shape_group` made go with it). Removing a rope's link also removes
+        the long-range attachments that depended on it. Pins: :meth:`remove_pins`.
         """
         remove = {"distance": self._core.remove_distance_constraints, "angle": self._core.remove_angle_constraints,
                   "shape": self._core.remove_shape_groups, "volume": self._core.remove_volume_constraints}
@@ -518,11 +521,11 @@ class World:
     @property
     def distance_constraints(self) -> dict:
         """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``,
-        ``damping``, ``rope`` and ``long_range`` flags."""
-        ids, a, b, rest, compliance, strain, damping, tether = self._core.distance_constraints()
+        ``damping``, ``rope`` and ``long_range`` flags, ``path`` (M, 2) link id ranges."""
+        ids, a, b, rest, compliance, strain, damping, tether, path = self._core.distance_constraints()
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
                 "compliance": compliance, "break_strain": strain, "damping": damping, "rope": tether > 0,
-                "long_range": tether == 2}
+                "long_range": tether == 2, "path": path}
 
     @property
     def constraint_counts(self) -> dict:

@@ -113,6 +113,9 @@ BAD_CALLS = [
     ("triples", lambda w: w.add_angle_constraints([[0, 0, 1]])),
     ("triples", lambda w: w.add_angle_constraints([[0, 1, 99]])),
     ("triples", lambda w: w.add_angle_constraints([[0, 1]])),
+    ("path", lambda w: w.add_distance_constraints([[0, 2]], path=[[0, 0]])),                      # not long_range
+    ("path", lambda w: w.add_distance_constraints([[0, 2]], long_range=True, path=[[0, 99]])),
+    ("path", lambda w: w.add_distance_constraints([[0, 2]], long_range=True, path=[0, 0, 0])),
     ("angle", lambda w: w.add_angle_constraints([[0, 1, 2]], angle=NAN)),
     ("max_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=1.0, max_angle=0.5)),
     ("max_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=-4.0, max_angle=4.0)),

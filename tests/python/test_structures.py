@@ -504,3 +504,41 @@ def test_long_range_attachments_keep_a_rope_from_stretching_under_a_heavy_load()
             peaks[long_range] = max(peaks[long_range], float(world.constraint_strains()[links].max()))
         assert len(made["long_range"]) == (9 if long_range else 0)
     assert peaks[False] > 0.05 and peaks[True] < 0.01
+
+
+@pytest.mark.parametrize("how", ["link", "particle"])
+def test_a_rope_cut_by_hand_falls_its_attachments_go_with_the_link(how):
+    world = vp.World(dim=2)
+    world.add_box((0, -1), (20, 1))
+    made = builders.rope(world, (0, 6), (0, 3), 10, 0.05, long_range=True)      # hangs from its top
+    world.step(1 / 60, 30)
+    attachments = len(made["long_range"])
+    if how == "link":
+        world.remove_constraints("distance", [made["constraints"][4]])        # between particles 4 and 5
+    else:
+        world.remove_particles([made["particles"][5]])
+    left = np.isin(world.distance_constraints["ids"], made["long_range"]).sum()
+    assert left == 3 == attachments - 6     # only those to particles 2..4 span no removed link
+    world.step(1 / 60, 90)
+    tail = world.positions[world.rows(made["particles"][-1:])[0]]
+    assert tail[1] < 0.2                                                          # the loose end fell
+
+
+def test_a_rope_with_attachments_round_trips_and_still_cuts(tmp_path):
+    world = vp.World(dim=2)
+    made = builders.rope(world, (0, 6), (3, 6), 8, 0.05, long_range=True, pinned=(True, True))
+    world.step(1 / 60, 20)
+    again = vp.load_scene(vp.save_scene(world, tmp_path / "rope.json"))
+    np.testing.assert_array_equal(again.distance_constraints["long_range"], world.distance_constraints["long_range"])
+    same = again.distance_constraints["path"] - again.distance_constraints["ids"][0]
+    np.testing.assert_array_equal(np.where(same >= 0, same, -1),
+                                  np.where(world.distance_constraints["path"] >= 0,
+                                           world.distance_constraints["path"] - world.distance_constraints["ids"][0], -1))
+    world.step(1 / 60, 20)
+    again.step(1 / 60, 20)
+    assert again.state_hash() == world.state_hash()
+    before = len(again.distance_constraints["ids"])
+    again.remove_constraints("distance", [again.distance_constraints["ids"][3]])   # a link in the middle
+    # Of 2 x 6 attachments (both ends pinned, none to the other end): each anchor loses those
+    # reaching past link 3, i.e. 4 from the start side (to particles 4..7) and 3 from the end side.
+    assert before - len(again.distance_constraints["ids"]) == 1 + 4 + 3

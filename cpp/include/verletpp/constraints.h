@@ -32,6 +32,11 @@ struct DistanceConstraints {
   /// with the rope's length to there as rest (Kim et al. 2012): heavy loads cannot stretch
   /// the rope however few iterations run. Solved like 1; not a visible link.
   std::vector<std::uint8_t> tether;
+  /// For a long-range attachment: the ids [path_first, path_last] of the links between its
+  /// anchor and its particle. When any of them is removed (cut, broken, a particle gone)
+  /// the attachment goes too, so it never holds a rope that is no longer connected.
+  /// -1 for every other row.
+  std::vector<std::int64_t> path_first, path_last;
   IdMap ids;
   ColouredOrder solve_order;
 

@@ -58,11 +58,13 @@ template <int D> class World {
   /// Adds distance constraints between particle ids a[k], b[k]. rest_lengths null = current
   /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
   /// dampings (1/s) and tethers (1 = rope: resists stretching only; 2 = long-range
-  /// attachment, see DistanceConstraints) may be null (0).
+  /// attachment, see DistanceConstraints) may be null (0). path_first/path_last (null = none)
+  /// give each long-range attachment the id range of the links it depends on.
   std::int64_t add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
                                         const float* rest_lengths, const float* compliances,
                                         const float* break_strains, const float* dampings = nullptr,
-                                        const std::uint8_t* tethers = nullptr);
+                                        const std::uint8_t* tethers = nullptr, const std::int64_t* path_first = nullptr,
+                                        const std::int64_t* path_last = nullptr);
 
   /// Angle constraints at vertex b[k] between arms to a[k] and c[k] (see AngleConstraints):
   /// kept within [min_angles[k], max_angles[k]] (radians). min/max null = the current angle,
@@ -147,7 +149,7 @@ template <int D> class World {
   void substep(float h);
   void rebuild_contact_materials();
   void remove_broken_constraints();
-  void remove_distance_rows(const std::vector<bool>& keep);
+  void remove_distance_rows(std::vector<bool> keep);
   void remove_pin_rows(const std::vector<bool>& keep);
   void remove_angle_rows(const std::vector<bool>& keep);
   void remove_shape_rows(const std::vector<bool>& keep, std::vector<std::int64_t> member_keep);
