@@ -116,7 +116,11 @@ template <int D> Array<std::int64_t> ids_of_rows(const World<D>& w, const std::v
   return out;
 }
 
-Array<std::int64_t> ids_of(const IdMap& ids) { return copy_of(ids.ids()); }
+Array<std::int64_t> ids_of(const IdMap& ids) {
+  Array<std::int64_t> out(static_cast<py::ssize_t>(ids.size()));
+  std::copy(ids.ids().begin(), ids.ids().end(), out.mutable_data());
+  return out;
+}
 
 /// Range sizes from a begin array (one entry per range plus one).
 Array<std::int64_t> sizes_of(const std::vector<std::int32_t>& begin) {
@@ -205,7 +209,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           out.mutable_data()[k] = static_cast<std::int64_t>(w.particle_row(ids.data()[k], argument));
         return out;
       })
-      .def("ids", [](const W& w) { return Array<std::int64_t>(w.particles().ids.ids().size(), w.particles().ids.ids().data()); })
+      .def("ids", [](const W& w) { return ids_of(w.particles().ids); })
       .def("count", [](const W& w) { return w.particles().size(); })
       .def("positions", [](py::object self) {
         W& w = self.cast<W&>();

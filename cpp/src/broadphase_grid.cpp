@@ -62,26 +62,39 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   grid.cell_of.resize(count);
   grid.sorted.resize(count);
   grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);
+  auto cell_index = [&](std::int64_t i) {
+    std::int64_t c = 0;
+    for (int k = 0; k < D; ++k) {
+      std::int64_t q = static_cast<std::int64_t>((double(position[i * D + k]) - double(lo[k])) * inverse);
+      q = std::min<std::int64_t>(std::max<std::int64_t>(q, 0), grid.dims[k] - 1);
+      c = c * grid.dims[k] + q;
+    }
+    return static_cast<std::uint32_t>(c);
+  };
+  if (nt == 1) {
+    // Serial counting sort without a histogram of its own (8 bytes per particle less):
+    // count into cell_begin[c + 1], scan, then fill each cell from its end walking the rows
+    // backwards, which keeps rows ascending inside a cell (the parallel sort's order) and
+    // leaves each cell's start one entry up.
+    std::vector<std::uint32_t>().swap(grid.thread_counts);
+    std::uint32_t* begin = grid.cell_begin.data();
+    for (std::int64_t i = 0; i < n; ++i) ++begin[(grid.cell_of[i] = cell_index(i)) + 1];
+    for (std::int64_t c = 0; c < cells; ++c) begin[c + 1] += begin[c];
+    for (std::int64_t i = n - 1; i >= 0; --i) grid.sorted[--begin[grid.cell_of[i] + 1]] = static_cast<std::uint32_t>(i);
+    for (std::int64_t c = 0; c < cells; ++c) begin[c] = begin[c + 1];
+    begin[cells] = static_cast<std::uint32_t>(n);
+    return;
+  }
   grid.thread_counts.assign(static_cast<std::size_t>(cells) * nt, 0);
   std::vector<std::uint64_t> block_start(static_cast<std::size_t>(nt) + 1, 0);
 
   // Stable parallel counting sort: thread t owns particles [begin_t, end_t) and counts them
   // into its own histogram; slots are then laid out cell by cell, thread by thread, so the
   // order (cell, then row) is the same for any number of threads.
-  // Thread t of `team`; the barriers are orphaned directives, no-ops when called serially.
   auto sort = [&](const int t, const int team) {
     const std::int64_t begin = n * t / team, end = n * (t + 1) / team;
     std::uint32_t* counts = grid.thread_counts.data() + static_cast<std::size_t>(cells) * t;
-    for (std::int64_t i = begin; i < end; ++i) {
-      std::int64_t c = 0;
-      for (int k = 0; k < D; ++k) {
-        std::int64_t q = static_cast<std::int64_t>((double(position[i * D + k]) - double(lo[k])) * inverse);
-        q = std::min<std::int64_t>(std::max<std::int64_t>(q, 0), grid.dims[k] - 1);
-        c = c * grid.dims[k] + q;
-      }
-      grid.cell_of[i] = static_cast<std::uint32_t>(c);
-      ++counts[c];
-    }
+    for (std::int64_t i = begin; i < end; ++i) ++counts[grid.cell_of[i] = cell_index(i)];
 #pragma omp barrier
     // Exclusive scan over (cell, thread), in blocks of cells: each thread sums its block,
     // then offsets it by the totals of the blocks before it.
@@ -106,15 +119,13 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
 #pragma omp barrier
     for (std::int64_t i = begin; i < end; ++i) grid.sorted[counts[grid.cell_of[i]]++] = static_cast<std::uint32_t>(i);
   };
-  if (nt == 1) {
-    sort(0, 1);
-  } else {
 #pragma omp parallel num_threads(nt)
-    {
+  {
 #ifdef _OPENMP
-      sort(omp_get_thread_num(), omp_get_num_threads());
+    sort(omp_get_thread_num(), omp_get_num_threads());
+#else
+    sort(0, 1);
 #endif
-    }
   }
   grid.cell_begin[static_cast<std::size_t>(cells)] = static_cast<std::uint32_t>(n);
 }

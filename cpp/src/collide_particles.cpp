@@ -17,16 +17,19 @@
 namespace verletpp {
 namespace {
 
-/// The arrays a pair kernel reads, either the world's (brute force) or the sorted copy.
+/// The arrays a pair kernel reads. Motion (x, d) and what every candidate test and push
+/// needs (radius, w) are indexed by slot: the world's rows (brute force) or the sorted copy.
+/// The filter and material arrays are only read for overlapping pairs and stay indexed by
+/// row in the world's arrays, so the sorted copy does not carry them.
 template <int D> struct PairArrays {
   float* x;
   float* d;
   const float* radius;
   const float* w;
-  const std::uint32_t* material;
-  const std::uint32_t* group;
-  const std::uint32_t* mask;
-  const std::uint8_t* has_exclusions;
+  const std::uint32_t* material;        // by row
+  const std::uint32_t* group;           // by row
+  const std::uint32_t* mask;            // by row
+  const std::uint8_t* has_exclusions;   // by row
 };
 
 template <int D> PairArrays<D> arrays_of(Particles<D>& p) {
@@ -34,9 +37,9 @@ template <int D> PairArrays<D> arrays_of(Particles<D>& p) {
           p.material.data(), p.collision_group.data(), p.collision_mask.data(), p.has_exclusions.data()};
 }
 
-template <int D> PairArrays<D> arrays_of(SortedParticles<D>& s) {
+template <int D> PairArrays<D> arrays_of(SortedParticles<D>& s, const Particles<D>& p) {
   return {s.position.data(), s.displacement.data(), s.radius.data(), s.inverse_mass.data(),
-          s.material.data(), s.collision_group.data(), s.collision_mask.data(), s.has_exclusions.data()};
+          p.material.data(), p.collision_group.data(), p.collision_mask.data(), p.has_exclusions.data()};
 }
 
 /// True when slots i and j overlap: the cheap test every candidate pair gets.
@@ -50,8 +53,8 @@ template <int D> inline bool overlapping(const PairArrays<D>& a, std::size_t i, 
 template <int D>
 inline bool may_collide(const PairArrays<D>& a, std::size_t i, std::size_t j, std::uint64_t ri, std::uint64_t rj,
                         const ContactContext& context) {
-  if (!((a.group[i] & a.mask[j]) && (a.group[j] & a.mask[i]) && a.w[i] + a.w[j] > 0.0f)) return false;
-  return !(a.has_exclusions[i] && a.has_exclusions[j] && context.is_excluded(ri, rj));
+  if (!((a.group[ri] & a.mask[rj]) && (a.group[rj] & a.mask[ri]) && a.w[i] + a.w[j] > 0.0f)) return false;
+  return !(a.has_exclusions[ri] && a.has_exclusions[rj] && context.is_excluded(ri, rj));
 }
 
 /// Resolves overlapping slots i, j (rows ri < rj, so the arithmetic is the same whichever
@@ -74,7 +77,7 @@ inline bool resolve_overlap(const PairArrays<D>& a, std::size_t i, std::size_t j
   auto di = row<D>(a.d, i);
   auto dj = row<D>(a.d, j);
   const ContactResponse<D> r = contact_response<D>(Vec<D>(di - dj), n, depth,
-                                                   context.pair(a.material[i], a.material[j]),
+                                                   context.pair(a.material[ri], a.material[rj]),
                                                    context.restitution_threshold, context.push_limit);
   apply_pair_response<D>(r, a.w[i] / total, a.w[j] / total, xi, di, xj, dj);
   return true;
@@ -99,20 +102,12 @@ template <int D> void gather(const Particles<D>& p, const Grid<D>& grid, SortedP
   s.displacement.resize(n * D);
   s.radius.resize(n);
   s.inverse_mass.resize(n);
-  s.material.resize(n);
-  s.collision_group.resize(n);
-  s.collision_mask.resize(n);
-  s.has_exclusions.resize(n);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = grid.sorted[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
-    s.material[k] = p.material[i];
-    s.collision_group[k] = p.collision_group[i];
-    s.collision_mask[k] = p.collision_mask[i];
-    s.has_exclusions[k] = p.has_exclusions[i];
   });
 }
 
@@ -131,7 +126,7 @@ template <int D>
 std::int64_t collide_particles_grid(Particles<D>& particles, const Grid<D>& grid, SortedParticles<D>& sorted,
                                     const ContactContext& context, int threads) {
   gather(particles, grid, sorted, threads);
-  const PairArrays<D> a = arrays_of(sorted);
+  const PairArrays<D> a = arrays_of(sorted, particles);
   const std::uint32_t* rows = grid.sorted.data();
   const std::int64_t columns = grid.dims[0];
   // Columns of one parity never share a particle; few particles means one thread anyway.

@@ -21,7 +21,7 @@ struct ContactContext {
   float push_limit = 0.0f;             // displacement units: max_push_speed * h
   const std::uint64_t* excluded = nullptr;  // sorted (min id << 32 | max id)
   std::size_t excluded_count = 0;
-  const std::int64_t* id_of_row = nullptr;
+  const std::int32_t* id_of_row = nullptr;
 
   /// True when rows ra, rb (both flagged has_exclusions) form an excluded pair.
   bool is_excluded(std::uint64_t ra, std::uint64_t rb) const {

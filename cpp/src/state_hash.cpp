@@ -23,8 +23,7 @@ void fnv1a(std::uint64_t& hash, const std::vector<float>& values) {
 template <int D> std::uint64_t World<D>::state_hash() const {
   std::uint64_t hash = 0xCBF29CE484222325ull;
   fnv1a(hash, particles_.position);
-  fnv1a(hash, particles_.previous_position);
-  fnv1a(hash, particles_.displacement);
+  fnv1a(hash, particles_.displacement);  // the previous position is x - displacement
   return hash;
 }
 

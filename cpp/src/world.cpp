@@ -38,7 +38,6 @@ template <int D> void World<D>::step(float dt, int frames) {
     stats_ = FrameStats{};
     broken_.clear();
     for (int s = 0; s < settings_.substeps; ++s) substep(h);
-    refresh_previous_positions();
     stats_.particles = static_cast<std::int64_t>(particles_.size());
     stats_.constraints = static_cast<std::int64_t>(constraints_.size());
     stats_.colliders = static_cast<std::int64_t>(colliders_.size());

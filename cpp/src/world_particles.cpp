@@ -25,7 +25,6 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   }
   Particles<D>& p = particles_;
   p.position.insert(p.position.end(), positions, positions + count * D);
-  p.previous_position.insert(p.previous_position.end(), positions, positions + count * D);
   const std::size_t first = p.displacement.size();
   p.displacement.resize(first + count * D, 0.0f);
   if (velocities)
@@ -38,7 +37,6 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   p.collision_mask.resize(p.radius.size(), ~0u);
   p.has_exclusions.resize(p.radius.size(), 0);
   for (std::size_t i = 0; i < count; ++i) max_radius_ = std::max(max_radius_, radii[i]);
-  if (velocities) refresh_previous_positions();
   return p.ids.append(count);
 }
 
@@ -55,7 +53,6 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   const std::vector<std::int64_t> remap = p.ids.compact(keep);
   compact_rows(p.position, remap, D);
   compact_rows(p.displacement, remap, D);
-  compact_rows(p.previous_position, remap, D);
   compact_rows(p.radius, remap);
   compact_rows(p.inverse_mass, remap);
   compact_rows(p.material, remap);
@@ -80,7 +77,6 @@ template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::siz
   for (std::size_t k = 0; k < count; ++k)
     for (int c = 0; c < D; ++c)
       particles_.displacement[rows[k] * D + c] = static_cast<float>(velocities[k * D + c] * double(substep_dt_));
-  refresh_previous_positions();
 }
 
 template <int D>

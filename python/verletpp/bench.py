@@ -125,19 +125,29 @@ world = scene.build(threads=1)
 del scene
 gc.collect()
 world.step(1 / 60, 2)
-print((rss() - baseline) / {n})
+resident = (rss() - baseline) / {n}
+try:  # what is still in use once the C library hands freed heap back
+    import ctypes
+    ctypes.CDLL("libc.so.6").malloc_trim(0)
+except (OSError, AttributeError):
+    pass
+print(resident, (rss() - baseline) / {n})
 """
 
 
-def memory_per_particle(n: int, dim: int) -> float:
-    """Resident memory per particle (bytes) of a stepped pile(n) world, in a fresh process.
+def memory_per_particle(n: int, dim: int) -> tuple[float, float]:
+    """Memory per particle (bytes) of a stepped pile(n) world, in a fresh process:
+    (resident, live).
 
-    Measured as current RSS after two frames (scene arrays freed) minus RSS before the
-    scene existed: the engine's particles, grid and scratch, plus the Python-side ids.
+    Resident: RSS after two frames (the scene's arrays freed) minus RSS before the scene
+    existed. Live: the same after ``malloc_trim``, i.e. without the freed heap the C library
+    keeps for reuse (the scene's temporaries): the engine's particles, grid and scratch,
+    plus the Python-side group ids.
     """
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(n=n, dim=dim)], capture_output=True, text=True,
                          check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    return float(out.stdout.strip().splitlines()[-1])
+    resident, live = (float(v) for v in out.stdout.strip().splitlines()[-1].split())
+    return resident, live
 
 
 # ---------------------------------------------------------------------------- reference
@@ -284,8 +294,9 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   f"{r['stage_solve_constraints_ms']:.3f} | {r['broken']} | {r['peak_strain_pct']:.2f}% | "
                   f"{r['worst_volume_error_pct']:.2f}% | {r['max_speed_end']:.3f} m/s |" for r in structures]
     if memory:
-        lines += ["", "## Memory", "", "| scene | bytes per particle (RSS growth) |", "|---|---|"]
-        lines += [f"| {k} | {v:.0f} |" for k, v in memory.items()]
+        lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
+                  "|---|---|---|"]
+        lines += [f"| {k} | {v[0]:.0f} | {v[1]:.0f} |" for k, v in memory.items()]
     lines += ["", "Plots: " + ", ".join(f"[{f}]({f})" for f in files if f.endswith(".png")), ""]
     (out / "report.md").write_text("\n".join(lines))
     files.insert(0, "report.md")
@@ -318,7 +329,8 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
-        print(f"  memory pile({n}, {dim}D): {memory[f'pile({n}, {dim}D)']:.0f} bytes/particle", flush=True)
+        resident, live = memory[f"pile({n}, {dim}D)"]
+        print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
     files = write_report(out, runs, rows, memory, stages, settings, structures)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"

@@ -136,7 +136,11 @@ class Scene:
         _add_structures(world, self, ids)
         for c in self.colliders:
             _add_collider(world, c, index[c.get("material", next(iter(self.materials)))])
-        world.scene = self
+        # What save_scene needs back (names, timing, text), not a second copy of every array.
+        world.scene = Scene(name=self.name, dim=self.dim, gravity=self.gravity, frame_dt=self.frame_dt,
+                            frames=self.frames, substeps=self.substeps, iterations=self.iterations,
+                            density=self.density, about=self.about, settings=dict(self.settings),
+                            materials=dict(self.materials))
         world.groups = {g: ids[self.group == g] for g in dict.fromkeys(self.group)}
         return world
 

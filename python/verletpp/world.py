@@ -202,7 +202,8 @@ class World:
     def previous_positions(self) -> np.ndarray:
         """(N, dim) read-only float32 view: position one substep ago (position - displacement).
 
-        Refreshed on every access and after every frame.
+        Computed on every access (the engine does not keep it between reads): take it again
+        after stepping.
         """
         return self._core.previous_positions()
 
@@ -657,7 +658,7 @@ class World:
         return self._core.stats()
 
     def state_hash(self) -> int:
-        """64-bit hash of every position, previous position and displacement, bit for bit."""
+        """64-bit hash of every position and displacement (so of the previous positions too), bit for bit."""
         return int(self._core.state_hash())
 
     def find_contacts(self, method: str = "grid") -> np.ndarray:

@@ -28,12 +28,11 @@ template <int D> struct Grid {
   std::int64_t cells_per_column() const { return cell_count / dims[0]; }
 };
 
-/// The particles' collision state copied into grid order, so the pair loops read
-/// contiguous memory; written back after the collision stage.
+/// What every candidate pair reads, copied into grid order so the pair loops read
+/// contiguous memory; position and displacement are written back after the stage.
+/// (Materials and filters are read by row, only for overlapping pairs.)
 template <int D> struct SortedParticles {
   std::vector<float> position, displacement, radius, inverse_mass;
-  std::vector<std::uint32_t> material, collision_group, collision_mask;
-  std::vector<std::uint8_t> has_exclusions;
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

@@ -1,21 +1,27 @@
 #pragma once
 /// Stable integer ids over rows that move when earlier rows are removed.
 #include <cstdint>
+#include <stdexcept>
 #include <vector>
 
 namespace verletpp {
 
 /// Rows are stored densely; ids are handed out in increasing order and never reused.
 /// Removal compacts the rows while keeping their relative order, so memory order (and
-/// with it every solve order) stays a function of the data alone.
+/// with it every solve order) stays a function of the data alone. Ids and rows are kept as
+/// 32-bit numbers (8 bytes per particle, not 16): at most 2^31 - 1 ids per map.
 class IdMap {
  public:
+  static constexpr std::int64_t max_ids = 2147483647;
+
   /// Appends `count` rows and returns the first new id.
   std::int64_t append(std::size_t count) {
     const std::int64_t first = static_cast<std::int64_t>(index_of_id_.size());
+    if (static_cast<std::int64_t>(count) > max_ids - first)
+      throw std::length_error("more than 2^31 - 1 ids in one world");
     for (std::size_t k = 0; k < count; ++k) {
-      index_of_id_.push_back(static_cast<std::int64_t>(id_of_row_.size()));
-      id_of_row_.push_back(first + static_cast<std::int64_t>(k));
+      index_of_id_.push_back(static_cast<std::int32_t>(id_of_row_.size()));
+      id_of_row_.push_back(static_cast<std::int32_t>(first + static_cast<std::int64_t>(k)));
     }
     return first;
   }
@@ -25,7 +31,7 @@ class IdMap {
     return index_of_id_[static_cast<std::size_t>(id)];
   }
   std::int64_t id_of(std::size_t row) const { return id_of_row_[row]; }
-  const std::vector<std::int64_t>& ids() const { return id_of_row_; }
+  const std::vector<std::int32_t>& ids() const { return id_of_row_; }
   std::size_t size() const { return id_of_row_.size(); }
   std::int64_t issued() const { return static_cast<std::int64_t>(index_of_id_.size()); }
 
@@ -35,11 +41,11 @@ class IdMap {
     std::vector<std::int64_t> remap(id_of_row_.size(), -1);
     std::size_t next = 0;
     for (std::size_t row = 0; row < id_of_row_.size(); ++row) {
-      const std::int64_t id = id_of_row_[row];
+      const std::int32_t id = id_of_row_[row];
       if (keep[row]) {
         remap[row] = static_cast<std::int64_t>(next);
         id_of_row_[next] = id;
-        index_of_id_[static_cast<std::size_t>(id)] = static_cast<std::int64_t>(next);
+        index_of_id_[static_cast<std::size_t>(id)] = static_cast<std::int32_t>(next);
         ++next;
       } else {
         index_of_id_[static_cast<std::size_t>(id)] = -1;
@@ -50,8 +56,8 @@ class IdMap {
   }
 
  private:
-  std::vector<std::int64_t> id_of_row_;
-  std::vector<std::int64_t> index_of_id_;
+  std::vector<std::int32_t> id_of_row_;
+  std::vector<std::int32_t> index_of_id_;  // -1 once removed
 };
 
 /// Keeps the entries of a per-row array whose remap entry is not -1 (in place, order kept).

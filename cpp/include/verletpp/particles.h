@@ -15,7 +15,9 @@ namespace verletpp {
 /// large floats loses the tiny gravity increment g h^2 (6e-5 m float spacing at 1 km
 /// against 4e-5 m per substep at 480 Hz). Every positional correction updates both x and
 /// displacement, which is exactly what Verlet does implicitly with x_prev held fixed.
-/// `previous_position` = x - displacement is kept for readers, refreshed after each frame.
+/// `previous_position` = x - displacement is not state: World::refresh_previous_positions()
+/// fills it for readers (the Python view does so each time it is asked for); otherwise it
+/// may be stale or empty, which saves D floats per particle and a pass per frame.
 template <int D> struct Particles {
   std::vector<float> position;
   std::vector<float> displacement;

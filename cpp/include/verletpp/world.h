@@ -127,7 +127,8 @@ template <int D> class World {
   const ContactEvents<D>& contact_events() const { return events_; }
   void update_contact_events();
 
-  /// 64-bit FNV-1a over the bits of every position, previous position and displacement.
+  /// 64-bit FNV-1a over the bits of every position and displacement (which together give
+  /// the previous position too).
   std::uint64_t state_hash() const;
 
   const FrameStats& stats() const { return stats_; }
@@ -142,7 +143,8 @@ template <int D> class World {
   const Constraints<D>& constraints() const { return constraints_; }
   /// Substep length used by the last frame (or the one the next frame will assume).
   float substep_dt() const { return substep_dt_; }
-  /// Recomputes previous_position = position - displacement (after the user moved particles).
+  /// Fills particles().previous_position = position - displacement for readers (it is not
+  /// kept up to date otherwise).
   void refresh_previous_positions();
 
  private:
