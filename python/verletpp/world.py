@@ -633,6 +633,24 @@ class World:
             raise TypeError(f"callback must be callable, got {callback!r}")
         self._callbacks.append(callback)
 
+    def on_events(self, callback: Callable[[dict], None]) -> None:
+        """Registers ``callback(events)``, called once after every frame with that frame's
+        events as arrays: everything :meth:`contact_events` returns (contacts, collider
+        contacts, began / ended pairs) plus ``broken_ids`` and ``broken_strains`` (the
+        distance constraints that broke during the frame). Turns the engine's
+        ``contact_events`` setting on, so the contacts are gathered in C++ after each frame.
+        """
+        if not callable(callback):
+            raise TypeError(f"callback must be callable, got {callback!r}")
+        self.set_settings(contact_events=True)
+
+        def deliver(world: "World") -> None:
+            events = world.contact_events()
+            events["broken_ids"], events["broken_strains"] = world.broken_constraints
+            callback(events)
+
+        self._callbacks.append(deliver)
+
     def contact_events(self) -> dict:
         """Every contact, as arrays (call it from an :meth:`on_frame` callback).
 

@@ -542,3 +542,28 @@ def test_a_rope_with_attachments_round_trips_and_still_cuts(tmp_path):
     # Of 2 x 6 attachments (both ends pinned, none to the other end): each anchor loses those
     # reaching past link 3, i.e. 4 from the start side (to particles 4..7) and 3 from the end side.
     assert before - len(again.distance_constraints["ids"]) == 1 + 4 + 3
+
+
+def test_an_events_callback_gets_every_frames_contacts_and_breaks():
+    world = vp.World(dim=2)
+    world.add_box((0, -0.5), (4, 0.5))
+    rng = np.random.default_rng(4)
+    world.add_particles(rng.uniform(-2, 2, (120, 2)) + [0, 2.5], radius=0.15)
+    pair = world.add_particles([[3.0, 4.0], [3.5, 4.0]], radius=0.05, kinematic=True,
+                               velocities=[[0.0, 0.0], [2.0, 0.0]])   # pulled apart: it breaks at once
+    link = world.add_distance_constraints([pair], break_strain=0.01)
+    frames = []
+
+    def check(events):
+        frames.append(len(events["pairs"]))
+        np.testing.assert_array_equal(events["pairs"], world.find_contacts("brute_force"))
+        if len(frames) == 1:
+            np.testing.assert_array_equal(events["broken_ids"], link)
+            assert events["broken_strains"][0] > 0.01
+        else:
+            assert len(events["broken_ids"]) == 0
+
+    world.on_events(check)
+    assert world.settings["contact_events"]
+    world.step(1 / 60, 30)
+    assert len(frames) == 30 and max(frames) > 0
