@@ -567,3 +567,16 @@ def test_an_events_callback_gets_every_frames_contacts_and_breaks():
     assert world.settings["contact_events"]
     world.step(1 / 60, 30)
     assert len(frames) == 30 and max(frames) > 0
+
+
+def test_a_straight_3d_joint_told_to_bend_does_bend():
+    # At exactly 180 degrees the bending plane is undefined; a fixed perpendicular picks one.
+    world = vp.World(dim=3, gravity=(0, 0, 0), damping=5.0)
+    ids = world.add_particles([[-1, 0, 0], [0, 0, 0], [1, 0, 0]], radius=0.05, kinematic=[True, True, False])
+    world.add_distance_constraints([ids[1:]])
+    world.add_angle_constraints([ids], angle=math.pi / 2)
+    world.step(1 / 60, 60)
+    x = world.positions.astype(np.float64)
+    u, v = x[0] - x[1], x[2] - x[1]
+    assert math.atan2(np.linalg.norm(np.cross(u, v)), u @ v) == pytest.approx(math.pi / 2, abs=1e-3)
+    assert np.linalg.norm(v) == pytest.approx(1.0, abs=1e-4)
