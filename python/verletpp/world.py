@@ -314,13 +314,17 @@ class World:
         require(k > 0, "stiffness", "be > 0", k)
         return self.add_distance_constraints(pairs, rest_length, compliance=1.0 / k, damping=damping, collide=collide)
 
-    def exclude_collisions(self, pairs) -> None:
-        """Particle id pairs that never collide with each other (e.g. neighbours in a structure)."""
+    def _particle_pairs(self, pairs) -> tuple[np.ndarray, np.ndarray]:
+        """(M, 2) particle ids checked to exist, as two contiguous id columns."""
         p = int_array(pairs, "pairs", (None, 2))
         if len(p):
             self.rows(p[:, 0], "pairs[:, 0]")
             self.rows(p[:, 1], "pairs[:, 1]")
-            self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
+        return p[:, 0].copy(), p[:, 1].copy()
+
+    def exclude_collisions(self, pairs) -> None:
+        """Particle id pairs that never collide with each other (e.g. neighbours in a structure)."""
+        self._core.exclude_collisions(*self._particle_pairs(pairs))
 
     def add_angle_constraints(self, triples, angle=None, *, min_angle=None, max_angle=None,
                               compliance=0.0) -> np.ndarray:
@@ -484,11 +488,7 @@ class World:
 
     def include_collisions(self, pairs) -> None:
         """Lets particle id pairs excluded by :meth:`exclude_collisions` collide again."""
-        p = int_array(pairs, "pairs", (None, 2))
-        if len(p):
-            self.rows(p[:, 0], "pairs[:, 0]")
-            self.rows(p[:, 1], "pairs[:, 1]")
-            self._core.include_collisions(p[:, 0].copy(), p[:, 1].copy())
+        self._core.include_collisions(*self._particle_pairs(pairs))
 
     def add_pins(self, ids, targets=None, compliance=0.0) -> np.ndarray:
         """Holds particles at world points (default: where they are now); returns pin ids.
