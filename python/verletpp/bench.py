@@ -88,6 +88,16 @@ def structure_scenes(frames: int) -> list[dict]:
     return rows
 
 
+def bridge_comparison(frames: int, warmup: int) -> dict:
+    """The bridge scene in both engines: speed, quality and how many links each breaks."""
+    from .compare import run_side_by_side
+
+    scene = read_scene("bridge")
+    return {label: run_side_by_side(scene, frames=frames, pymunk_substeps=substeps, pymunk_iterations=10,
+                                    warmup=min(warmup, frames - 1))
+            for label, substeps in (("bridge, pymunk defaults", 1), ("bridge, pymunk 4 substeps", 4))}
+
+
 def pymunk_scaling(sizes: list[int], warmup: int, frames: int) -> list[dict]:
     """pymunk (defaults: 10 iterations, one step a frame) on the same 2D piles."""
     from .compare import build_pymunk
@@ -252,7 +262,7 @@ def _quality_table(runs: dict) -> list[str]:
 
 
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
-                 structures: list[dict] | None = None) -> list[str]:
+                 structures: list[dict] | None = None, bridge: dict | None = None) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     files = _plots(out, runs, rows, read_scene("reference"))
     with open(out / "results.csv", "w", newline="") as f:
@@ -293,6 +303,14 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         lines += [f"| {r['scene']} | {r['particles']} | {r['constraints']} | {r['median_ms']:.3f} | "
                   f"{r['stage_solve_constraints_ms']:.3f} | {r['broken']} | {r['peak_strain_pct']:.2f}% | "
                   f"{r['worst_volume_error_pct']:.2f}% | {r['max_speed_end']:.3f} m/s |" for r in structures]
+    if bridge:
+        lines += ["", "## Bridge scene side by side (a 2%-breakable truss, a 5 kg and a 400 kg ball)", "",
+                  "verletpp at the scene's settings (16 substeps, 12 iterations); the same joints break at 2% strain "
+                  "in pymunk (checked after every step).", ""]
+        lines += _quality_table(bridge)
+        lines += ["", "| run | verletpp links broken | pymunk links broken |", "|---|---|---|"]
+        lines += [f"| {label} | {r['verletpp']['broken_constraints']} | {r['pymunk']['broken_constraints']} |"
+                  for label, r in bridge.items()]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
@@ -326,12 +344,17 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     rows += pymunk_scaling(settings["pymunk_sizes"], settings["scale_warmup"], settings["scale_frames"])
     print("structure scenes ...", flush=True)
     structures = structure_scenes(settings["structure_frames"])
+    print("bridge scene, side by side ...", flush=True)
+    bridge = bridge_comparison(settings["structure_frames"], settings["warmup"])
+    for label, r in bridge.items():
+        print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms ({r['verletpp']['broken_constraints']} broke), "
+              f"pymunk {r['pymunk']['median_ms']:.3f} ms ({r['pymunk']['broken_constraints']} broke)", flush=True)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
-    files = write_report(out, runs, rows, memory, stages, settings, structures)
+    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

@@ -505,8 +505,8 @@ def run_side_by_side(scene, frames: int | None = None, verletpp_settings: dict |
     Returns ``{"frames", "warmup", "frame_dt", "verletpp": {...}, "pymunk": {...}, "ratio"}``,
     where each engine's dict holds ``frame_ms`` (every frame), ``median_ms``, ``p95_ms`` and
     ``mean_ms`` (without warm-up), ``final`` and ``peak`` quality metrics, ``series`` (every
-    metric after every frame) and ``positions`` (final, float64); ``ratio`` is the pymunk median
-    over the verletpp median.
+    metric after every frame), ``positions`` (final, float64) and ``broken_constraints`` (how
+    many broke); ``ratio`` is the pymunk median over the verletpp median.
     """
     frames = int(scene.frames if frames is None else frames)
     if frames < 1:
@@ -528,6 +528,7 @@ def run_side_by_side(scene, frames: int | None = None, verletpp_settings: dict |
         if record:
             vp_series: dict[str, list] = {}
             pm_series: dict[str, list] = {}
+            vp_broken = 0
         for frame in range(frames):
             t0 = clock()
             world.step(dt)
@@ -537,6 +538,7 @@ def run_side_by_side(scene, frames: int | None = None, verletpp_settings: dict |
             best_vp[frame] = min(best_vp[frame], (t1 - t0) * 1e3)
             best_pm[frame] = min(best_pm[frame], (t2 - t1) * 1e3)
             if record:
+                vp_broken += len(world.broken_constraints[0])
                 for series, q in ((vp_series, world_quality(world)), (pm_series, pm.quality())):
                     for name, value in q.items():
                         series.setdefault(name, []).append(value)
@@ -547,7 +549,7 @@ def run_side_by_side(scene, frames: int | None = None, verletpp_settings: dict |
             pm_broken = pm.broken
 
     out_vp = _summary(best_vp.tolist(), vp_series, warmup)
-    out_vp.update(positions=vp_positions, settings=vp_settings)
+    out_vp.update(positions=vp_positions, settings=vp_settings, broken_constraints=vp_broken)
     out_pm = _summary(best_pm.tolist(), pm_series, warmup)
     out_pm.update(positions=pm_positions, substeps=int(pymunk_substeps), iterations=int(pymunk_iterations),
                   space_options=space_options, broken_constraints=pm_broken)

@@ -78,6 +78,7 @@ def test_bench_quick_writes_its_report(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "| pymunk defaults" in report and "ns per particle-substep" in report and "collide_particles" in report
     assert "## Structure scenes" in report and all(f"| {name} |" in report for name in ("bridge", "cloth", "blobs", "tanks"))
+    assert "## Bridge scene side by side" in report and "| bridge, pymunk defaults | verletpp |" in report
 
 
 def test_demo_records_and_compares(tmp_path):
