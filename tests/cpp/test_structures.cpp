@@ -154,3 +154,59 @@ TEST(contact_events_report_begin_and_end) {
   CHECK(world.contact_events().size() == 0);
   CHECK(ended == 1 && began == 0);
 }
+
+// A chain hung from a kinematic anchor with long-range attachments: cutting a link by id
+// drops exactly the attachments whose path crossed it, and the rest stay.
+TEST(cutting_a_link_drops_the_attachments_across_it) {
+  World<2> world;
+  std::vector<float> x;
+  for (int k = 0; k <= 6; ++k) x.insert(x.end(), {0.0f, -0.5f * k});
+  const std::vector<float> r(7, 0.05f), w{0, 1, 1, 1, 1, 1, 1};
+  const std::vector<std::uint32_t> m(7, 0);
+  world.add_particles(7, x.data(), r.data(), w.data(), m.data());
+  std::vector<std::int64_t> a, b;
+  for (int k = 0; k < 6; ++k) a.push_back(k), b.push_back(k + 1);
+  const std::vector<float> zero(6, 0.0f);
+  const std::int64_t first_link = world.add_distance_constraints(6, a.data(), b.data(), nullptr, zero.data(), zero.data());
+  // Attachments anchor -> particle k (k = 2..6), spanning links 0 .. k-1.
+  std::vector<std::int64_t> anchor(5, 0), far, path_first(5, first_link), path_last;
+  std::vector<float> rest;
+  const std::vector<std::uint8_t> tether(5, 2);
+  for (int k = 2; k <= 6; ++k) far.push_back(k), rest.push_back(0.5f * k), path_last.push_back(first_link + k - 1);
+  const std::vector<float> zero5(5, 0.0f);
+  world.add_distance_constraints(5, anchor.data(), far.data(), rest.data(), zero5.data(), zero5.data(), nullptr,
+                                 tether.data(), path_first.data(), path_last.data());
+  CHECK(world.distance_constraints().size() == 11);
+  const std::int64_t cut = first_link + 3;  // between particles 3 and 4
+  world.remove_distance_constraints(&cut, 1);
+  // Left: links 0-2 and 4-5, attachments to particles 2 and 3.
+  CHECK(world.distance_constraints().size() == 7);
+  int attachments = 0;
+  for (std::size_t k = 0; k < world.distance_constraints().size(); ++k) attachments += world.distance_constraints().tether[k] == 2;
+  CHECK(attachments == 2);
+  // An attachment whose path names a missing id is refused, and nothing changes.
+  const std::int64_t gone = cut, a0 = 0, b0 = 6;
+  const float rest6 = 3.0f;
+  const std::uint8_t t2 = 2;
+  bool threw = false;
+  try {
+    world.add_distance_constraints(1, &a0, &b0, &rest6, zero.data(), zero.data(), nullptr, &t2, &gone, &gone);
+  } catch (const std::invalid_argument&) {
+    threw = true;
+  }
+  CHECK(threw && world.distance_constraints().size() == 7);
+}
+
+// Excluding and including a pair again: it stops and starts colliding.
+TEST(include_collisions_undoes_exclude_collisions) {
+  WorldSettings s;
+  s.gravity = {0, 0, 0};
+  World<2> world(s);
+  test::add<2>(world, {0, 0, 0.3f, 0}, 0.25f);
+  const std::int64_t a = 0, b = 1;
+  world.exclude_collisions(&a, &b, 1);
+  CHECK(world.find_contacts(Broadphase::Grid).empty());
+  world.include_collisions(&a, &b, 1);
+  CHECK(world.excluded_pairs().empty());
+  CHECK(world.find_contacts(Broadphase::Grid).size() == 1);
+}
