@@ -113,13 +113,7 @@ template <int D> void World<D>::set_pin_targets(const std::int64_t* pin_ids, std
 }
 
 template <int D> void World<D>::remove_pins(const std::int64_t* pin_ids, std::size_t count) {
-  std::vector<bool> keep(constraints_.pins.size(), true);
-  for (std::size_t k = 0; k < count; ++k) {
-    const std::int64_t row = constraints_.pins.ids.index_of(pin_ids[k]);
-    if (row < 0) throw std::out_of_range(element("pin_ids", k) + ": no pin with id " + std::to_string(pin_ids[k]));
-    keep[row] = false;
-  }
-  remove_pin_rows(keep);
+  remove_pin_rows(keep_all_but(constraints_.pins.ids, pin_ids, count, "pin_ids", "pin"));
 }
 
 template <int D> void World<D>::remove_pin_rows(const std::vector<bool>& keep) {

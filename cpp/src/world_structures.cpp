@@ -305,10 +305,8 @@ template <int D> void World<D>::remove_angle_rows(const std::vector<bool>& keep)
 template <int D>
 void World<D>::remove_shape_rows(const std::vector<bool>& keep, std::vector<std::int64_t> member_keep) {
   ShapeGroups<D>& shapes = constraints_.shapes;
-  std::vector<std::int64_t> group_keep(shapes.size());
   std::vector<std::int32_t> begin{0};
   for (std::size_t g = 0; g < shapes.size(); ++g) {
-    group_keep[g] = keep[g] ? 0 : -1;
     std::int32_t count = 0;
     for (std::int32_t m = shapes.member_begin[g]; m < shapes.member_begin[g + 1]; ++m) {
       if (!keep[g]) member_keep[m] = -1;
@@ -316,12 +314,12 @@ void World<D>::remove_shape_rows(const std::vector<bool>& keep, std::vector<std:
     }
     if (keep[g]) begin.push_back(begin.back() + count);
   }
-  shapes.ids.compact(keep);
+  const std::vector<std::int64_t> group_remap = shapes.ids.compact(keep);
   compact_rows(shapes.members, member_keep);
   compact_rows(shapes.rest_offset, member_keep, D);
-  compact_rows(shapes.stiffness, group_keep);
-  compact_rows(shapes.rotation, group_keep, ShapeGroups<D>::rotation_width);
-  compact_rows(shapes.center, group_keep, D);
+  compact_rows(shapes.stiffness, group_remap);
+  compact_rows(shapes.rotation, group_remap, ShapeGroups<D>::rotation_width);
+  compact_rows(shapes.center, group_remap, D);
   shapes.member_begin = begin;
 }
 
@@ -336,33 +334,18 @@ template <int D> void World<D>::remove_volume_rows(const std::vector<bool>& keep
   for (auto* v : {&volumes.rest_volume, &volumes.pressure, &volumes.compliance, &volumes.lambda}) compact_rows(*v, remap);
 }
 
-namespace {
-
-// keep[row] = false for each listed id; throws naming ids[k] before anything changes.
-std::vector<bool> keep_all_but(const IdMap& ids, const std::int64_t* remove, std::size_t count, const char* what) {
-  std::vector<bool> keep(ids.size(), true);
-  for (std::size_t k = 0; k < count; ++k) {
-    const std::int64_t row = ids.index_of(remove[k]);
-    if (row < 0) throw std::out_of_range(element("ids", k) + ": no " + what + " with id " + std::to_string(remove[k]));
-    keep[static_cast<std::size_t>(row)] = false;
-  }
-  return keep;
-}
-
-}  // namespace
-
 template <int D> void World<D>::remove_distance_constraints(const std::int64_t* ids, std::size_t count) {
-  remove_distance_rows(keep_all_but(constraints_.distance.ids, ids, count, "distance constraint"));
+  remove_distance_rows(keep_all_but(constraints_.distance.ids, ids, count, "ids", "distance constraint"));
 }
 template <int D> void World<D>::remove_angle_constraints(const std::int64_t* ids, std::size_t count) {
-  remove_angle_rows(keep_all_but(constraints_.angles.ids, ids, count, "angle constraint"));
+  remove_angle_rows(keep_all_but(constraints_.angles.ids, ids, count, "ids", "angle constraint"));
 }
 template <int D> void World<D>::remove_shape_groups(const std::int64_t* ids, std::size_t count) {
-  remove_shape_rows(keep_all_but(constraints_.shapes.ids, ids, count, "shape group"),
+  remove_shape_rows(keep_all_but(constraints_.shapes.ids, ids, count, "ids", "shape group"),
                     std::vector<std::int64_t>(constraints_.shapes.members.size(), 0));
 }
 template <int D> void World<D>::remove_volume_constraints(const std::int64_t* ids, std::size_t count) {
-  remove_volume_rows(keep_all_but(constraints_.volumes.ids, ids, count, "volume constraint"));
+  remove_volume_rows(keep_all_but(constraints_.volumes.ids, ids, count, "ids", "volume constraint"));
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                     \
