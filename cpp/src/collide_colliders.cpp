@@ -22,7 +22,7 @@ std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collid
     auto xi = row<D>(x, i);
     auto di = row<D>(d, i);
     for (const Collider<D>& c : colliders) {
-      if (((xi.array() < c.bounds_min.array() - r) || (xi.array() > c.bounds_max.array() + r)).any()) continue;
+      if (!may_touch<D>(c, xi, r)) continue;
       const Vec<D> p = xi;
       const float distance = verletpp::distance<D>(c, p);
       if (distance >= r) continue;

@@ -47,7 +47,7 @@ template <int D> void World<D>::update_contact_events() {
     const float r = p.radius[i];
     for (std::size_t k = 0; k < colliders_.size(); ++k) {
       const Collider<D>& c = colliders_[k];
-      if (((xi.array() < c.bounds_min.array() - r) || (xi.array() > c.bounds_max.array() + r)).any()) continue;
+      if (!may_touch<D>(c, xi, r)) continue;
       const float distance = verletpp::distance<D>(c, xi);
       if (distance >= r) continue;
       const Vec<D> n = gradient<D>(c, xi);

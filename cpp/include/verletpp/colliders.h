@@ -34,6 +34,11 @@ template <int D> struct Collider {
 /// Fills bounds_min / bounds_max from the shape.
 template <int D> void update_bounds(Collider<D>& c);
 
+/// True when a sphere at x of radius r may touch collider c (it overlaps c's bounds).
+template <int D, typename Point> inline bool may_touch(const Collider<D>& c, const Point& x, float r) {
+  return !((x.array() < c.bounds_min.array() - r) || (x.array() > c.bounds_max.array() + r)).any();
+}
+
 using Collider2D = Collider<2>;
 using Collider3D = Collider<3>;
 
