@@ -619,10 +619,10 @@ class Recorder:
             origins = np.repeat(centers, self._dim, axis=0).astype(np.float32)
             colors = np.tile(np.array(_AXIS_COLORS[:self._dim], np.uint8), (len(ids), 1))
             buf.add("world/bodies", self._arrows, frame, len(vectors), origins=origins, vectors=vectors, colors=colors)
-        rest = world._core.volume_constraints()[3]
+        _, _, _, rest, pressure, _ = world._core.volume_constraints()
         if len(rest) or self._volumes_seen:
             self._volumes_seen = True
-            target = rest * world._core.volume_constraints()[4]
+            target = rest * pressure
             error = float(np.abs(world.enclosed_volumes() / target - 1).max()) if len(rest) else 0.0
             buf.add_scalar("stats/max_volume_error", frame, error)
 
