@@ -701,16 +701,12 @@ def reference_3d(seed: int = 0) -> Scene:
 def _structure_scene(name: str, about: str, dim: int, build: Callable[[World, dict], None], frames: int = 600,
                      **settings) -> Scene:
     """A scene made with the builders: `build(world, materials)` fills a fresh world."""
-    from . import builders  # noqa: F401  (the builders import World; import them only when used)
-
     world = World(dim=dim, **settings)
     materials = {"default": world.add_material(0.5, 0.0), "bouncy": world.add_material(0.3, 0.5)}
     build(world, materials)
     world.scene = Scene(name=name, dim=dim, gravity=tuple(world.settings["gravity"]), frames=frames,
                         about=about, materials={k: world.materials[v] for k, v in materials.items()})
-    scene = scene_from_world(world, name)
-    scene.about = about
-    return scene
+    return scene_from_world(world, name)        # takes name, timing, materials and about from world.scene
 
 
 def bridge_scene() -> Scene:

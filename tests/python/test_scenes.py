@@ -1,6 +1,5 @@
 """Scene files: the reference scene, round trips, generators and every error."""
 
-import copy
 import json
 
 import numpy as np

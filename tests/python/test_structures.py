@@ -526,7 +526,7 @@ def test_a_rope_cut_by_hand_falls_its_attachments_go_with_the_link(how):
 
 def test_a_rope_with_attachments_round_trips_and_still_cuts(tmp_path):
     world = vp.World(dim=2)
-    made = builders.rope(world, (0, 6), (3, 6), 8, 0.05, long_range=True, pinned=(True, True))
+    builders.rope(world, (0, 6), (3, 6), 8, 0.05, long_range=True, pinned=(True, True))
     world.step(1 / 60, 20)
     again = vp.load_scene(vp.save_scene(world, tmp_path / "rope.json"))
     np.testing.assert_array_equal(again.distance_constraints["long_range"], world.distance_constraints["long_range"])
