@@ -20,7 +20,9 @@ option(VERLETPP_PYTHON "Build the Python module verletpp._core" ${_verletpp_pyth
 option(VERLETPP_TESTS "Build the C++ tests (ctest)" ${_verletpp_tests_default})
 option(VERLETPP_NATIVE "Tune for this CPU (-march=native); never for a distributed wheel" OFF)
 
-# Eigen: the system's first; PyPI's cmeel-eigen (a build requirement) as the fallback.
+# Eigen: the system's first; PyPI's cmeel-eigen as the fallback. It is a build requirement
+# of the wheel, and a plain CMake build finds it where `pip install cmeel-eigen` put it for the
+# Python on PATH (its config lies under site-packages/cmeel.prefix, where find_package never looks).
 find_package(Eigen3 3.4 CONFIG QUIET)
 if(NOT Eigen3_FOUND)
   find_package(Python COMPONENTS Interpreter QUIET)
@@ -29,7 +31,12 @@ if(NOT Eigen3_FOUND)
     execute_process(COMMAND "${Python_EXECUTABLE}" -c "import sys; print(';'.join(p + '/cmeel.prefix' for p in sys.path if p))"
                     OUTPUT_VARIABLE _cmeel_hints OUTPUT_STRIP_TRAILING_WHITESPACE)
   endif()
-  find_package(Eigen3 3.4 CONFIG REQUIRED HINTS ${_cmeel_hints})
+  find_package(Eigen3 3.4 CONFIG QUIET HINTS ${_cmeel_hints})
+  if(NOT Eigen3_FOUND)
+    message(FATAL_ERROR "verletpp needs Eigen 3.4: install Debian's libeigen3-dev, or run "
+                        "`${Python_EXECUTABLE} -m pip install cmeel-eigen` for the Python CMake finds "
+                        "(or pass -DEigen3_DIR=<dir with Eigen3Config.cmake>)")
+  endif()
 endif()
 message(STATUS "verletpp: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 

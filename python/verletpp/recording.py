@@ -678,8 +678,12 @@ def read_recording(path: str | os.PathLike) -> dict:
     - ``scalars``: entity -> {frame: value} for every ``Scalars`` entity.
     - ``sim_time``: frame -> seconds on the ``sim_time`` timeline.
     """
-    _rerun()
-    from rerun.chunk import RrdReader
+    rr = _rerun()
+    try:
+        from rerun.chunk import RrdReader   # the reader of rerun-sdk 0.41 - 0.46
+    except ImportError:
+        raise ImportError(f"read_recording needs rerun.chunk.RrdReader, which rerun-sdk {rr.__version__} "
+                          "does not have: pip install 'rerun-sdk>=0.41,<0.47'") from None
 
     out: dict[str, Any] = {"entities": set(), "static_entities": set(), "components": {}, "timelines": set(),
                            "static": {}, "points": {}, "counts": {}, "scalars": {}, "sim_time": {}}

@@ -9,6 +9,7 @@ world or a scene back. The format is documented in docs/scene-format.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -262,18 +263,60 @@ def read_scene(path_or_name: str | os.PathLike) -> Scene:
     return scene_from_dict(data, str(path))
 
 
+SCHEMA_PATH = Path(__file__).parent / "scene.schema.json"
+
+
+@functools.lru_cache(maxsize=1)
+def _schema_validator() -> Any:
+    import jsonschema
+
+    schema = json.loads(SCHEMA_PATH.read_text())
+    return jsonschema.Draft202012Validator(schema)
+
+
+def _json_path(parts: Any) -> str:
+    """``particles[3].position`` from jsonschema's path deque."""
+    text = ""
+    for part in parts:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text or "(top level)"
+
+
+def _check_schema(r: _Reader, data: Any) -> None:
+    """The structure of the document (keys, types, ranges) against scene.schema.json; the
+    first problem becomes a SceneError naming its path (an unknown key by its own path)."""
+    import jsonschema
+
+    error = jsonschema.exceptions.best_match(_schema_validator().iter_errors(data))
+    if error is None:
+        return
+    where = _json_path(error.absolute_path)
+    key = None
+    if error.validator == "additionalProperties":
+        key = next(k for k in error.instance if k not in error.schema.get("properties", {}))
+    elif "propertyNames" in error.absolute_schema_path:   # a collider field its type does not have
+        key = error.instance
+    if key is not None:
+        r.fail(f"{where}.{key}" if where != "(top level)" else key, "unknown key")
+    if error.validator == "required":
+        key = next(k for k in error.validator_value if k not in error.instance)
+        r.fail(f"{where}.{key}" if where != "(top level)" else key, "is missing")
+    r.fail(where, error.message)
+
+
 def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     """Validates a parsed scene document and returns the Scene."""
     r = _Reader(source)
     if not isinstance(data, dict):
         r.fail("(top level)", "must be a JSON object")
+    _check_schema(r, data)
     if r.get(data, "format", "") != FORMAT:
         r.fail("format", f"must be {FORMAT!r}, got {data.get('format')!r}")
     version = r.get(data, "version", "")
     if version != VERSION:
         r.fail("version", f"must be {VERSION}, got {version!r}")
     dim = r.get(data, "dim", "")
-    if dim not in (2, 3) or isinstance(dim, bool):
+    if not isinstance(dim, int) or isinstance(dim, bool) or dim not in (2, 3):   # 2.0 is no dimension
         r.fail("dim", f"must be 2 or 3, got {dim!r}")
     scene_name = r.get(data, "name", "", default=Path(source).stem)
     gravity = r.vector(r.get(data, "gravity", "", [0.0, -9.81, 0.0][:dim]), "gravity", dim)

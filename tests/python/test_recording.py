@@ -17,7 +17,9 @@ FRAMES = 50
 
 @pytest.fixture
 def rr():
-    return pytest.importorskip("rerun")
+    import rerun     # a dependency of verletpp: a missing one fails, never skips
+
+    return rerun
 
 
 def recording_module():

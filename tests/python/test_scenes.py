@@ -306,3 +306,39 @@ def test_the_blobs_and_cloth_scenes_keep_their_shape():
     assert structural.sum() == 2 * 28 * 27
     assert np.all(np.isfinite(cloth.positions))
     assert np.abs(cloth.constraint_strains()[structural]).max() < 0.05
+
+
+UNKNOWN_KEYS = [
+    ("colour", lambda d: d.update(colour="red")),
+    ("particles[3].colour", lambda d: d["particles"][3].update(colour="red")),
+    ("materials.default.bounce", lambda d: d["materials"]["default"].update(bounce=0.5)),
+    ("distance_constraints[2].stiffness", lambda d: d["distance_constraints"][2].update(stiffness=1.0)),
+    ("colliders[0].radius", lambda d: d["colliders"][0].update(radius=1.0)),     # a box has no radius
+    ("pins[0].mass", lambda d: d.update(pins=[{"particle": 0, "mass": 1.0}])),
+]
+
+
+@pytest.mark.parametrize("path,spoil", UNKNOWN_KEYS, ids=[p for p, _ in UNKNOWN_KEYS])
+def test_an_unknown_key_is_an_error_naming_the_key_and_its_path(tmp_path, path, spoil):
+    doc = _reference_doc()
+    spoil(doc)
+    file = tmp_path / "typo.json"
+    file.write_text(json.dumps(doc))
+    with pytest.raises(vp.SceneError) as error:
+        vp.read_scene(file)
+    assert str(error.value) == f"{file}: {path}: unknown key"
+
+
+def test_the_published_schema_is_valid_and_accepts_every_packaged_scene():
+    import jsonschema
+    from verletpp import scenes
+
+    schema = json.loads(scenes.SCHEMA_PATH.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    for name in vp.list_scenes():
+        doc = json.loads(json.dumps(scenes.scene_to_dict(vp.read_scene(name))))
+        assert list(validator.iter_errors(doc)) == [], name
+    doc = _reference_doc()
+    doc["particles"][0]["colour"] = "red"
+    assert [e.validator for e in validator.iter_errors(doc)] == ["additionalProperties"]
