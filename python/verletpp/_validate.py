@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+from typing import Any, Optional
+
 import numpy as np
+import numpy.typing as npt
+
+Shape = tuple[Optional[int], ...]   # None matches any size; Optional, as Python 3.9 runs this line
 
 
-def _first_bad(mask: np.ndarray) -> tuple:
+def _first_bad(mask: npt.NDArray[np.bool_]) -> tuple[int, ...]:
     index = np.argwhere(mask)[0]
     return tuple(int(i) for i in index)
 
 
-def float_array(value, name: str, shape: tuple, *, finite: bool = True, dtype=np.float32) -> np.ndarray:
+def float_array(value: npt.ArrayLike, name: str, shape: Shape, *, finite: bool = True,
+                dtype: npt.DTypeLike = np.float32) -> npt.NDArray[Any]:
     """`value` as a C-contiguous float32 array of `shape` (None entries match any size).
 
     A scalar or a shorter array is broadcast to `shape` when that is unambiguous.
@@ -20,7 +26,7 @@ def float_array(value, name: str, shape: tuple, *, finite: bool = True, dtype=np
     except (TypeError, ValueError) as error:
         raise TypeError(f"{name} must be numeric, got {type(value).__name__}: {error}") from None
     concrete = _concrete(shape, array.shape)
-    if None not in concrete and array.shape != concrete:
+    if array.shape != concrete:
         try:
             array = np.broadcast_to(array, concrete)
         except ValueError:
@@ -37,7 +43,7 @@ def float_array(value, name: str, shape: tuple, *, finite: bool = True, dtype=np
     return result
 
 
-def require(condition: np.ndarray | bool, name: str, rule: str, values: np.ndarray | None = None) -> None:
+def require(condition: npt.ArrayLike, name: str, rule: str, values: npt.ArrayLike | None = None) -> None:
     """Raises ValueError('name must rule, got v at index i') unless `condition` holds everywhere."""
     ok = np.asarray(condition)
     if ok.all():
@@ -50,7 +56,7 @@ def require(condition: np.ndarray | bool, name: str, rule: str, values: np.ndarr
     raise ValueError(f"{name} must {rule}, got {np.asarray(values)[at]} at index {index}")
 
 
-def int_array(value, name: str, shape: tuple, dtype=np.int64) -> np.ndarray:
+def int_array(value: npt.ArrayLike, name: str, shape: Shape, dtype: npt.DTypeLike = np.int64) -> npt.NDArray[Any]:
     """`value` as a C-contiguous integer array of `shape`; floats must be whole numbers."""
     raw = np.asarray(value)
     if raw.dtype == bool or not (np.issubdtype(raw.dtype, np.integer) or np.issubdtype(raw.dtype, np.floating)):
@@ -60,7 +66,7 @@ def int_array(value, name: str, shape: tuple, dtype=np.int64) -> np.ndarray:
         if not np.all(np.isfinite(raw)) or not np.all(raw == np.round(raw)):
             raise ValueError(f"{name} must be whole numbers, got {raw}")
     concrete = _concrete(shape, raw.shape)
-    if None not in concrete and raw.shape != concrete:
+    if raw.shape != concrete:
         try:
             raw = np.broadcast_to(raw, concrete)
         except ValueError:
@@ -73,12 +79,12 @@ def int_array(value, name: str, shape: tuple, dtype=np.int64) -> np.ndarray:
     return np.asarray(raw, dtype=dtype, order="C")
 
 
-def _concrete(shape: tuple, given: tuple) -> tuple:
+def _concrete(shape: Shape, given: tuple[int, ...]) -> tuple[int, ...]:
     """`shape` with each None taken from `given`, aligned from the right as numpy broadcasts
     (a missing leading axis counts 1: one (3,) triple fits (None, 3) as (1, 3))."""
     offset = len(shape) - len(given)
     return tuple((given[i - offset] if i - offset >= 0 else 1) if s is None else s for i, s in enumerate(shape))
 
 
-def _shape_text(shape: tuple) -> str:
+def _shape_text(shape: Shape) -> str:
     return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"

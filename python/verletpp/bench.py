@@ -1,8 +1,10 @@
 """The benchmark: verletpp against pymunk on the reference scene, and scaling on piles.
 
 ``verletpp bench [--quick] [--out DIR]`` (or ``python -m verletpp.bench``) writes
-``report.md``, ``results.csv`` and PNG plots into DIR. Everything is measured in one
-process run, so the ratios compare engines on the same machine at the same time.
+``report.md``, one CSV per table (reference, frame_times, stages, scaling, structures,
+bridge, memory) and PNG plots into DIR. Everything is measured in one process run, so the
+ratios compare engines on the same machine at the same time. Without pymunk the report
+covers verletpp alone; without matplotlib it has no plots.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .metrics import History, collider_bounds, volume_error_pct, world_quality
 from .scenes import pile, read_scene
 
 # ------------------------------------------------------------------------------ scaling
@@ -61,12 +64,15 @@ STRUCTURE_SCENES = ("bridge", "cloth", "blobs", "tanks")
 
 
 def structure_scenes(frames: int) -> list[dict]:
-    """The packaged builder scenes: frame time, per-stage time and what the structures did."""
+    """The packaged builder scenes: frame time, per-stage time and what the structures did.
+
+    Metrics that do not apply to a scene (strain without links, volume error without volume
+    constraints) are None."""
     rows = []
     for name in STRUCTURE_SCENES:
         world = read_scene(name).build()
-        rest = world.volume_constraints["rest_volume"] * world.volume_constraints["pressure"]
-        times, stages, broken, peak_strain, worst_volume = [], {}, 0, 0.0, 0.0
+        links = int(np.count_nonzero(~world.distance_constraints["long_range"]))
+        history, times, stages, broken = History(), [], {}, 0
         for _ in range(frames):
             start = time.perf_counter()
             world.step(1 / 60)
@@ -74,17 +80,14 @@ def structure_scenes(frames: int) -> list[dict]:
             for stage, ms in world.stats["time_ms"].items():
                 stages[stage] = stages.get(stage, 0.0) + ms / frames
             broken += len(world.broken_constraints[0])
-            visible = ~world.distance_constraints["long_range"]
-            strains = world.constraint_strains()[visible]
-            peak_strain = max(peak_strain, float(np.abs(strains).max()) if len(strains) else 0.0)
-            if len(rest):
-                worst_volume = max(worst_volume, float(np.abs(world.enclosed_volumes() / rest - 1).max()))
+            history.add({**world_quality(world), "volume_error_pct": volume_error_pct(world)})
         rows.append({"scene": name, "particles": len(world), "constraints": sum(world.constraint_counts.values()),
-                     "median_ms": float(np.median(times)), "broken": broken, "peak_strain_pct": 100 * peak_strain,
-                     "worst_volume_error_pct": 100 * worst_volume, "max_speed_end": float(np.abs(world.velocities).max()),
-                     **{f"stage_{k}_ms": v for k, v in stages.items()}})
-        print(f"  {name:<7} {rows[-1]['median_ms']:7.3f} ms/frame, {broken} broken, peak strain "
-              f"{rows[-1]['peak_strain_pct']:.2f}%", flush=True)
+                     "frames": frames, "median_ms": float(np.median(times)), "links": links, "links_broken": broken,
+                     "peak_strain_pct": history.peak("max_strain_pct") if links else None,
+                     "worst_volume_error_pct": history.peak("volume_error_pct"),
+                     "max_speed_end": history.final["max_speed"], **{f"stage_{k}_ms": v for k, v in stages.items()}})
+        strain = "" if rows[-1]["peak_strain_pct"] is None else f", peak strain {rows[-1]['peak_strain_pct']:.2f}%"
+        print(f"  {name:<7} {rows[-1]['median_ms']:7.3f} ms/frame, {broken} of {links} links broken{strain}", flush=True)
     return rows
 
 
@@ -175,7 +178,7 @@ def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     return runs
 
 
-# ------------------------------------------------------------------------------- report
+# --------------------------------------------------------------------------------- tables
 
 
 def _machine() -> str:
@@ -190,25 +193,99 @@ def _machine() -> str:
     return f"{cpu}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, {platform.system()} {platform.release()}"
 
 
+def _comparison_rows(runs: dict) -> list[dict]:
+    """One row per run and engine: the numbers of the side-by-side tables."""
+    rows = []
+    for label, run in runs.items():
+        for engine in ("verletpp", "pymunk"):
+            e = run[engine]
+            rows.append({"run": label, "engine": engine, "frames": run["frames"], "warmup": run["warmup"],
+                         "median_ms": e["median_ms"], "p95_ms": e["p95_ms"],
+                         "speed_up": run["ratio"] if engine == "verletpp" else None,
+                         "peak_overlap_pct": 100 * e["peak"]["max_overlap"],
+                         "peak_penetration_pct": 100 * e["peak"]["max_penetration"],
+                         "peak_strain_pct": e["peak"]["max_strain_pct"], "final_strain_pct": e["final"]["max_strain_pct"],
+                         "links_broken": e["broken_constraints"], "escaped": e["final"]["escaped"],
+                         "final_kinetic_energy_j": e["final"]["kinetic_energy"],
+                         "final_max_speed_m_s": e["final"]["max_speed"]})
+    return rows
+
+
+def _frame_rows(runs: dict) -> list[dict]:
+    """Every frame's time, long format: run, engine, frame, ms (warm-up frames flagged)."""
+    return [{"run": label, "engine": engine, "frame": k, "warmup": int(k < run["warmup"]), "ms": ms}
+            for label, run in runs.items() for engine in ("verletpp", "pymunk")
+            for k, ms in enumerate(run[engine]["frame_ms"])]
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    """A header of every column any row has (in first-seen order); an empty cell where a value
+    does not apply."""
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields, restval="")
+        writer.writeheader()
+        writer.writerows({k: "" if v is None else v for k, v in r.items()} for r in rows)
+
+
+def _cell(value, form: str, unit: str = "") -> str:
+    """A table cell: "n/a" where the metric does not apply."""
+    return "n/a" if value is None else format(value, form) + unit
+
+
+def _quality_table(runs: dict) -> list[str]:
+    lines = ["| run | engine | median ms | p95 ms | speed-up | peak overlap | peak penetration | peak strain % | "
+             "final strain % | links broken | escaped | final KE (J) | final max speed (m/s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in _comparison_rows(runs):
+        speed = "" if r["speed_up"] is None else f"{r['speed_up']:.1f}x"
+        lines.append(f"| {r['run']} | {r['engine']} | {r['median_ms']:.3f} | {r['p95_ms']:.3f} | {speed} | "
+                     f"{r['peak_overlap_pct']:.1f}% | {r['peak_penetration_pct']:.1f}% | {r['peak_strain_pct']:.1f} | "
+                     f"{r['final_strain_pct']:.2f} | {r['links_broken']} | {_cell(r['escaped'], 'd')} | "
+                     f"{r['final_kinetic_energy_j']:.3f} | {r['final_max_speed_m_s']:.3f} |")
+    return lines
+
+
+# ---------------------------------------------------------------------------------- plots
+
+
+def _save(plt, fig, path: Path, dpi: int) -> str:
+    """Lays out, writes and closes a figure; returns the file's name for the report."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path.name
+
+
 def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
     written = []
-    fig, axes = plt.subplots(1, len(runs), figsize=(6 * len(runs), 4), squeeze=False)
-    for ax, (label, run) in zip(axes[0], runs.items()):
-        for engine in ("verletpp", "pymunk"):
-            ax.hist(run[engine]["frame_ms"], bins=40, alpha=0.6, label=f"{engine} (median {run[engine]['median_ms']:.3f} ms)")
-        ax.set_xscale("log")
-        ax.set_xlabel("frame time (ms)")
-        ax.set_title(label, fontsize=9)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "frame_times.png", dpi=110)
-    plt.close(fig)
-    written.append("frame_times.png")
+    if runs:
+        first = next(iter(runs.values()))
+        fig, axes = plt.subplots(1, len(runs), figsize=(6 * len(runs), 4.3), squeeze=False)
+        for ax, (label, run) in zip(axes[0], runs.items()):
+            timed = {engine: np.asarray(run[engine]["frame_ms"][run["warmup"]:]) for engine in ("verletpp", "pymunk")}
+            every = np.concatenate(list(timed.values()))
+            bins = np.geomspace(every.min(), every.max() * 1.0001, 41)   # even widths on the log axis
+            for engine, ms in timed.items():
+                ax.hist(ms, bins=bins, alpha=0.6, label=f"{engine} (median {np.median(ms):.3f} ms)")
+            ax.set_xscale("log")
+            ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.set_xlabel("frame time (ms, log scale)")
+            ax.set_ylabel("frames")
+            ax.set_title(label, fontsize=9)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"{scene.name} scene: frame times of {first['frames'] - first['warmup']} frames "
+                     f"(after {first['warmup']} warm-up frames)", fontsize=10)
+        written.append(_save(plt, fig, out / "frame_times.png", 110))
 
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for (engine, dim, threads) in sorted({(r["engine"], r["dim"], r["threads"]) for r in rows}):
@@ -218,76 +295,77 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
     ax.set_yscale("log")
     ax.set_xlabel("particles")
     ax.set_ylabel("ms per frame (median)")
+    ax.set_title("pile(n): mixed radii, friction 0.5", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "scaling.png", dpi=110)
-    plt.close(fig)
-    written.append("scaling.png")
+    written.append(_save(plt, fig, out / "scaling.png", 110))
 
-    run = next(iter(runs.values()))
-    fig, axes = plt.subplots(1, 2, figsize=(12, 6))
-    for ax, engine in zip(axes, ("verletpp", "pymunk")):
-        x = np.asarray(run[engine]["positions"])
-        r = scene.radius
-        for (cx, cy), rr in zip(x, r):
-            ax.add_patch(plt.Circle((cx, cy), rr, color="tab:blue" if engine == "verletpp" else "tab:orange", alpha=0.7))
-        for c in scene.colliders:
-            if c["type"] == "box":
-                (cx, cy), (hx, hy) = c["center"], c["half_extents"]
-                ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.4"))
-        ax.set_xlim(-12.5, 12.5)
-        ax.set_ylim(-1.5, 22)
-        ax.set_aspect("equal")
-        ax.set_title(f"{engine}: final state")
-    fig.tight_layout()
-    fig.savefig(out / "final_states.png", dpi=100)
-    plt.close(fig)
-    written.append("final_states.png")
+    if runs:
+        run = next(iter(runs.values()))
+        bounds = [collider_bounds(c) for c in scene.colliders if c["type"] != "half_plane"]
+        low = np.min([lo for lo, _ in bounds], axis=0) - 0.5
+        high = np.max([hi for _, hi in bounds], axis=0) + 0.5
+        top = max(high[1], *(float(np.nanmax(run[e]["positions"][:, 1])) + 1.0 for e in ("verletpp", "pymunk")))
+        fig, axes = plt.subplots(1, 2, figsize=(12, 6))
+        for ax, engine, color in zip(axes, ("verletpp", "pymunk"), ("tab:blue", "tab:orange")):
+            x = np.asarray(run[engine]["positions"])
+            for (cx, cy), rr in zip(x, scene.radius):
+                ax.add_patch(plt.Circle((cx, cy), rr, color=color, alpha=0.7))
+            for c in scene.colliders:
+                if c["type"] == "box":
+                    (cx, cy), (hx, hy) = c["center"], c["half_extents"]
+                    ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.4"))
+            ax.set_xlim(low[0], high[0])
+            ax.set_ylim(low[1], top)
+            ax.set_aspect("equal")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            ax.set_title(f"{engine}: {scene.name} scene at frame {run['frames']} "
+                         f"(t = {run['frames'] * run['frame_dt']:.2f} s)", fontsize=10)
+        written.append(_save(plt, fig, out / "final_states.png", 100))
     return written
 
 
-def _quality_table(runs: dict) -> list[str]:
-    lines = ["| run | engine | median ms | p95 ms | speed-up | peak overlap | peak penetration | peak strain % | final strain % | escaped | final KE (J) | final max speed |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for label, run in runs.items():
-        for engine in ("verletpp", "pymunk"):
-            e = run[engine]
-            speed = f"{run['ratio']:.1f}x" if engine == "verletpp" else ""
-            lines.append(f"| {label} | {engine} | {e['median_ms']:.3f} | {e['p95_ms']:.3f} | {speed} | "
-                         f"{100 * e['peak']['max_overlap']:.1f}% | {100 * e['peak']['max_penetration']:.1f}% | "
-                         f"{e['peak']['max_strain_pct']:.1f} | {e['final']['max_strain_pct']:.2f} | {e['final']['escaped']} | "
-                         f"{e['final']['kinetic_energy']:.3f} | {e['final']['max_speed']:.3f} |")
-    return lines
+# --------------------------------------------------------------------------------- report
 
 
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
-                 structures: list[dict] | None = None, bridge: dict | None = None) -> list[str]:
+                 structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True) -> list[str]:
+    """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
+
+    `runs` and `bridge` are empty where pymunk was not there to compare with."""
     out.mkdir(parents=True, exist_ok=True)
-    files = _plots(out, runs, rows, read_scene("reference"))
-    with open(out / "results.csv", "w", newline="") as f:
-        fields = sorted({k for r in rows for k in r})
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
-        for label, run in runs.items():
-            for engine in ("verletpp", "pymunk"):
-                for k, ms in enumerate(run[engine]["frame_ms"]):
-                    writer.writerow({"engine": engine, "n": 360, "dim": 2, "threads": 0, "median_ms": ms,
-                                     "p95_ms": "", "contacts": f"reference frame {k}: {label}"})
-    files.append("results.csv")
-    lines = ["# verletpp benchmark report", "", f"Machine: {_machine()}", "",
-             f"Settings: {json.dumps(settings)}", "",
-             "## Reference scene (360 spheres, 56 joints, 6 boxes, 600 frames at 60 Hz)", "",
-             "verletpp at its defaults (8 substeps, 4 iterations) against pymunk at its defaults and at 4 substeps "
-             "(its setting closest to verletpp's quality). Frame times exclude warm-up frames; quality metrics are "
-             "computed the same way for both engines after every frame (overlap and penetration as a fraction of the "
-             "smaller radius; strain in percent of rest length).", ""]
-    lines += _quality_table(runs)
-    lines += ["", "verletpp time per stage on the reference frame (ms, summed over substeps, mean of the timed frames):", "",
+    scene = read_scene("reference")
+    files = _plots(out, runs, rows, scene) if plots else []
+    tables = {"reference.csv": _comparison_rows(runs), "frame_times.csv": _frame_rows(runs),
+              "stages.csv": [{"stage": k, "ms": v} for k, v in stages.items()], "scaling.csv": rows,
+              "structures.csv": structures or [], "bridge.csv": _comparison_rows(bridge or {}),
+              "memory.csv": [{"scene": k, "resident_bytes_per_particle": v[0], "live_bytes_per_particle": v[1]}
+                             for k, v in memory.items()]}
+    for name, table in tables.items():
+        if table:
+            _write_csv(out / name, table)
+            files.append(name)
+
+    lines = ["# verletpp benchmark report", "", f"Machine: {_machine()}", "", f"Settings: {json.dumps(settings)}", ""]
+    if runs:
+        first = next(iter(runs.values()))
+        lines += [f"## Reference scene ({scene.particle_count} spheres, {len(scene.pairs)} joints, "
+                  f"{len(scene.colliders)} boxes, {first['frames']} frames at {1 / first['frame_dt']:.0f} Hz)", "",
+                  "verletpp at its defaults (8 substeps, 4 iterations) against pymunk at its defaults and at 4 substeps "
+                  f"(its setting closest to verletpp's quality). Frame times exclude the first {first['warmup']} "
+                  "(warm-up) frames; quality metrics are computed the same way for both engines after every frame "
+                  "(verletpp.metrics: overlap and penetration as a fraction of the smaller radius; strain in percent "
+                  "of rest length).", ""]
+        lines += _quality_table(runs)
+    else:
+        lines += ["## Reference scene", "", "Not compared: pymunk is not installed."]
+    lines += ["", f"verletpp time per stage on the reference scene (ms per frame, summed over substeps, mean of "
+              f"{settings['stage_frames']} frames after {settings['stage_warmup']} warm-up frames):", "",
               "| stage | ms |", "|---|---|"]
     lines += [f"| {k} | {v:.4f} |" for k, v in stages.items()]
     lines += ["", "## Scaling: pile(n), mixed radii (±20%), friction 0.5, restitution 0.1", "",
+              f"Median of {settings['scale_frames']} frames after {settings['scale_warmup']} warm-up frames.", "",
               "| engine | dim | n | threads | median ms/frame | ns per particle-substep | M particle-substeps/s | speed-up vs 1 thread |",
               "|---|---|---|---|---|---|---|---|"]
     one = {(r["engine"], r["dim"], r["n"]): r["median_ms"] for r in rows if r["threads"] == 1}
@@ -297,25 +375,27 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         lines.append(f"| {r['engine']} | {r['dim']} | {r['n']} | {r['threads']} | {r['median_ms']:.3f} | "
                      f"{r['ns_per_particle_substep']:.2f} | {r['m_particle_substeps_per_s']:.1f} | {up} |")
     if structures:
-        lines += ["", f"## Structure scenes ({settings['structure_frames']} frames each, default settings of each scene)", "",
-                  "| scene | particles | constraints | median ms/frame | constraints ms | broken | peak link strain | "
-                  "worst area/volume error | max speed at the end |", "|---|---|---|---|---|---|---|---|---|"]
+        frames = structures[0]["frames"]
+        lines += ["", f"## Structure scenes ({frames} frames each, default settings of each scene)", "",
+                  "n/a: the scene has no links (strain) or no volume constraints (area/volume error).", "",
+                  "| scene | particles | constraints | median ms/frame | constraints ms | links broken | peak link strain | "
+                  f"worst area/volume error | max speed at frame {frames} |", "|---|---|---|---|---|---|---|---|---|"]
         lines += [f"| {r['scene']} | {r['particles']} | {r['constraints']} | {r['median_ms']:.3f} | "
-                  f"{r['stage_solve_constraints_ms']:.3f} | {r['broken']} | {r['peak_strain_pct']:.2f}% | "
-                  f"{r['worst_volume_error_pct']:.2f}% | {r['max_speed_end']:.3f} m/s |" for r in structures]
+                  f"{r['stage_solve_constraints_ms']:.3f} | {r['links_broken']} of {r['links']} | "
+                  f"{_cell(r['peak_strain_pct'], '.2f', '%')} | {_cell(r['worst_volume_error_pct'], '.2f', '%')} | "
+                  f"{r['max_speed_end']:.3f} m/s |" for r in structures]
     if bridge:
         lines += ["", "## Bridge scene side by side (a 2%-breakable truss, a 5 kg and a 400 kg ball)", "",
-                  "verletpp at the scene's settings (16 substeps, 12 iterations); the same joints break at 2% strain "
-                  "in pymunk (checked after every step).", ""]
+                  f"{next(iter(bridge.values()))['frames']} frames; verletpp at the scene's settings (16 substeps, "
+                  "12 iterations); the same joints break at 2% strain in pymunk (checked after every step).", ""]
         lines += _quality_table(bridge)
-        lines += ["", "| run | verletpp links broken | pymunk links broken |", "|---|---|---|"]
-        lines += [f"| {label} | {r['verletpp']['broken_constraints']} | {r['pymunk']['broken_constraints']} |"
-                  for label, r in bridge.items()]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
         lines += [f"| {k} | {v[0]:.0f} | {v[1]:.0f} |" for k, v in memory.items()]
-    lines += ["", "Plots: " + ", ".join(f"[{f}]({f})" for f in files if f.endswith(".png")), ""]
+    pngs = [f for f in files if f.endswith(".png")]
+    lines += ["", ("Plots: " + ", ".join(f"[{f}]({f})" for f in pngs)) if pngs else "No plots (matplotlib is not installed).",
+              "", "Tables as CSV: " + ", ".join(f"[{f}]({f})" for f in files if f.endswith(".csv")), ""]
     (out / "report.md").write_text("\n".join(lines))
     files.insert(0, "report.md")
     return files
@@ -323,46 +403,55 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
 
 def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     """Runs the whole benchmark and writes the report into `out`; returns the report path."""
+    from .cli import available
+
     out = Path(out)
     if quick:
-        settings = dict(ref_frames=120, warmup=10, repetitions=1, sizes=[1_000, 10_000], dims=[2, 3], threads=[1, 2],
-                        scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[], structure_frames=60)
+        settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
+                        dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[],
+                        structure_frames=120)
     else:
-        settings = dict(ref_frames=600, warmup=30, repetitions=3, sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3],
-                        threads=[1, 2], scale_warmup=20, scale_frames=10, pymunk_sizes=[1_000, 10_000],
-                        memory=[(1_000_000, 2)], structure_frames=600)
-    print("reference scene, side by side ...", flush=True)
-    runs = reference_comparison(settings["ref_frames"], settings["warmup"], settings["repetitions"])
-    for label, r in runs.items():
-        print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms, pymunk {r['pymunk']['median_ms']:.3f} ms, "
-              f"ratio {r['ratio']:.1f}x", flush=True)
+        settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
+                        sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
+                        scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600)
+    pymunk = available("pymunk", "benchmarking verletpp alone")
+    plots = available("matplotlib", "writing the tables without plots")
+    runs, bridge = {}, {}
+    if pymunk:
+        print("reference scene, side by side ...", flush=True)
+        runs = reference_comparison(settings["ref_frames"], settings["warmup"], settings["repetitions"])
+        for label, r in runs.items():
+            print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms, pymunk {r['pymunk']['median_ms']:.3f} ms, "
+                  f"ratio {r['ratio']:.1f}x", flush=True)
     world = read_scene("reference").build()
-    _, stages = _time_frames(world, 1 / 60, 100, 200)
+    _, stages = _time_frames(world, 1 / 60, settings["stage_warmup"], settings["stage_frames"])
     print("scaling ...", flush=True)
     rows = scaling(settings["sizes"], settings["dims"], settings["threads"], settings["scale_warmup"],
                    settings["scale_frames"])
-    rows += pymunk_scaling(settings["pymunk_sizes"], settings["scale_warmup"], settings["scale_frames"])
+    if pymunk:
+        rows += pymunk_scaling(settings["pymunk_sizes"], settings["scale_warmup"], settings["scale_frames"])
     print("structure scenes ...", flush=True)
     structures = structure_scenes(settings["structure_frames"])
-    print("bridge scene, side by side ...", flush=True)
-    bridge = bridge_comparison(settings["structure_frames"], settings["warmup"])
-    for label, r in bridge.items():
-        print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms ({r['verletpp']['broken_constraints']} broke), "
-              f"pymunk {r['pymunk']['median_ms']:.3f} ms ({r['pymunk']['broken_constraints']} broke)", flush=True)
+    if pymunk:
+        print("bridge scene, side by side ...", flush=True)
+        bridge = bridge_comparison(settings["structure_frames"], settings["warmup"])
+        for label, r in bridge.items():
+            print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms ({r['verletpp']['broken_constraints']} broke), "
+                  f"pymunk {r['pymunk']['median_ms']:.3f} ms ({r['pymunk']['broken_constraints']} broke)", flush=True)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
-    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge)
+    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="verletpp bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a smoke run that finishes in under a minute")
-    parser.add_argument("--out", default="bench/out", help="folder for report.md, results.csv and plots")
+    parser.add_argument("--quick", action="store_true", help="a smoke run of a few seconds")
+    parser.add_argument("--out", default="bench/out", help="folder for report.md, the CSV tables and plots")
     args = parser.parse_args(argv)
     run(args.quick, args.out)
     return 0

@@ -1,32 +1,184 @@
-"""Structures built from particles and constraints: ropes, chains, bridges, cloth, soft
-blobs and rigid bodies made of spheres (tanks).
+"""Structures built from particles and constraints: packed fills, ropes, chains, bridges,
+cloth, soft blobs and rigid bodies made of spheres (tanks).
 
 Each builder adds to an existing :class:`~verletpp.World` through the bulk C++ adds and
-returns the ids it made. Joined neighbours do not collide with each other by default
-(``collide_neighbours=False``), so links do not fight their own joints.
+returns the ids it made (a dict of id arrays, typed per builder: :class:`RopeParts`, ...).
+Joined neighbours do not collide with each other by default (``collide_neighbours=False``),
+so links do not fight their own joints.
 """
 
 from __future__ import annotations
 
+import math
+from typing import Any, Callable, Sequence, TypedDict, Union
+
 import numpy as np
+import numpy.typing as npt
 
-from .world import World
+from ._validate import float_array, require
+from .world import IdArray, World
+
+#: A fill region: ``(lo, hi)`` box corners, ``(center, radius)`` of a circle or sphere, or a
+#: signed distance ``sdf(points) -> distances``, negative inside (Union: Python 3.9 runs this line).
+Region = Union[tuple[npt.ArrayLike, npt.ArrayLike], Callable[[npt.NDArray[np.float64]], npt.ArrayLike]]
 
 
-def _line(start, end, count: int) -> np.ndarray:
+class RopeParts(TypedDict):
+    """What :func:`rope` and :func:`chain` made (ids)."""
+    particles: IdArray
+    constraints: IdArray      # the links, from `start` to `end`
+    bending: IdArray          # angle constraints (empty without bending_compliance)
+    long_range: IdArray       # the attachments from the pinned ends
+
+
+class BridgeParts(TypedDict):
+    """What :func:`bridge` made (ids)."""
+    particles: IdArray        # deck, then the row underneath
+    deck: IdArray             # anchors included (the first and last)
+    constraints: IdArray
+
+
+class ClothParts(TypedDict):
+    """What :func:`cloth` made (ids)."""
+    particles: IdArray
+    grid: IdArray             # (ny, nx) particle ids
+    structural: IdArray
+    shear: IdArray
+    bending: IdArray
+
+
+class BlobParts(TypedDict):
+    """What :func:`soft_blob` made (ids)."""
+    particles: IdArray
+    springs: IdArray
+    volume: int               # the volume constraint's id
+
+
+class BodyParts(TypedDict):
+    """What :func:`rigid_body`, :func:`box_of_spheres` and :func:`tank` made (ids)."""
+    particles: IdArray
+    shape: int                # the shape group's id
+
+
+def _line(start: npt.ArrayLike, end: npt.ArrayLike, count: int) -> npt.NDArray[np.float64]:
     t = np.linspace(0.0, 1.0, count)[:, None]
     return (1 - t) * np.asarray(start, np.float64) + t * np.asarray(end, np.float64)
 
 
-def _add_group(world: World, name: str | None, ids: np.ndarray) -> None:
+def _add_group(world: World, name: str | None, ids: IdArray) -> None:
     if name:
         world.groups[name] = np.concatenate([world.groups.get(name, np.zeros(0, np.int64)), ids])
 
 
-def rope(world: World, start, end, segments: int, radius: float, *, mass: float | None = None,
-         pinned: tuple[bool, bool] = (True, False), slack: float = 0.0, rigid: bool = False,
-         compliance: float = 0.0, break_strain: float | None = None, bending_compliance: float | None = None,
-         long_range: bool = True, material=None, collide_neighbours: bool = False, group: str | None = "rope") -> dict:
+def fill(world: World, region: Region, radius: float, *, bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+         spacing: float | None = None, lattice: str = "hex", jitter: float = 0.0, seed: int | None = None,
+         group: str | None = "fill", **particle_options: Any) -> IdArray:
+    """Fills a region with particles of `radius` on a lattice, without overlaps; returns their ids.
+
+    Args:
+        region: ``(lo, hi)``, the corners of a box; ``(center, r)``, a circle (2D) or sphere
+            (3D); or a callable ``sdf(points)`` giving the signed distance of each of the
+            (K, dim) points to the region's boundary, negative inside, with `bounds`.
+        bounds: ``(lo, hi)`` of a box around a callable region (only for those).
+        spacing: distance between neighbouring centres, >= 2 radius. The default, 2.02
+            radius, leaves a 1% gap: at exactly 2 radius float rounding makes some neighbours
+            overlap by a hair.
+        lattice: ``"hex"`` (hexagonal in 2D, face-centred cubic in 3D: the densest packings,
+            neighbours in every direction at `spacing`) or ``"square"`` (square / cubic grid).
+        jitter: 0 to 1: moves each particle off its site by up to this fraction of half the
+            gap between neighbours (``spacing - 2 radius``), so they still never overlap.
+        seed: seeds the jitter.
+        group: the name in ``world.groups`` the ids are added to (None for none).
+        particle_options: passed on to :meth:`World.add_particles` (``mass``, ``density``,
+            ``kinematic``, ``material``, ``velocities``).
+
+    Every particle lies wholly inside the region and at least `radius` away from every
+    collider, so a box around a container's walls fills just its inside. Particles already
+    in the world are not looked at.
+    """
+    dim = world.dim
+    r = float(radius)
+    require(math.isfinite(r) and r > 0, "radius", "be finite and > 0", r)
+    step = 2.02 * r if spacing is None else float(spacing)
+    require(math.isfinite(step) and step >= 2 * r, "spacing", f"be finite and >= 2 * radius ({2 * r})", step)
+    if lattice not in ("hex", "square"):
+        raise ValueError(f"lattice must be 'hex' or 'square', got {lattice!r}")
+    shift = float(jitter)
+    require(0.0 <= shift <= 1.0, "jitter", "be in [0, 1]", shift)
+    shift *= 0.5 * (step - 2 * r)             # the longest move: two moved neighbours still do not overlap
+
+    sdf: Callable[[npt.NDArray[np.float64]], npt.ArrayLike]
+    if callable(region):
+        if bounds is None:
+            raise ValueError("a callable region needs bounds=(lo, hi), a box around it")
+        sdf = region
+        lo, hi = _box_corners(bounds, "bounds", dim)
+    else:
+        if bounds is not None:
+            raise ValueError("bounds is only for a callable region: a box or sphere region is its own bounds")
+        try:
+            first, second = region
+        except (TypeError, ValueError):
+            raise ValueError(f"region must be (lo, hi), (center, radius) or a callable, got {region!r}") from None
+        if np.ndim(second) == 0:              # (center, radius): a circle or sphere
+            center = float_array(first, "region center", (dim,), dtype=np.float64)
+            size = float(float_array(second, "region radius", (), dtype=np.float64))
+            require(size > 0, "region radius", "be > 0", size)
+            lo, hi = center - size, center + size
+            sdf = lambda p: np.linalg.norm(p - center, axis=1) - size  # noqa: E731
+        else:
+            lo, hi = _box_corners((first, second), "region", dim)
+            middle, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+            sdf = lambda p: np.max(np.abs(p - middle) - half, axis=1)  # noqa: E731
+
+    # Sites at least `clear` inside the region and away from colliders; `slack` absorbs the
+    # float32 rounding of positions and collider distances (a touch of 1e-4 radius at most).
+    clear, slack = r + shift, 1e-4 * r
+    sites = _lattice_sites(lo + clear, hi - clear, step, lattice, dim)
+    inside = float_array(sdf(sites), "region(points)", (len(sites),), finite=False, dtype=np.float64)
+    sites = sites[inside <= slack - clear]
+    sites = sites[world.collider_distance(sites) >= clear - slack] if len(sites) else sites
+    if shift > 0 and len(sites):
+        move = np.random.default_rng(seed).uniform(-1.0, 1.0, sites.shape)
+        move /= np.maximum(1.0, np.linalg.norm(move, axis=1, keepdims=True))   # into the unit ball
+        sites += shift * move
+    ids = world.add_particles(sites, radius=r, **particle_options)
+    _add_group(world, group, ids)
+    return ids
+
+
+def _box_corners(corners: tuple[npt.ArrayLike, npt.ArrayLike], name: str,
+                 dim: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    lo = float_array(corners[0], f"{name}[0]", (dim,), dtype=np.float64)
+    hi = float_array(corners[1], f"{name}[1]", (dim,), dtype=np.float64)
+    require(hi > lo, f"{name}[1]", f"be above {name}[0] on every axis", hi)
+    return lo, hi
+
+
+def _lattice_sites(lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64], spacing: float, lattice: str,
+                   dim: int) -> npt.NDArray[np.float64]:
+    """Lattice points from `lo` (one of them) up to `hi`, as repeated cells with a few sites each."""
+    if np.any(hi < lo):
+        return np.zeros((0, dim))
+    if lattice == "square":
+        cell, basis = np.full(dim, spacing), np.zeros((1, dim))
+    elif dim == 2:      # hexagonal: a spacing x sqrt(3) spacing cell, its corner and its centre
+        cell = np.array([spacing, math.sqrt(3.0) * spacing])
+        basis = 0.5 * cell * np.array([[0.0, 0.0], [1.0, 1.0]])
+    else:               # face-centred cubic: a cube of edge sqrt(2) spacing, a corner and three face centres
+        cell = np.full(3, math.sqrt(2.0) * spacing)
+        basis = 0.5 * cell * np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
+    counts = np.floor((hi - lo) / cell).astype(np.int64) + 1
+    corners = np.stack(np.meshgrid(*(np.arange(c) for c in counts), indexing="ij"), axis=-1).reshape(-1, dim)
+    sites = ((lo + corners * cell)[:, None, :] + basis[None, :, :]).reshape(-1, dim)
+    return sites[np.all(sites <= hi + 1e-9 * spacing, axis=1)]
+
+
+def rope(world: World, start: npt.ArrayLike, end: npt.ArrayLike, segments: int, radius: float, *,
+         mass: float | None = None, pinned: tuple[bool, bool] = (True, False), slack: float = 0.0,
+         rigid: bool = False, compliance: float = 0.0, break_strain: float | None = None,
+         bending_compliance: float | None = None, long_range: bool = True, material: int | None = None,
+         collide_neighbours: bool = False, group: str | None = "rope") -> RopeParts:
     """A rope of `segments` links from `start` to `end`.
 
     Ropes are tethers: each link resists stretching only (never longer than its length) and
@@ -54,7 +206,7 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
     links = world.add_distance_constraints(np.column_stack([ids[:-1], ids[1:]]), rest_length=spacing * (1 + slack),
                                            compliance=compliance, break_strain=break_strain, rope=not rigid,
                                            collide=collide_neighbours)
-    attachments = []
+    attachments: list[IdArray] = []
     if long_range and break_strain is None and compliance == 0.0 and segments >= 2:
         link = spacing * (1 + slack)
         for anchor, anchored in ((0, pinned[0]), (segments, pinned[1])):
@@ -78,7 +230,7 @@ def rope(world: World, start, end, segments: int, radius: float, *, mass: float 
             "long_range": np.concatenate(attachments) if attachments else np.zeros(0, np.int64)}
 
 
-def cut(world: World, made: dict, link: int) -> None:
+def cut(world: World, made: RopeParts, link: int) -> None:
     """Cuts link `link` (0 = the one at `start`) of a rope or chain made by :func:`rope`, and
     the bending constraints at its two ends (the engine drops the long-range attachments
     that spanned it)."""
@@ -94,15 +246,17 @@ def cut(world: World, made: dict, link: int) -> None:
         world.remove_constraints("angle", bends)
 
 
-def chain(world: World, start, end, links: int, radius: float, **options) -> dict:
+def chain(world: World, start: npt.ArrayLike, end: npt.ArrayLike, links: int, radius: float,
+          **options: Any) -> RopeParts:
     """A chain: a rope whose links keep their length both ways (see :func:`rope`)."""
     options.setdefault("group", "chain")
     return rope(world, start, end, links, radius, rigid=True, **options)
 
 
-def bridge(world: World, anchor_a, anchor_b, planks: int, *, radius: float = 0.15, sag: float = 0.0,
-           break_strain: float = 0.02, mass: float | None = None, material=None, group: str | None = "bridge") -> dict:
-    """The seed's bridge: a deck of `planks` particles between two fixed anchors.
+def bridge(world: World, anchor_a: npt.ArrayLike, anchor_b: npt.ArrayLike, planks: int, *, radius: float = 0.15,
+           sag: float = 0.0, break_strain: float = 0.02, mass: float | None = None, material: int | None = None,
+           group: str | None = "bridge") -> BridgeParts:
+    """A truss bridge: a deck of `planks` particles between two fixed anchors.
 
     Consecutive deck particles and the anchors are joined by rigid distance constraints that
     break past `break_strain` (2% by default); a second row of diagonal braces underneath
@@ -121,19 +275,19 @@ def bridge(world: World, anchor_a, anchor_b, planks: int, *, radius: float = 0.1
     deck_ids = world.add_particles(deck, radius=radius, mass=mass, kinematic=kinematic, material=material)
     under = 0.5 * (deck[:-1] + deck[1:]) + down
     under_ids = world.add_particles(under, radius=radius, mass=mass, material=material)
-    pairs = [np.column_stack([deck_ids[:-1], deck_ids[1:]]),            # deck
-             np.column_stack([deck_ids[:-1], under_ids]),                # braces
-             np.column_stack([deck_ids[1:], under_ids]),
-             np.column_stack([under_ids[:-1], under_ids[1:]])]          # bottom chord
-    pairs = np.concatenate(pairs)
+    pairs = np.concatenate([np.column_stack([deck_ids[:-1], deck_ids[1:]]),            # deck
+                            np.column_stack([deck_ids[:-1], under_ids]),                # braces
+                            np.column_stack([deck_ids[1:], under_ids]),
+                            np.column_stack([under_ids[:-1], under_ids[1:]])])          # bottom chord
     ids = world.add_distance_constraints(pairs, break_strain=break_strain, collide=False)
     _add_group(world, group, np.concatenate([deck_ids, under_ids]))
     return {"particles": np.concatenate([deck_ids, under_ids]), "deck": deck_ids, "constraints": ids}
 
 
-def cloth(world: World, origin, size, resolution, *, radius: float | None = None, mass: float | None = None,
-          pinned=("top_left", "top_right"), compliance: float = 0.0, bending_compliance: float = 1e-3,
-          material=None, group: str | None = "cloth") -> dict:
+def cloth(world: World, origin: npt.ArrayLike, size: Sequence[float], resolution: Sequence[int], *,
+          radius: float | None = None, mass: float | None = None,
+          pinned: Sequence[str] | None = ("top_left", "top_right"), compliance: float = 0.0,
+          bending_compliance: float = 1e-3, material: int | None = None, group: str | None = "cloth") -> ClothParts:
     """A cloth sheet (3D) or net (2D world: a vertical sheet in the x-y plane) of resolution (nx, ny).
 
     Structural constraints join grid neighbours, shear constraints the diagonals, bending
@@ -146,8 +300,7 @@ def cloth(world: World, origin, size, resolution, *, radius: float | None = None
         raise ValueError(f"resolution must be at least (2, 2), got {resolution}")
     width, height = (float(s) for s in size)
     origin = np.asarray(origin, np.float64)
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="xy")
-    i, j = i.ravel(), j.ravel()
+    i, j = (k.ravel() for k in np.meshgrid(np.arange(nx), np.arange(ny), indexing="xy"))
     points = np.repeat(origin[None], nx * ny, axis=0)
     points[:, 0] += i * width / (nx - 1)
     if world.dim == 2:
@@ -168,19 +321,20 @@ def cloth(world: World, origin, size, resolution, *, radius: float | None = None
                             np.column_stack([grid[:-1, 1:].ravel(), grid[1:, :-1].ravel()])])
     bending = np.concatenate([np.column_stack([grid[:, :-2].ravel(), grid[:, 2:].ravel()]),
                               np.column_stack([grid[:-2, :].ravel(), grid[2:, :].ravel()])])
-    made = {
+    made: ClothParts = {
+        "particles": ids, "grid": grid,
         "structural": world.add_distance_constraints(structural, compliance=compliance, collide=False),
         "shear": world.add_distance_constraints(shear, compliance=compliance, collide=False),
         "bending": world.add_distance_constraints(bending, compliance=bending_compliance, collide=False),
     }
     _add_group(world, group, ids)
-    return {"particles": ids, "grid": grid, **made}
+    return made
 
 
 net = cloth
 
 
-def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+def _icosphere(subdivisions: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """Unit-sphere vertices and outward counter-clockwise triangles of a subdivided icosahedron."""
     t = (1 + 5 ** 0.5) / 2
     v = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
@@ -208,15 +362,16 @@ def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(vertices), np.array(faces, np.int64)
 
 
-def _edges(faces: np.ndarray) -> np.ndarray:
+def _edges(faces: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
     """Unique undirected edges of a triangle mesh."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     return np.unique(np.sort(e, axis=1), axis=0)
 
 
-def soft_blob(world: World, center, radius: float, n: int = 24, *, particle_radius: float | None = None,
-              mass: float | None = None, compliance: float = 1e-4, damping: float = 10.0, pressure: float = 1.0,
-              volume_compliance: float = 0.0, material=None, group: str | None = "blob") -> dict:
+def soft_blob(world: World, center: npt.ArrayLike, radius: float, n: int = 24, *,
+              particle_radius: float | None = None, mass: float | None = None, compliance: float = 1e-4,
+              damping: float = 10.0, pressure: float = 1.0, volume_compliance: float = 0.0,
+              material: int | None = None, group: str | None = "blob") -> BlobParts:
     """A soft body: a closed skin of particles with springs along it and an area (2D) or
     volume (3D) constraint inside, so it squashes on impact and keeps its body.
 
@@ -250,8 +405,9 @@ def soft_blob(world: World, center, radius: float, n: int = 24, *, particle_radi
     return {"particles": ids, "springs": springs, "volume": volume}
 
 
-def rigid_body(world: World, sphere_centers, radii, *, mass: float | None = None, stiffness: float = 1.0,
-               material=None, group: str | None = "body") -> dict:
+def rigid_body(world: World, sphere_centers: npt.ArrayLike, radii: float | npt.ArrayLike, *,
+               mass: float | npt.ArrayLike | None = None, stiffness: float = 1.0, material: int | None = None,
+               group: str | None = "body") -> BodyParts:
     """A rigid body made of spheres: one shape-matched group (see :meth:`World.add_shape_group`).
 
     It rotates, tips over and stacks through its spheres' contacts alone. ``mass`` is the
@@ -264,7 +420,8 @@ def rigid_body(world: World, sphere_centers, radii, *, mass: float | None = None
     return {"particles": ids, "shape": shape}
 
 
-def box_of_spheres(world: World, center, size, radius: float, *, angle: float = 0.0, **options) -> dict:
+def box_of_spheres(world: World, center: npt.ArrayLike, size: Sequence[float], radius: float, *,
+                   angle: float = 0.0, **options: Any) -> BodyParts:
     """A rigid box (2D rectangle, 3D cuboid) packed with spheres of `radius` on a square grid,
     turned by `angle` (radians, counter-clockwise about z). Options go to :func:`rigid_body`."""
     center = np.asarray(center, np.float64)
@@ -276,8 +433,8 @@ def box_of_spheres(world: World, center, size, radius: float, *, angle: float = 
     return rigid_body(world, local @ turn.T + center, radius, **options)
 
 
-def tank(world: World, position, *, scale: float = 1.0, mass: float | None = None, material=None,
-         group: str | None = "tank") -> dict:
+def tank(world: World, position: npt.ArrayLike, *, scale: float = 1.0, mass: float | None = None,
+         material: int | None = None, group: str | None = "tank") -> BodyParts:
     """A toy tank: hull, turret and barrel of spheres as one rigid body, resting on `position`
     (the middle of its tracks). 2D in the x-y plane; in 3D it is two spheres deep along z."""
     r = 0.1 * scale

@@ -1,18 +1,25 @@
 """The ``verletpp`` command line: demo, run, bench, scenes.
 
 Errors (a missing or malformed scene, a bad option, an unwritable output) exit with code 2
-and one line on stderr saying what was wrong.
+and one line on stderr saying what was wrong. A missing optional package (rerun-sdk, pymunk,
+matplotlib) costs only the part that needs it, said in one line on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
+
+from .metrics import History, volume_error_pct, world_quality
+
+_PIP_NAMES = {"rerun": "rerun-sdk"}
 
 
 class UsageError(Exception):
@@ -22,6 +29,17 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line instead of usage + message
         raise UsageError(f"{self.prog}: {message}")
+
+
+def available(module: str, otherwise: str) -> bool:
+    """Whether optional `module` imports; if not, one line on stderr says what happens instead."""
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        package = _PIP_NAMES.get(module, module)
+        print(f"note: {package} is not installed (pip install {package}): {otherwise}", file=sys.stderr)
+        return False
+    return True
 
 
 def _writable(path: str | os.PathLike, what: str) -> Path:
@@ -43,80 +61,112 @@ def _read(scene_name: str):
         raise UsageError(str(error)) from None
 
 
-class _Progress:
-    """A progress bar on stderr, shown only once a run has lasted a second."""
-
-    def __init__(self, total: int) -> None:
-        self.total, self.start, self.shown = total, time.perf_counter(), False
-
-    def update(self, done: int) -> None:
-        elapsed = time.perf_counter() - self.start
-        if elapsed < 1.0 and not self.shown:
-            return
-        self.shown = True
-        width = 30
-        filled = int(width * done / max(self.total, 1))
-        rate = done / elapsed if elapsed > 0 else 0.0
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} frames {rate:6.0f} fps")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
+# ------------------------------------------------------------------------------ running
+def _measure(world) -> dict:
+    metrics = world_quality(world)
+    metrics["volume_error_pct"] = volume_error_pct(world)
+    return metrics
 
 
 def _simulate(world, frames: int, dt: float, record: str | None) -> dict:
-    from .compare import world_quality as _metrics
-
+    """Runs `frames` frames, measuring after every one (as the side-by-side runner does)."""
     recorder = None
     if record:
         from .recording import Recorder
 
         recorder = Recorder(world, record, dt=dt)
         recorder(world)
-    progress = _Progress(frames)
-    peak = {"max_overlap": 0.0, "max_penetration": 0.0, "max_strain_pct": 0.0}
-    times = []
-    for frame in range(frames):
+    links = int(np.count_nonzero(~world.distance_constraints["long_range"]))
+    history, times, broken = History(), [], 0
+    # A bar only on a terminal, so logs stay clean; cleared at the end, before the summary.
+    for _ in tqdm(range(frames), unit="frame", leave=False, disable=not sys.stderr.isatty()):
         start = time.perf_counter()
         world.step(dt)
         times.append(time.perf_counter() - start)
+        broken += len(world.broken_constraints[0])
         if recorder is not None:
             recorder(world)
-        if frame % 10 == 9 or frame == frames - 1:
-            m = _metrics(world)
-            for key in peak:
-                peak[key] = max(peak[key], m[key])
-        progress.update(frame + 1)
-    progress.close()
+        history.add(_measure(world))
+    if not frames:
+        history.add(_measure(world))
     if recorder is not None:
         recorder.close()
-    final = _metrics(world)
-    return {"final": final, "peak": peak, "median_ms": 1e3 * float(np.median(times)) if times else 0.0,
-            "total_s": float(sum(times))}
+    return {"history": history, "links": links, "broken": broken, "dim": world.dim,
+            "median_ms": 1e3 * float(np.median(times)) if times else 0.0, "total_s": float(sum(times))}
+
+
+# ------------------------------------------------------------------------------ printing
+_FORMATS = {
+    "max_overlap": lambda v: f"{100 * v:.2f}%",
+    "max_penetration": lambda v: f"{100 * v:.2f}%",
+    "max_strain_pct": lambda v: f"{v:.3f}%",
+    "volume_error_pct": lambda v: f"{v:.3f}%",
+    "escaped": str,
+    "kinetic_energy": lambda v: f"{v:.4f} J",
+    "max_speed": lambda v: f"{v:.3f} m/s",
+}
+
+
+def _final_peak(history: History, name: str) -> str:
+    show = _FORMATS[name]
+    return f"{show(history.final[name])} / {show(history.peak(name))}"
 
 
 def _summary(title: str, world, result: dict) -> str:
-    f, p = result["final"], result["peak"]
-    rows = [("particles / constraints / colliders", f"{len(world)} / {sum(world.constraint_counts.values())} / {len(world.colliders)}"),
+    """The run's numbers, only those that apply to the scene."""
+    h = result["history"]
+    final = h.final
+    rows = [("particles / constraints / colliders",
+             f"{len(world)} / {sum(world.constraint_counts.values())} / {len(world.colliders)}"),
             ("median frame time", f"{result['median_ms']:.3f} ms"),
             ("simulated in", f"{result['total_s']:.2f} s"),
-            ("max overlap (final / peak)", f"{100 * f['max_overlap']:.2f}% / {100 * p['max_overlap']:.2f}% of radius"),
-            ("max collider penetration (final / peak)", f"{100 * f['max_penetration']:.2f}% / {100 * p['max_penetration']:.2f}% of radius"),
-            ("max joint strain (final / peak)", f"{f['max_strain_pct']:.3f}% / {p['max_strain_pct']:.3f}%"),
-            ("escaped the container", f"{f['escaped']}"),
-            ("kinetic energy / max speed", f"{f['kinetic_energy']:.4f} J / {f['max_speed']:.3f} m/s")]
+            ("max overlap (final / peak)", f"{_final_peak(h, 'max_overlap')} of radius")]
+    if world.colliders:
+        rows.append(("max collider penetration (final / peak)", f"{_final_peak(h, 'max_penetration')} of radius"))
+    if result["links"]:
+        rows.append(("max joint strain (final / peak)", _final_peak(h, "max_strain_pct")))
+        rows.append(("links broken", f"{result['broken']} of {result['links']}"))
+    if final["volume_error_pct"] is not None:
+        rows.append((f"{'area' if result['dim'] == 2 else 'volume'} error (final / worst)",
+                     _final_peak(h, "volume_error_pct")))
+    if final["escaped"] is not None:
+        rows.append(("escaped the container", _FORMATS["escaped"](final["escaped"])))
+    rows.append(("kinetic energy / max speed",
+                 f"{_FORMATS['kinetic_energy'](final['kinetic_energy'])} / {_FORMATS['max_speed'](final['max_speed'])}"))
     width = max(len(k) for k, _ in rows)
     return "\n".join([title] + [f"  {k:<{width}}  {v}" for k, v in rows])
 
 
+def _side_by_side_table(side: dict) -> str:
+    """Both engines' numbers, in the same formats as the summary."""
+    v, p = side["verletpp"], side["pymunk"]
+    rows = [("median frame", f"{v['median_ms']:.3f} ms", f"{p['median_ms']:.3f} ms")]
+    rows += [(f"peak {label}", _FORMATS[name](v["peak"][name]), _FORMATS[name](p["peak"][name]))
+             for label, name in (("overlap (of radius)", "max_overlap"), ("penetration (of radius)", "max_penetration"),
+                                 ("joint strain", "max_strain_pct"))]
+    rows.append(("links broken", str(v["broken_constraints"]), str(p["broken_constraints"])))
+    rows += [(f"final {label}", _FORMATS[name](v["final"][name]), _FORMATS[name](p["final"][name]))
+             for label, name in (("escaped", "escaped"), ("kinetic energy", "kinetic_energy"), ("max speed", "max_speed"))]
+    width = max(len(k) for k, _, _ in rows)
+    lines = [f"  {'':<{width}}  {'verletpp':>12}  {'pymunk':>12}"]
+    lines += [f"  {k:<{width}}  {a:>12}  {b:>12}" for k, a, b in rows]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ commands
 def _cmd_run(args) -> int:
     scene = _read(args.scene)
     if args.frames is not None and args.frames < 0:
         raise UsageError(f"--frames must be >= 0, got {args.frames}")
     if args.threads < 0:
         raise UsageError(f"--threads must be >= 0, got {args.threads}")
-    record = str(_writable(args.record, "--record")) if args.record else None
+    record = None
+    if args.record:
+        if Path(args.record).suffix.lower() != ".rrd":
+            raise UsageError(f"--record {args.record}: a recording's name must end in .rrd")
+        record = str(_writable(args.record, "--record"))
+        if not available("rerun", "running without a recording"):
+            record = None
     world = scene.build(threads=args.threads)
     frames = scene.frames if args.frames is None else args.frames
     result = _simulate(world, frames, scene.frame_dt, record)
@@ -131,23 +181,24 @@ def _cmd_demo(args) -> int:
     if not out.is_dir():
         raise UsageError(f"--out {out}: folder does not exist")
     record = str(_writable(out / "reference.rrd", "recording"))
+    if not available("rerun", "running the demo without a recording"):
+        record = None
     scene = _read("reference")
     world = scene.build()
     result = _simulate(world, scene.frames, scene.frame_dt, record)
-    print(_summary(f"verletpp, reference scene: {scene.frames} frames at 60 Hz (8 substeps, 4 iterations)", world, result))
-    from .compare import run_side_by_side
+    s = world.settings
+    print(_summary(f"verletpp, reference scene: {scene.frames} frames at {1 / scene.frame_dt:.0f} Hz "
+                   f"({s['substeps']} substeps, {s['iterations']} iterations)", world, result))
+    if available("pymunk", "skipping the side-by-side comparison"):
+        from .compare import run_side_by_side
 
-    side = run_side_by_side(scene, frames=scene.frames, pymunk_substeps=1, pymunk_iterations=10, warmup=30)
-    v, p = side["verletpp"], side["pymunk"]
-    print("\nSide by side with pymunk at its defaults (one step a frame, 10 iterations):")
-    print(f"  {'':<22}{'verletpp':>12}{'pymunk':>12}")
-    print(f"  {'median frame (ms)':<22}{v['median_ms']:>12.3f}{p['median_ms']:>12.3f}")
-    print(f"  {'peak overlap (%r)':<22}{100 * v['peak']['max_overlap']:>12.2f}{100 * p['peak']['max_overlap']:>12.2f}")
-    print(f"  {'peak penetration (%r)':<22}{100 * v['peak']['max_penetration']:>12.2f}{100 * p['peak']['max_penetration']:>12.2f}")
-    print(f"  {'peak strain (%)':<22}{v['peak']['max_strain_pct']:>12.2f}{p['peak']['max_strain_pct']:>12.2f}")
-    print(f"  {'escaped':<22}{v['final']['escaped']:>12}{p['final']['escaped']:>12}")
-    print(f"  verletpp is {side['ratio']:.1f}x faster per frame (median, same run)")
-    print(f"\nrecording: {record}\nopen it with: rerun {record}")
+        side = run_side_by_side(scene, frames=scene.frames, pymunk_substeps=1, pymunk_iterations=10, warmup=30)
+        print(f"\nSide by side with pymunk at its defaults (one step a frame, 10 iterations), {side['frames']} frames:")
+        print(_side_by_side_table(side))
+        faster, ratio = ("verletpp", side["ratio"]) if side["ratio"] >= 1 else ("pymunk", 1 / side["ratio"])
+        print(f"  {faster} is {ratio:.1f}x faster per frame (median, same run)")
+    if record:
+        print(f"\nrecording: {record}\nopen it with: rerun {record}")
     return 0
 
 
@@ -174,9 +225,12 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> _Parser:
+    from . import __version__
+
     parser = _Parser(prog="verletpp", description="verletpp: a fast, stable Verlet particle engine")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser.add_argument("--version", action="version", version=f"verletpp {__version__}")
+    commands = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="command")
     demo = commands.add_parser("demo", help="run the reference scene, record it, compare with pymunk")
     demo.add_argument("--out", default=".", help="folder for reference.rrd (default: here)")
     demo.set_defaults(run=_cmd_demo)
@@ -187,13 +241,21 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--threads", type=int, default=0, help="OpenMP threads (0 = all)")
     run.set_defaults(run=_cmd_run)
     bench = commands.add_parser("bench", help="the benchmark report against pymunk")
-    bench.add_argument("--quick", action="store_true", help="smoke run, under a minute")
+    bench.add_argument("--quick", action="store_true", help="smoke run of a few seconds")
     bench.add_argument("--out", default="bench/out", help="report folder")
     bench.set_defaults(run=_cmd_bench)
     scenes = commands.add_parser("scenes", help="list the packaged scenes")
     scenes.set_defaults(run=_cmd_scenes)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     try:
         args = parser.parse_args(argv)
+        if args.command is None:            # a bare `verletpp`: what it can do
+            parser.print_help(sys.stderr)
+            return 2
         return args.run(args)
     except UsageError as error:
         print(f"error: {error}", file=sys.stderr)

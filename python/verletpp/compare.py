@@ -1,10 +1,10 @@
-"""Side-by-side runs of a scene in verletpp and in pymunk (Chipmunk2D), with shared quality metrics.
+"""Side-by-side runs of a scene in verletpp and in pymunk (Chipmunk2D).
 
 :func:`build_pymunk` turns a 2D :class:`~verletpp.scenes.Scene` into a ``pymunk.Space`` with the
 same particles (masses, radii, pinned ends), distance constraints (``PinJoint``, or
 ``DampedSpring`` for compliant ones), static colliders and contact materials.
-:func:`quality` measures a state from plain arrays, so both engines are judged by the same code.
-:func:`run_side_by_side` steps both, times every frame and records the metrics after every frame.
+:func:`run_side_by_side` steps both, times every frame and measures both after every frame
+with :mod:`verletpp.metrics`, so both engines are judged by the same code.
 
 pymunk is imported inside the functions that need it, so ``import verletpp`` stays light.
 
@@ -27,7 +27,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PymunkScene", "build_pymunk", "quality", "collider_sdf", "collider_bounds", "run_side_by_side"]
+# The metrics lived here before verletpp.metrics; their old names stay importable from here.
+from .metrics import History, close_pairs, collider_bounds, collider_sdf, quality, world_quality  # noqa: F401
+
+__all__ = ["PymunkScene", "build_pymunk", "run_side_by_side", "scene_masses", "scene_rest_lengths"]
 
 _HALF_PLANE_EXTENT = 1.0e4   # half length and depth (m) of the slab that stands in for a half-plane
 
@@ -74,11 +77,13 @@ class PymunkScene:
         collider_shapes: the static shapes made from the scene's colliders, in scene order.
         joints: one constraint per scene distance constraint still in the space.
         pairs: (M, 2) particle indices of :attr:`joints`; rest_length: (M,) their rest lengths.
+        excluded: (K, 2) particle indices the scene keeps from colliding (pymunk still collides
+            them; the overlap metric leaves them out for both engines).
         masses, radii, kinematic: per-particle arrays in scene order.
     """
 
     def __init__(self, space, bodies, shapes, collider_shapes, joints, pairs, rest_length, break_strain,
-                 masses, radii, kinematic, colliders) -> None:
+                 masses, radii, kinematic, colliders, excluded=None) -> None:
         import pymunk.batch as batch
 
         self.space = space
@@ -94,6 +99,7 @@ class PymunkScene:
         self.kinematic = kinematic
         self.colliders = colliders
         self.broken = 0
+        self.excluded = np.zeros((0, 2), np.int64) if excluded is None else np.asarray(excluded, np.int64).reshape(-1, 2)
         self._batch = batch
         self._fields = batch.BodyFields.BODY_ID | batch.BodyFields.POSITION | batch.BodyFields.VELOCITY
         layout = batch.get_body_layout(self._fields)
@@ -165,9 +171,10 @@ class PymunkScene:
         return self.state()[1]
 
     def quality(self) -> dict:
-        """:func:`quality` of the current state."""
+        """:func:`verletpp.metrics.quality` of the current state."""
         x, v = self.state()
-        return quality(x, v, self.radii, self.masses, self.kinematic, self.pairs, self.rest_length, self.colliders)
+        return quality(x, v, self.radii, self.masses, self.kinematic, self.pairs, self.rest_length, self.colliders,
+                       excluded=self.excluded)
 
 
 def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkScene:
@@ -278,209 +285,20 @@ def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkSce
 
     return PymunkScene(space, bodies, shapes, collider_shapes, joints, np.asarray(scene.pairs, np.int64).reshape(-1, 2).copy(),
                        rest, np.asarray(scene.break_strain, np.float64).copy(), masses, radii, kinematic,
-                       [dict(c) for c in scene.colliders])
-
-
-# ------------------------------------------------------------------------------- metrics
-def collider_sdf(points, collider: dict) -> np.ndarray:
-    """Signed distance (negative inside) of each point to one collider dict (2D or 3D).
-
-    Accepts scene colliders and ``World.colliders`` entries alike: box, oriented_box
-    (rotation: rows of a matrix whose columns are the box axes), sphere, capsule, half_plane.
-    """
-    p = np.asarray(points, np.float64)
-    p = p.reshape(-1, p.shape[-1])
-    kind = collider["type"]
-    if kind in ("box", "oriented_box"):
-        local = p - np.asarray(collider["center"], np.float64)
-        if kind == "oriented_box":
-            local = local @ np.asarray(collider["rotation"], np.float64)   # R^T (p - c), row-wise
-        q = np.abs(local) - np.asarray(collider["half_extents"], np.float64)
-        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
-    if kind == "sphere":
-        return np.linalg.norm(p - np.asarray(collider["center"], np.float64), axis=1) - float(collider["radius"])
-    if kind == "capsule":
-        a = np.asarray(collider["start"], np.float64)
-        axis = np.asarray(collider["end"], np.float64) - a
-        length2 = float(axis @ axis)
-        t = np.clip((p - a) @ axis / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(p))
-        return np.linalg.norm(p - a - t[:, None] * axis, axis=1) - float(collider["radius"])
-    if kind == "half_plane":
-        n = np.asarray(collider["normal"], np.float64)
-        return (p - np.asarray(collider["point"], np.float64)) @ (n / np.linalg.norm(n))
-    raise ValueError(f"unknown collider type {kind!r}")
-
-
-def collider_bounds(collider: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) corners of a collider's bounding box; infinite for a half-plane."""
-    kind = collider["type"]
-    if kind in ("box", "oriented_box"):
-        c = np.asarray(collider["center"], np.float64)
-        h = np.asarray(collider["half_extents"], np.float64)
-        if kind == "oriented_box":
-            h = np.abs(np.asarray(collider["rotation"], np.float64)) @ h
-        return c - h, c + h
-    if kind == "sphere":
-        c = np.asarray(collider["center"], np.float64)
-        return c - float(collider["radius"]), c + float(collider["radius"])
-    if kind == "capsule":
-        a, b = np.asarray(collider["start"], np.float64), np.asarray(collider["end"], np.float64)
-        r = float(collider["radius"])
-        return np.minimum(a, b) - r, np.maximum(a, b) + r
-    if kind == "half_plane":
-        d = len(collider["point"])
-        return np.full(d, -np.inf), np.full(d, np.inf)
-    raise ValueError(f"unknown collider type {kind!r}")
-
-
-def close_pairs(points, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-    """Index arrays (i, j), i != j, each unordered pair once, of points closer than `cutoff` or nearly so.
-
-    A uniform grid of cells at least `cutoff` wide, sorted with numpy: every pair within
-    `cutoff` lies in the same or adjacent cells. Candidates are returned (the caller checks the
-    distance); expected cost O(N) for bounded density, any dimension.
-    """
-    x = np.asarray(points, np.float64)
-    n, dim = x.shape
-    empty = np.zeros(0, np.int64)
-    if n < 2 or not cutoff > 0:
-        return empty, empty
-    low = x.min(axis=0)
-    extent = float((x.max(axis=0) - low).max())
-    cell_size = max(float(cutoff), extent / 2.0 ** (60 // dim - 2))   # keep the linear keys in int64
-    cell = np.floor((x - low) / cell_size).astype(np.int64) + 1       # 1 .. ; a spare cell on each side
-    shape = cell.max(axis=0) + 2
-    strides = np.ones(dim, np.int64)
-    for k in range(dim - 2, -1, -1):
-        strides[k] = strides[k + 1] * shape[k + 1]
-    key = cell @ strides
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    rank = np.empty(n, np.int64)
-    rank[order] = np.arange(n)
-    offsets = np.array(np.meshgrid(*[[-1, 0, 1]] * dim, indexing="ij")).reshape(dim, -1).T @ strides
-    ii, jj = [], []
-    for offset in offsets[offsets >= 0]:     # the forward half of the neighbourhood, and the own cell
-        target = key + offset
-        start = np.searchsorted(sorted_key, target, "left")
-        stop = np.searchsorted(sorted_key, target, "right")
-        if offset == 0:
-            start = np.maximum(start, rank + 1)   # later members of the own cell only
-        count = np.maximum(stop - start, 0)
-        total = int(count.sum())
-        if total == 0:
-            continue
-        first = np.cumsum(count) - count
-        slot = np.arange(total) - np.repeat(first, count) + np.repeat(start, count)
-        ii.append(np.repeat(np.arange(n), count))
-        jj.append(order[slot])
-    if not ii:
-        return empty, empty
-    return np.concatenate(ii), np.concatenate(jj)
-
-
-def quality(positions, velocities, radii, masses, kinematic, pairs, rest_length, colliders) -> dict:
-    """Quality metrics of one state, from arrays, the same for any engine.
-
-    Args:
-        positions, velocities: (N, dim); radii, masses: (N,) (masses of kinematic rows unused);
-        kinematic: (N,) bools; pairs: (M, 2) row indices of distance constraints;
-        rest_length: (M,); colliders: collider dicts (scene or ``World.colliders`` form).
-
-    Returns a dict of floats:
-        max_overlap: max over particle pairs (not both kinematic) of (r_a + r_b - d) / min(r_a, r_b), >= 0.
-        max_penetration: max over non-kinematic particles of (r - sdf) / r, sdf the signed distance
-            to the nearest collider (0 when none touches; > 1 when the centre is inside).
-        max_strain_pct: max over constraints of |d - L| / L * 100.
-        escaped: particles below the lowest collider's bottom, more than 1 m outside the x-range of
-            all colliders' bounds (half-planes are unbounded and ignored here), or not finite.
-        mean_height_free: mean y of the non-kinematic particles.
-        kinetic_energy: 0.5 sum m |v|^2 over non-kinematic particles.
-        max_speed: largest |v| of a non-kinematic particle.
-    """
-    x = np.asarray(positions, np.float64)
-    v = np.asarray(velocities, np.float64)
-    r = np.asarray(radii, np.float64)
-    m = np.asarray(masses, np.float64)
-    kin = np.asarray(kinematic, bool)
-    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-    rest = np.asarray(rest_length, np.float64)
-    n, dim = x.shape
-    free = ~kin
-    finite = np.all(np.isfinite(x), axis=1)
-
-    max_overlap = 0.0
-    ok = np.flatnonzero(finite)
-    if len(ok) >= 2:
-        i, j = close_pairs(x[ok], 2.0 * float(r[ok].max()))
-        i, j = ok[i], ok[j]
-        both_kinematic = kin[i] & kin[j]
-        i, j = i[~both_kinematic], j[~both_kinematic]
-        if len(i):
-            d = np.linalg.norm(x[i] - x[j], axis=1)
-            overlap = (r[i] + r[j] - d) / np.minimum(r[i], r[j])
-            max_overlap = max(0.0, float(overlap.max()))
-
-    max_penetration = 0.0
-    check = free & finite
-    if colliders and np.any(check):
-        sdf = np.min([collider_sdf(x[check], c) for c in colliders], axis=0)
-        max_penetration = max(0.0, float(((r[check] - sdf) / r[check]).max()))
-
-    max_strain = 0.0
-    if len(pairs):
-        d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
-        positive = rest > 0
-        if np.any(positive):
-            strain = np.abs(d[positive] - rest[positive]) / rest[positive] * 100.0
-            max_strain = float(np.nan_to_num(strain, nan=np.inf).max())
-
-    escaped = int(np.count_nonzero(~finite))
-    bounds = [collider_bounds(c) for c in colliders]
-    bounds = [(lo, hi) for lo, hi in bounds if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))]
-    if bounds:
-        bottom = min(float(lo[1]) for lo, _ in bounds)
-        x_low = min(float(lo[0]) for lo, _ in bounds) - 1.0
-        x_high = max(float(hi[0]) for _, hi in bounds) + 1.0
-        xf = x[finite]
-        escaped += int(np.count_nonzero((xf[:, 1] < bottom) | (xf[:, 0] < x_low) | (xf[:, 0] > x_high)))
-
-    speed = np.linalg.norm(v[free], axis=1)
-    return {
-        "max_overlap": max_overlap,
-        "max_penetration": max_penetration,
-        "max_strain_pct": max_strain,
-        "escaped": escaped,
-        "mean_height_free": float(x[free, 1].mean()) if np.any(free) else float("nan"),
-        "kinetic_energy": float(0.5 * np.sum(m[free] * speed ** 2)),
-        "max_speed": float(speed.max()) if len(speed) else 0.0,
-    }
-
-
-def world_quality(world) -> dict:
-    """quality() of a verletpp World as it is now."""
-    c = world.distance_constraints
-    pairs = c["pairs"]
-    rows = world.rows(pairs.reshape(-1)).reshape(-1, 2) if len(pairs) else np.zeros((0, 2), np.int64)
-    return quality(world.positions.astype(np.float64), world.velocities.astype(np.float64),
-                   world.radii.astype(np.float64), world.masses, world.kinematic, rows,
-                   c["rest_length"].astype(np.float64), world.colliders)
+                       [dict(c) for c in scene.colliders], excluded=scene.collision_exclusions.copy())
 
 
 # --------------------------------------------------------------------------- side by side
-_PEAK_METRICS = ("max_strain_pct", "max_overlap", "max_penetration")
-
-
-def _summary(frame_ms: list[float], series: dict, warmup: int) -> dict:
+def _summary(frame_ms: list[float], history: History, warmup: int) -> dict:
     timed = np.asarray(frame_ms[warmup:], np.float64)
     return {
         "frame_ms": list(frame_ms),
         "median_ms": float(np.median(timed)),
         "p95_ms": float(np.percentile(timed, 95)),
         "mean_ms": float(timed.mean()),
-        "final": {name: values[-1] for name, values in series.items()},
-        "peak": {name: float(np.max(series[name])) for name in _PEAK_METRICS},
-        "series": series,
+        "final": history.final,
+        "peak": history.peaks,
+        "series": history.series,
     }
 
 
@@ -526,8 +344,7 @@ def run_side_by_side(scene, frames: int | None = None, verletpp_settings: dict |
         pm = build_pymunk(scene, iterations=pymunk_iterations, **space_options)
         record = repetition == 0
         if record:
-            vp_series: dict[str, list] = {}
-            pm_series: dict[str, list] = {}
+            vp_history, pm_history = History(), History()
             vp_broken = 0
         for frame in range(frames):
             t0 = clock()
@@ -539,18 +356,17 @@ def run_side_by_side(scene, frames: int | None = None, verletpp_settings: dict |
             best_pm[frame] = min(best_pm[frame], (t2 - t1) * 1e3)
             if record:
                 vp_broken += len(world.broken_constraints[0])
-                for series, q in ((vp_series, world_quality(world)), (pm_series, pm.quality())):
-                    for name, value in q.items():
-                        series.setdefault(name, []).append(value)
+                vp_history.add(world_quality(world))
+                pm_history.add(pm.quality())
         if record:
             vp_positions = world.positions.astype(np.float64)
             pm_positions = pm.positions()
             vp_settings = world.settings
             pm_broken = pm.broken
 
-    out_vp = _summary(best_vp.tolist(), vp_series, warmup)
+    out_vp = _summary(best_vp.tolist(), vp_history, warmup)
     out_vp.update(positions=vp_positions, settings=vp_settings, broken_constraints=vp_broken)
-    out_pm = _summary(best_pm.tolist(), pm_series, warmup)
+    out_pm = _summary(best_pm.tolist(), pm_history, warmup)
     out_pm.update(positions=pm_positions, substeps=int(pymunk_substeps), iterations=int(pymunk_iterations),
                   space_options=space_options, broken_constraints=pm_broken)
     return {"scene": scene.name, "frames": frames, "warmup": warmup, "frame_dt": dt, "repetitions": int(repetitions),

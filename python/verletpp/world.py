@@ -3,16 +3,32 @@
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+import warnings
+from typing import Any, Callable, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from ._validate import float_array, int_array, require
 
+IdArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float32]
+#: What :meth:`World.on_events` callbacks get: event name -> array.
+Events = dict[str, npt.NDArray[Any]]
+Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events hand it back typed as given
+
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
                   "restitution_threshold", "max_push_speed", "broadphase", "contact_events")
+
+
+class OverlapWarning(UserWarning):
+    """Particles were added overlapping others by more than half the smaller radius.
+
+    The solver pushes such pairs apart within a few substeps, at up to ``max_push_speed``,
+    which looks like an explosion. :func:`verletpp.builders.fill` spawns without overlap.
+    """
 
 
 class World:
@@ -42,7 +58,7 @@ class World:
     as :attr:`positions` list particles by row; :attr:`ids` gives the id of each row.
     """
 
-    def __init__(self, dim: int = 2, gravity: Sequence[float] | None = None, substeps: int = 8,
+    def __init__(self, dim: int = 2, gravity: npt.ArrayLike | None = None, substeps: int = 8,
                  iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0,
                  broadphase: str = "grid", contact_events: bool = False, parallel_min_items: int = 0) -> None:
@@ -56,9 +72,12 @@ class World:
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
             broadphase=broadphase, contact_events=contact_events))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
-        self._callbacks: list[Callable[["World"], None]] = []
+        # (what was registered, what step calls): on_events wraps its callback.
+        self._callbacks: list[tuple[Callable[..., object], Callable[[World], object]]] = []
+        self._first_unchecked_id: int | None = None   # particles from this id on are not overlap-checked
+        self._overlap_warned = False
         #: Named sets of particle ids (scenes and builders fill it; recordings colour by it).
-        self.groups: dict[str, np.ndarray] = {}
+        self.groups: dict[str, IdArray] = {}
 
     # ----------------------------------------------------------------- settings
     @property
@@ -67,11 +86,20 @@ class World:
         return self._dim
 
     @property
-    def settings(self) -> dict:
+    def settings(self) -> dict[str, Any]:
         """The current settings as a dict (a copy; change them with :meth:`set_settings`)."""
         return self._core.settings()
 
-    def set_settings(self, **changes) -> None:
+    @property
+    def gravity(self) -> tuple[float, ...]:
+        """Acceleration in m/s^2, ``dim`` components; assigning it is ``set_settings(gravity=...)``."""
+        return tuple(float(g) for g in self._core.settings()["gravity"])
+
+    @gravity.setter
+    def gravity(self, value: npt.ArrayLike) -> None:
+        self.set_settings(gravity=value)
+
+    def set_settings(self, **changes: Any) -> None:
         """Changes some settings, e.g. ``world.set_settings(substeps=16)``; validated first."""
         unknown = set(changes) - set(_SETTING_NAMES)
         if unknown:
@@ -80,7 +108,7 @@ class World:
         merged.update(changes)
         self._core.set_settings(self._checked_settings(merged))
 
-    def _checked_settings(self, s: dict) -> dict:
+    def _checked_settings(self, s: dict[str, Any]) -> dict[str, Any]:
         s = dict(s)
         s["gravity"] = [float(g) for g in float_array(s["gravity"], "gravity", (self._dim,))]
         for name, low in (("substeps", 1), ("iterations", 0), ("threads", 0), ("parallel_min_items", 0)):
@@ -122,15 +150,18 @@ class World:
         """(friction, restitution) of every material, by index."""
         return self._core.materials()
 
-    def _material_index(self, material, name: str = "material", shape: tuple = ()) -> np.ndarray:
+    def _material_index(self, material: int | npt.ArrayLike | None, name: str = "material",
+                        shape: tuple[int | None, ...] = ()) -> npt.NDArray[np.uint32]:
         index = int_array(0 if material is None else material, name, shape, dtype=np.int64)
         count = len(self._core.materials())
         require((index >= 0) & (index < count), name, f"name an existing material (0..{count - 1})", index)
         return index.astype(np.uint32)
 
     # ---------------------------------------------------------------- particles
-    def add_particles(self, positions, radius=0.25, mass=None, *, density: float = 1.0, kinematic=False,
-                      material=None, velocities=None) -> np.ndarray:
+    def add_particles(self, positions: npt.ArrayLike, radius: float | npt.ArrayLike = 0.25,
+                      mass: float | npt.ArrayLike | None = None, *, density: float = 1.0,
+                      kinematic: bool | npt.ArrayLike = False, material: int | npt.ArrayLike | None = None,
+                      velocities: npt.ArrayLike | None = None) -> IdArray:
         """Adds particles and returns their ids (int64, consecutive).
 
         Args:
@@ -143,7 +174,9 @@ class World:
             material: material index, scalar or (N,).
             velocities: (N, dim) initial velocities in m/s; None for rest.
 
-        Nothing is added if any argument is invalid.
+        Nothing is added if any argument is invalid. The next :meth:`step` warns (an
+        :class:`OverlapWarning`, once per world) if new particles overlap others by more than
+        half the smaller radius; :func:`verletpp.builders.fill` spawns without overlap.
         """
         x = float_array(positions, "positions", (None, self._dim) if np.ndim(positions) != 1 else (self._dim,))
         x = x.reshape(-1, self._dim)
@@ -166,9 +199,11 @@ class World:
         mat = self._material_index(material, "material", (n,))
         v = None if velocities is None else float_array(velocities, "velocities", (n, self._dim), dtype=np.float64)
         first = self._core.add_particles(x, r, inverse_mass, mat, v)
+        if n and not self._overlap_warned and self._first_unchecked_id is None:
+            self._first_unchecked_id = int(first)
         return np.arange(first, first + n, dtype=np.int64)
 
-    def remove_particles(self, ids) -> None:
+    def remove_particles(self, ids: npt.ArrayLike) -> None:
         """Removes particles (and their constraints). Other ids stay valid; rows shift up."""
         self._core.remove_particles(int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1))
 
@@ -181,16 +216,16 @@ class World:
         return len(self)
 
     @property
-    def ids(self) -> np.ndarray:
+    def ids(self) -> IdArray:
         """Id of each row (int64 copy)."""
         return self._core.ids()
 
-    def rows(self, ids, argument: str = "ids") -> np.ndarray:
+    def rows(self, ids: npt.ArrayLike, argument: str = "ids") -> IdArray:
         """Rows of the given ids; IndexError naming `argument` for an unknown id."""
         return self._core.rows(int_array(ids, argument, (None,) if np.ndim(ids) else ()).reshape(-1), argument)
 
     @property
-    def positions(self) -> np.ndarray:
+    def positions(self) -> FloatArray:
         """(N, dim) float32 view of the positions, writable (writing teleports, keeping velocity).
 
         The view is owned by the world and invalidated by adding or removing particles:
@@ -199,7 +234,7 @@ class World:
         return self._core.positions()
 
     @property
-    def previous_positions(self) -> np.ndarray:
+    def previous_positions(self) -> FloatArray:
         """(N, dim) read-only float32 view: position one substep ago (position - displacement).
 
         Computed on every access (the engine does not keep it between reads): take it again
@@ -208,49 +243,50 @@ class World:
         return self._core.previous_positions()
 
     @property
-    def displacements(self) -> np.ndarray:
+    def displacements(self) -> FloatArray:
         """(N, dim) read-only view of the per-substep displacement, the engine's velocity state."""
         return self._core.displacements()
 
     @property
-    def radii(self) -> np.ndarray:
+    def radii(self) -> FloatArray:
         """(N,) read-only float32 view of the radii."""
         return self._core.radii()
 
     @property
-    def inverse_masses(self) -> np.ndarray:
+    def inverse_masses(self) -> FloatArray:
         """(N,) read-only float32 view; 0 marks kinematic particles."""
         return self._core.inverse_masses()
 
     @property
-    def masses(self) -> np.ndarray:
+    def masses(self) -> npt.NDArray[np.float64]:
         """(N,) float64 copy; inf for kinematic particles."""
         w = self.inverse_masses.astype(np.float64)
         with np.errstate(divide="ignore"):
             return np.where(w > 0, 1.0 / w, np.inf)
 
     @property
-    def kinematic(self) -> np.ndarray:
+    def kinematic(self) -> npt.NDArray[np.bool_]:
         """(N,) bool copy."""
         return self.inverse_masses == 0
 
     @property
-    def particle_materials(self) -> np.ndarray:
+    def particle_materials(self) -> npt.NDArray[np.uint32]:
         """(N,) read-only uint32 view of each particle's material index."""
         return self._core.particle_materials()
 
     @property
-    def velocities(self) -> np.ndarray:
+    def velocities(self) -> FloatArray:
         """(N, dim) float32 copy of the velocities in m/s."""
         return self._core.velocities()
 
-    def set_velocities(self, velocities, ids=None) -> None:
+    def set_velocities(self, velocities: npt.ArrayLike, ids: npt.ArrayLike | None = None) -> None:
         """Sets velocities (m/s) of the given ids (all particles when ids is None)."""
         ids = self.ids if ids is None else int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
         v = float_array(velocities, "velocities", (len(ids), self._dim), dtype=np.float64)
         self._core.set_velocities(ids, v)
 
-    def set_collision_filter(self, ids, group=1, mask=0xFFFFFFFF) -> None:
+    def set_collision_filter(self, ids: npt.ArrayLike, group: int | npt.ArrayLike = 1,
+                             mask: int | npt.ArrayLike = 0xFFFFFFFF) -> None:
         """Sets collision bits: particles a, b collide when (group_a & mask_b) and (group_b & mask_a)."""
         ids = int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
         g = int_array(group, "group", (len(ids),), dtype=np.uint32)
@@ -258,8 +294,12 @@ class World:
         self._core.set_collision_filter(ids, g, m)
 
     # -------------------------------------------------------------- constraints
-    def add_distance_constraints(self, pairs, rest_length=None, compliance=0.0, break_strain=None, *,
-                                 damping=0.0, rope=False, long_range=False, path=None, collide: bool = True) -> np.ndarray:
+    def add_distance_constraints(self, pairs: npt.ArrayLike, rest_length: float | npt.ArrayLike | None = None,
+                                 compliance: float | npt.ArrayLike = 0.0,
+                                 break_strain: float | npt.ArrayLike | None = None, *,
+                                 damping: float | npt.ArrayLike = 0.0, rope: bool | npt.ArrayLike = False,
+                                 long_range: bool | npt.ArrayLike = False, path: npt.ArrayLike | None = None,
+                                 collide: bool = True) -> IdArray:
         """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
 
         Args:
@@ -308,13 +348,14 @@ class World:
             self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
         return np.arange(first, first + m, dtype=np.int64)
 
-    def add_springs(self, pairs, stiffness, damping=0.0, rest_length=None, *, collide: bool = True) -> np.ndarray:
+    def add_springs(self, pairs: npt.ArrayLike, stiffness: float | npt.ArrayLike, damping: float | npt.ArrayLike = 0.0,
+                    rest_length: float | npt.ArrayLike | None = None, *, collide: bool = True) -> IdArray:
         """Damped springs: distance constraints with compliance 1 / stiffness (N/m)."""
         k = float_array(stiffness, "stiffness", (len(np.asarray(pairs).reshape(-1, 2)),)).astype(np.float64)
         require(k > 0, "stiffness", "be > 0", k)
         return self.add_distance_constraints(pairs, rest_length, compliance=1.0 / k, damping=damping, collide=collide)
 
-    def _particle_pairs(self, pairs) -> tuple[np.ndarray, np.ndarray]:
+    def _particle_pairs(self, pairs: npt.ArrayLike) -> tuple[IdArray, IdArray]:
         """(M, 2) particle ids checked to exist, as two contiguous id columns."""
         p = int_array(pairs, "pairs", (None, 2))
         if len(p):
@@ -322,12 +363,14 @@ class World:
             self.rows(p[:, 1], "pairs[:, 1]")
         return p[:, 0].copy(), p[:, 1].copy()
 
-    def exclude_collisions(self, pairs) -> None:
+    def exclude_collisions(self, pairs: npt.ArrayLike) -> None:
         """Particle id pairs that never collide with each other (e.g. neighbours in a structure)."""
         self._core.exclude_collisions(*self._particle_pairs(pairs))
 
-    def add_angle_constraints(self, triples, angle=None, *, min_angle=None, max_angle=None,
-                              compliance=0.0) -> np.ndarray:
+    def add_angle_constraints(self, triples: npt.ArrayLike, angle: float | npt.ArrayLike | None = None, *,
+                              min_angle: float | npt.ArrayLike | None = None,
+                              max_angle: float | npt.ArrayLike | None = None,
+                              compliance: float | npt.ArrayLike = 0.0) -> IdArray:
         """Angle (2D) or bending (3D) constraints; returns constraint ids.
 
         The angle is measured at the middle particle b of each (a, b, c) triple, between the
@@ -358,10 +401,10 @@ class World:
         low = high = None
         if angle is not None:
             low = high = float_array(angle, "angle", (m,))
-        elif min_angle is not None:
+        elif min_angle is not None and max_angle is not None:
             low, high = float_array(min_angle, "min_angle", (m,)), float_array(max_angle, "max_angle", (m,))
             require(high >= low, "max_angle", "be >= min_angle", high)
-        if low is not None:
+        if low is not None and high is not None:
             if self._dim == 2:
                 require(high - low <= 2 * np.pi + 1e-6, "max_angle", "be within 2 pi of min_angle", high)
             else:
@@ -373,14 +416,14 @@ class World:
         return np.arange(first, first + m, dtype=np.int64)
 
     @property
-    def angle_constraints(self) -> dict:
+    def angle_constraints(self) -> dict[str, npt.NDArray[Any]]:
         """Copies: ``ids``, ``triples`` (M, 3) particle ids, ``min_angle``, ``max_angle``, ``compliance``."""
         ids, a, b, c, low, high, compliance = self._core.angle_constraints()
         return {"ids": ids, "triples": np.stack([a, b, c], axis=1), "min_angle": low, "max_angle": high,
                 "compliance": compliance}
 
-    def add_shape_group(self, ids, stiffness: float = 1.0, *, collide_within: bool = False, rest_offsets=None,
-                        rotation=None) -> int:
+    def add_shape_group(self, ids: npt.ArrayLike, stiffness: float = 1.0, *, collide_within: bool = False,
+                        rest_offsets: npt.ArrayLike | None = None, rotation: float | npt.ArrayLike | None = None) -> int:
         """Shape matching: the particles keep their current arrangement as a rest shape.
 
         Each substep pulls them ``stiffness`` (0..1) of the way to the rest shape moved by the
@@ -412,7 +455,7 @@ class World:
         return group
 
     @property
-    def shape_groups(self) -> dict:
+    def shape_groups(self) -> dict[str, Any]:
         """Copies: ``ids``, ``members`` (list of id arrays), ``stiffness``, ``centers`` (G, dim),
         ``rotations`` (2D: (G,) angles; 3D: (G, 4) quaternions x, y, z, w), ``rest_offsets`` (list)."""
         ids, sizes, members, stiffness, offsets, centers, rotations = self._core.shape_groups()
@@ -421,7 +464,7 @@ class World:
                 "rotations": rotations.reshape(-1) if self._dim == 2 else rotations,
                 "rest_offsets": np.split(offsets, split)}
 
-    def add_volume_constraint(self, faces, pressure: float = 1.0, compliance: float = 0.0, *,
+    def add_volume_constraint(self, faces: npt.ArrayLike, pressure: float = 1.0, compliance: float = 0.0, *,
                               rest_volume: float | None = None) -> int:
         """Keeps the area (2D) or volume (3D) inside a closed boundary; returns its id.
 
@@ -445,17 +488,17 @@ class World:
         return int(self._core.add_volume_constraint(f, p, c, rest))
 
     @property
-    def volume_constraints(self) -> dict:
+    def volume_constraints(self) -> dict[str, Any]:
         """Copies: ``ids``, ``faces`` (list of (F, dim) id arrays), ``rest_volume``, ``pressure``, ``compliance``."""
         ids, counts, faces, rest, pressure, compliance = self._core.volume_constraints()
         return {"ids": ids, "faces": np.split(faces, np.cumsum(counts)[:-1]), "rest_volume": rest,
                 "pressure": pressure, "compliance": compliance}
 
-    def enclosed_volumes(self) -> np.ndarray:
+    def enclosed_volumes(self) -> FloatArray:
         """(V,) area (2D) or volume (3D) enclosed by each volume constraint now."""
         return self._core.enclosed_volumes()
 
-    def remove_constraints(self, kind: str, ids) -> None:
+    def remove_constraints(self, kind: str, ids: npt.ArrayLike) -> None:
         """Removes constraints of one kind by id: ``"distance"``, ``"angle"``, ``"shape"`` or
         ``"volume"``. Other ids stay valid; an unknown id raises IndexError and removes nothing.
 
@@ -482,15 +525,16 @@ class World:
             self._core.include_collisions(a, b)
 
     @property
-    def excluded_pairs(self) -> np.ndarray:
+    def excluded_pairs(self) -> IdArray:
         """(K, 2) particle ids that never collide with each other (a copy)."""
         return self._core.excluded_pairs()
 
-    def include_collisions(self, pairs) -> None:
+    def include_collisions(self, pairs: npt.ArrayLike) -> None:
         """Lets particle id pairs excluded by :meth:`exclude_collisions` collide again."""
         self._core.include_collisions(*self._particle_pairs(pairs))
 
-    def add_pins(self, ids, targets=None, compliance=0.0) -> np.ndarray:
+    def add_pins(self, ids: npt.ArrayLike, targets: npt.ArrayLike | None = None,
+                 compliance: float | npt.ArrayLike = 0.0) -> IdArray:
         """Holds particles at world points (default: where they are now); returns pin ids.
 
         Move the targets each frame with :meth:`set_pin_targets` to drag particles.
@@ -504,23 +548,23 @@ class World:
         first = self._core.add_pins(ids, t, c)
         return np.arange(first, first + len(ids), dtype=np.int64)
 
-    def set_pin_targets(self, pin_ids, targets) -> None:
+    def set_pin_targets(self, pin_ids: npt.ArrayLike, targets: npt.ArrayLike) -> None:
         """Moves pins to new world-space targets."""
         pin_ids = int_array(pin_ids, "pin_ids", (None,) if np.ndim(pin_ids) else ()).reshape(-1)
         self._core.set_pin_targets(pin_ids, float_array(targets, "targets", (len(pin_ids), self._dim)))
 
-    def remove_pins(self, pin_ids) -> None:
+    def remove_pins(self, pin_ids: npt.ArrayLike) -> None:
         """Releases pins."""
         self._core.remove_pins(int_array(pin_ids, "pin_ids", (None,) if np.ndim(pin_ids) else ()).reshape(-1))
 
     @property
-    def pins(self) -> dict:
+    def pins(self) -> dict[str, npt.NDArray[Any]]:
         """Copies: ``ids``, ``particles`` (particle ids), ``targets`` (P, dim), ``compliance``."""
         ids, particles, targets, compliance = self._core.pins()
         return {"ids": ids, "particles": particles, "targets": targets, "compliance": compliance}
 
     @property
-    def distance_constraints(self) -> dict:
+    def distance_constraints(self) -> dict[str, npt.NDArray[Any]]:
         """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``,
         ``damping``, ``rope`` and ``long_range`` flags, ``path`` (M, 2) link id ranges."""
         ids, a, b, rest, compliance, strain, damping, tether, path = self._core.distance_constraints()
@@ -529,33 +573,34 @@ class World:
                 "long_range": tether == 2, "path": path}
 
     @property
-    def constraint_counts(self) -> dict:
+    def constraint_counts(self) -> dict[str, int]:
         """How many constraints of each type the world holds."""
         c = self._core
         return {"distance": len(c.distance_constraint_rows()), "angle": len(c.angle_constraints()[0]),
                 "shape": len(c.shape_groups()[0]), "volume": len(c.volume_constraints()[0]), "pin": len(c.pins()[0])}
 
-    def constraint_strains(self) -> np.ndarray:
+    def constraint_strains(self) -> FloatArray:
         """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""
         return self._core.constraint_strains()
 
     @property
-    def broken_constraints(self) -> tuple[np.ndarray, np.ndarray]:
+    def broken_constraints(self) -> tuple[IdArray, FloatArray]:
         """(ids, strains) of the constraints that broke during the last frame."""
         return self._core.broken_constraints()
 
     # ---------------------------------------------------------------- colliders
-    def _vector(self, value, name: str) -> np.ndarray:
+    def _vector(self, value: npt.ArrayLike, name: str) -> FloatArray:
         return float_array(value, name, (self._dim,))
 
-    def add_box(self, center, half_extents, material=None) -> int:
+    def add_box(self, center: npt.ArrayLike, half_extents: npt.ArrayLike, material: int | None = None) -> int:
         """Adds a static axis-aligned box; returns its collider index."""
         c, h = self._vector(center, "center"), self._vector(half_extents, "half_extents")
         require(h > 0, "half_extents", "be > 0", h)
         return int(self._core.add_box(c, h, int(self._material_index(material))))
 
-    def add_oriented_box(self, center, half_extents, rotation=None, *, angle: float | None = None,
-                         material=None) -> int:
+    def add_oriented_box(self, center: npt.ArrayLike, half_extents: npt.ArrayLike,
+                         rotation: npt.ArrayLike | None = None, *, angle: float | None = None,
+                         material: int | None = None) -> int:
         """Adds a static rotated box: ``angle`` (radians, 2D) or a (dim, dim) ``rotation`` matrix."""
         c, h = self._vector(center, "center"), self._vector(half_extents, "half_extents")
         require(h > 0, "half_extents", "be > 0", h)
@@ -572,7 +617,7 @@ class World:
                 "be a proper rotation matrix (orthonormal, det +1)")
         return int(self._core.add_oriented_box(c, h, r.astype(np.float32), int(self._material_index(material))))
 
-    def add_sphere(self, center, radius: float, material=None) -> int:
+    def add_sphere(self, center: npt.ArrayLike, radius: float, material: int | None = None) -> int:
         """Adds a static sphere (a circle in 2D)."""
         radius = float(radius)
         require(math.isfinite(radius) and radius > 0, "radius", "be finite and > 0", radius)
@@ -580,30 +625,30 @@ class World:
 
     add_circle = add_sphere
 
-    def add_capsule(self, start, end, radius: float, material=None) -> int:
+    def add_capsule(self, start: npt.ArrayLike, end: npt.ArrayLike, radius: float, material: int | None = None) -> int:
         """Adds a static capsule: the points within `radius` of the segment start-end."""
         radius = float(radius)
         require(math.isfinite(radius) and radius > 0, "radius", "be finite and > 0", radius)
         return int(self._core.add_capsule(self._vector(start, "start"), self._vector(end, "end"), radius,
                                           int(self._material_index(material))))
 
-    def add_half_plane(self, point, normal, material=None) -> int:
+    def add_half_plane(self, point: npt.ArrayLike, normal: npt.ArrayLike, material: int | None = None) -> int:
         """Adds a static half-plane (half-space in 3D): solid below `point` along `normal`."""
         n = self._vector(normal, "normal")
         require(np.linalg.norm(n) > 0, "normal", "be a non-zero vector", n)
         return int(self._core.add_half_plane(self._vector(point, "point"), n, int(self._material_index(material))))
 
     @property
-    def colliders(self) -> list[dict]:
+    def colliders(self) -> list[dict[str, Any]]:
         """Every collider as a dict (``type`` plus its shape fields and ``material``)."""
         return self._core.colliders()
 
-    def collider_distance(self, points, index: int | None = None) -> np.ndarray:
+    def collider_distance(self, points: npt.ArrayLike, index: int | None = None) -> FloatArray:
         """Signed distance of each point to collider `index`, or to the nearest collider (None)."""
         p = float_array(points, "points", (None, self._dim)).reshape(-1, self._dim)
         return self._core.collider_distance(p, -1 if index is None else int(index))
 
-    def collider_gradient(self, points, index: int) -> np.ndarray:
+    def collider_gradient(self, points: npt.ArrayLike, index: int) -> FloatArray:
         """Analytic unit gradient of collider `index`'s SDF at each point."""
         p = float_array(points, "points", (None, self._dim)).reshape(-1, self._dim)
         return self._core.collider_gradient(p, int(index))
@@ -612,46 +657,97 @@ class World:
     def step(self, dt: float = 1.0 / 60.0, frames: int = 1) -> None:
         """Advances `frames` frames of `dt` seconds. Releases the GIL while the engine runs.
 
-        Callbacks registered with :meth:`on_frame` run after each frame.
+        Callbacks registered with :meth:`on_frame` and :meth:`on_events` run after each frame,
+        in the order they were registered. The first step after particles were added checks
+        them for deep overlaps (see :class:`OverlapWarning`).
         """
         dt = float(dt)
         require(math.isfinite(dt) and dt > 0, "dt", "be finite and > 0", dt)
         if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)):
             raise TypeError(f"frames must be an integer, got {frames!r}")
         require(frames >= 0, "frames", "be >= 0", frames)
+        first_new, self._first_unchecked_id = self._first_unchecked_id, None
+        if first_new is not None:
+            self._warn_about_deep_overlaps(first_new)
         if not self._callbacks:
             self._core.step(dt, int(frames))
             return
         for _ in range(int(frames)):
             self._core.step(dt, 1)
-            for callback in self._callbacks:
-                callback(self)
+            for _, call in list(self._callbacks):   # a copy: callbacks may remove callbacks
+                call(self)
 
-    def on_frame(self, callback: Callable[["World"], None]) -> None:
-        """Registers ``callback(world)``, called once after every frame of :meth:`step`."""
+    def on_frame(self, callback: Callable[[World], Returned]) -> Callable[[World], Returned]:
+        """Registers ``callback(world)``, called once after every frame of :meth:`step`.
+
+        Returns `callback`, so it also works as a decorator; :meth:`remove_callback` stops it.
+        """
         if not callable(callback):
             raise TypeError(f"callback must be callable, got {callback!r}")
-        self._callbacks.append(callback)
+        self._callbacks.append((callback, callback))
+        return callback
 
-    def on_events(self, callback: Callable[[dict], None]) -> None:
+    def on_events(self, callback: Callable[[Events], Returned]) -> Callable[[Events], Returned]:
         """Registers ``callback(events)``, called once after every frame with that frame's
         events as arrays: everything :meth:`contact_events` returns (contacts, collider
         contacts, began / ended pairs) plus ``broken_ids`` and ``broken_strains`` (the
         distance constraints that broke during the frame). Turns the engine's
-        ``contact_events`` setting on, so the contacts are gathered in C++ after each frame.
+        ``contact_events`` setting on, so the contacts are gathered in C++ after each frame;
+        it stays on after :meth:`remove_callback`. Returns `callback`, like :meth:`on_frame`.
         """
         if not callable(callback):
             raise TypeError(f"callback must be callable, got {callback!r}")
         self.set_settings(contact_events=True)
 
-        def deliver(world: "World") -> None:
+        def deliver(world: World) -> None:
             events = world.contact_events()
             events["broken_ids"], events["broken_strains"] = world.broken_constraints
             callback(events)
 
-        self._callbacks.append(deliver)
+        self._callbacks.append((callback, deliver))
+        return callback
 
-    def contact_events(self) -> dict:
+    def remove_callback(self, callback: Callable[..., object]) -> None:
+        """Stops a callback given to :meth:`on_frame` or :meth:`on_events` (its latest
+        registration, if it was registered more than once).
+
+        Raises ValueError if it is not registered.
+        """
+        for k in range(len(self._callbacks) - 1, -1, -1):
+            if self._callbacks[k][0] == callback:   # ==, not is: bound methods are made anew on each access
+                del self._callbacks[k]
+                return
+        raise ValueError(f"callback {callback!r} is not registered with on_frame or on_events")
+
+    def _warn_about_deep_overlaps(self, first_new: int) -> None:
+        """Warns, once per world, if particles from id `first_new` on overlap others by more
+        than half the smaller radius.
+
+        Checking at the step rather than in every add keeps a loop of small adds linear: it
+        costs one engine broadphase pass (about a tenth of a frame) per step that follows adds,
+        and nothing once the warning was shown. Pairs that cannot collide (filters,
+        exclusions such as a rigid body's touching members) do not count.
+        """
+        pairs = self._core.find_contacts("grid")           # rows, from the engine's grid
+        if not len(pairs):
+            return
+        ids = self._core.ids()
+        pairs = pairs[(ids[pairs] >= first_new).any(axis=1)]   # ids only grow: the new ones are >= first_new
+        x, r = self.positions.astype(np.float64), self.radii.astype(np.float64)
+        a, b = pairs[:, 0], pairs[:, 1]
+        depth = r[a] + r[b] - np.linalg.norm(x[a] - x[b], axis=1)
+        deep = np.flatnonzero(depth > 0.5 * np.minimum(r[a], r[b]))
+        if not len(deep):
+            return
+        self._overlap_warned = True
+        worst = deep[np.argmax(depth[deep])]
+        warnings.warn(
+            f"{len(deep)} particle pair(s) overlap by more than half the smaller radius after add_particles "
+            f"(deepest {depth[worst]:.3g} m, ids {ids[a[worst]]} and {ids[b[worst]]}); the solver pushes them "
+            "apart at up to max_push_speed. verletpp.builders.fill spawns without overlap. "
+            "(Shown once per world.)", OverlapWarning, stacklevel=3)
+
+    def contact_events(self) -> Events:
         """Every contact, as arrays (call it from an :meth:`on_frame` callback).
 
         ``pairs`` (K, 2) particle ids (a < b, sorted), ``points`` (middle of the overlap),
@@ -672,14 +768,19 @@ class World:
 
     @property
     def stats(self) -> dict:
-        """Counts and per-stage times (ms, summed over substeps) of the last frame."""
-        return self._core.stats()
+        """Counts and per-stage times (ms, summed over substeps) of the last frame, and ``escaped``:
+        particles outside the colliders' container now (None without one; see :mod:`verletpp.metrics`)."""
+        from .metrics import escaped
+
+        stats = self._core.stats()
+        stats["escaped"] = escaped(self.positions, self.colliders)
+        return stats
 
     def state_hash(self) -> int:
         """64-bit hash of every position and displacement (so of the previous positions too), bit for bit."""
         return int(self._core.state_hash())
 
-    def find_contacts(self, method: str = "grid") -> np.ndarray:
+    def find_contacts(self, method: str = "grid") -> IdArray:
         """(K, 2) particle ids of overlapping pairs at the current positions, sorted, without solving.
 
         ``method`` is ``"grid"`` or ``"brute_force"``; the two always agree.

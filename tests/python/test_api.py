@@ -1,10 +1,12 @@
 """The Python surface: views, ids, stats, and bad input that must leave the world as it was."""
 
+import warnings
+
 import numpy as np
 import pytest
 
 import verletpp as vp
-from verletpp import _core
+from verletpp import _core, builders
 
 
 def test_the_compiled_module_is_there_and_built_with_openmp():
@@ -136,6 +138,22 @@ BAD_CALLS = [
     ("rest_offsets", lambda w: w.add_shape_group([0, 1], rest_offsets=[[0, 0]])),
     ("rotation", lambda w: w.add_shape_group([0, 1], rotation=[0.5])),                         # without offsets
     ("triples", lambda w: w.add_angle_constraints([[0, 1, 2], [2, 2, 1]])),
+    ("gravity", lambda w: setattr(w, "gravity", (0, NAN))),
+    ("gravity", lambda w: setattr(w, "gravity", (0, 1, 2))),
+    ("callback", lambda w: w.on_frame(42)),
+    ("callback", lambda w: w.on_events(None)),
+    ("callback", lambda w: w.remove_callback(print)),
+    ("spacing", lambda w: builders.fill(w, ((0, 5), (1, 6)), 0.1, spacing=0.15)),
+    ("lattice", lambda w: builders.fill(w, ((0, 5), (1, 6)), 0.1, lattice="bcc")),
+    ("jitter", lambda w: builders.fill(w, ((0, 5), (1, 6)), 0.1, jitter=1.5)),
+    ("radius", lambda w: builders.fill(w, ((0, 5), (1, 6)), -0.1)),
+    ("region", lambda w: builders.fill(w, ((1, 5), (0, 6)), 0.1)),                 # lo above hi
+    ("region", lambda w: builders.fill(w, ((0, 5, 0), (1, 6, 1)), 0.1)),           # 3D corners in 2D
+    ("region", lambda w: builders.fill(w, ((0, 5), -1.0), 0.1)),
+    ("region", lambda w: builders.fill(w, (0, 5, 1), 0.1)),
+    ("bounds", lambda w: builders.fill(w, lambda p: p[:, 0], 0.1)),
+    ("bounds", lambda w: builders.fill(w, ((0, 5), (1, 6)), 0.1, bounds=((0, 5), (1, 6)))),
+    ("mass", lambda w: builders.fill(w, ((0, 5), (1, 6)), 0.1, mass=-1.0)),
 ]
 
 
@@ -162,3 +180,91 @@ def test_constructor_rejects_bad_settings():
                          ({"broadphase": "octree"}, "broadphase"), ({"substeps": 2.5}, "substeps")]:
         with pytest.raises((ValueError, TypeError), match=name):
             vp.World(**kwargs)
+
+
+def test_gravity_is_a_setting_to_read_and_assign():
+    world = vp.World(dim=3)
+    assert world.gravity == pytest.approx((0.0, -9.81, 0.0))
+    world.gravity = np.array([1.0, 0.0, 0.0])
+    assert world.settings["gravity"] == pytest.approx([1.0, 0.0, 0.0])
+    world.add_particles([0, 0, 0], radius=0.1)
+    world.step(1 / 60, 60)
+    np.testing.assert_allclose(world.velocities[0], [1.0, 0.0, 0.0], atol=1e-4)
+
+
+def test_removed_callbacks_stop_and_the_rest_keep_their_order():
+    world = vp.World(dim=2)
+    world.add_particles([0, 0], radius=0.1)
+    calls = []
+    first = world.on_frame(lambda w: calls.append("frame"))
+    events = world.on_events(lambda e: calls.append("events" if "broken_ids" in e else "no events"))
+    last = world.on_frame(lambda w: calls.append("last"))
+    world.step(1 / 60, 2)
+    assert calls == ["frame", "events", "last"] * 2
+    world.remove_callback(first)
+    world.remove_callback(events)
+    calls.clear()
+    world.step(1 / 60, 2)
+    assert calls == ["last", "last"]
+    with pytest.raises(ValueError, match="not registered"):
+        world.remove_callback(first)
+    world.remove_callback(last)
+    world.step(1 / 60, 1)                       # no callbacks left: the engine runs all frames at once
+    assert calls == ["last", "last"]
+
+
+def test_on_frame_decorates_and_a_bound_method_can_remove_itself():
+    world = vp.World(dim=2)
+
+    @world.on_frame
+    def count(w):
+        count.frames += 1
+    count.frames = 0
+
+    class Once:
+        calls = 0
+
+        def tick(self, w):
+            self.calls += 1
+            w.remove_callback(self.tick)        # a new bound method each time: found by ==, not is
+
+    once = Once()
+    world.on_frame(once.tick)
+    world.step(1 / 60, 3)
+    assert (count.frames, once.calls) == (3, 1)
+
+
+def test_deep_overlaps_warn_once_per_world_at_the_next_step():
+    world = vp.World(dim=2)
+    world.add_particles([[0, 0], [0.16, 0]], radius=0.1)      # 0.04 deep: less than half a radius
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", vp.OverlapWarning)
+        world.step()
+    world.add_particles([[5, 0], [5.05, 0]], radius=0.1)      # these two, 0.15 deep
+    for k in range(10):                                        # many small adds, one check at the step
+        world.add_particles([10 + k, 0], radius=0.1)
+    with pytest.warns(vp.OverlapWarning, match="ids 2 and 3") as caught:
+        world.step()
+    assert len(caught) == 1
+    world.add_particles([[0, 5], [0, 5]], radius=0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", vp.OverlapWarning)       # shown once per world
+        world.step()
+
+
+def test_a_new_particle_deep_in_an_old_one_warns_but_pairs_that_cannot_collide_do_not():
+    world = vp.World(dim=2)
+    world.add_particles([0, 0], radius=0.2)
+    world.step()
+    world.add_particles([0.05, 0], radius=0.1)
+    with pytest.warns(vp.OverlapWarning, match="ids 0 and 1"):
+        world.step()
+
+    quiet = vp.World(dim=2)
+    quiet.add_particles([[0, 0], [0, 0.01]], radius=0.1, kinematic=True)     # two kinematic: never collide
+    builders.rigid_body(quiet, [[3, 0], [3.1, 0], [3.2, 0]], 0.1)           # a clump: its members are excluded
+    ids = quiet.add_particles([[6, 0], [6, 0.01]], radius=0.1)
+    quiet.set_collision_filter(ids, group=1, mask=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", vp.OverlapWarning)
+        quiet.step()

@@ -1,6 +1,10 @@
-"""The command line, run as a user runs it: in a subprocess."""
+"""The command line, run as a user runs it (in a subprocess), and in-process through main()
+where a test needs to hide an optional package."""
 
+import csv
 import os
+import re
+import select
 import subprocess
 import sys
 from pathlib import Path
@@ -8,13 +12,36 @@ from pathlib import Path
 import pytest
 
 import verletpp
+from verletpp.cli import main
+
+
+def _env():
+    return dict(os.environ, OMP_WAIT_POLICY="passive", OPENBLAS_NUM_THREADS="1",
+                PYTHONPATH=str(Path(verletpp.__file__).resolve().parents[1]))
 
 
 def _run(*args, cwd=None, timeout=300):
-    env = dict(os.environ, OMP_WAIT_POLICY="passive", OPENBLAS_NUM_THREADS="1",
-               PYTHONPATH=str(Path(verletpp.__file__).resolve().parents[1]))
     return subprocess.run([sys.executable, "-m", "verletpp", *args], capture_output=True, text=True, cwd=cwd,
-                          env=env, timeout=timeout)
+                          env=_env(), timeout=timeout)
+
+
+def _value(text: str, label: str) -> str:
+    """The value column of a summary or table line that starts with `label`."""
+    line = next(line for line in text.splitlines() if line.strip().startswith(label))
+    return line.strip()[len(label):].strip()
+
+
+def test_bare_command_prints_the_commands_and_exits_2(capsys):
+    assert main([]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: verletpp") and all(c in err for c in ("demo", "run", "bench", "scenes"))
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out == f"verletpp {verletpp.__version__}\n"
 
 
 def test_scenes_lists_the_packaged_scenes():
@@ -30,7 +57,31 @@ def test_run_writes_a_recording_and_prints_a_summary(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "ref.rrd").stat().st_size > 1000
     assert "max joint strain" in out.stdout and "escaped the container" in out.stdout
+    assert _value(out.stdout, "links broken") == "0 of 56"
+    assert "area error" not in out.stdout            # no volume constraints
     assert "reference: 40 frames" in out.stdout
+    assert out.stderr == ""                           # no progress bar: stderr is not a terminal
+
+
+def test_progress_bar_on_a_terminal():
+    pty = pytest.importorskip("pty")
+    import fcntl
+    import struct
+    import termios
+
+    terminal, child = pty.openpty()
+    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))   # a terminal has a width
+    try:
+        done = subprocess.run([sys.executable, "-m", "verletpp", "run", "reference", "--frames", "60"],
+                              stdout=subprocess.PIPE, stderr=child, env=_env(), timeout=120)
+        shown = b""
+        while select.select([terminal], [], [], 0.5)[0]:
+            shown += os.read(terminal, 65536)
+    finally:
+        os.close(child)
+        os.close(terminal)
+    assert done.returncode == 0
+    assert b"\r" in shown and b"frame" in shown and b"reference" not in shown   # the bar on stderr, the summary not
 
 
 def test_run_a_scene_file(tmp_path):
@@ -38,6 +89,21 @@ def test_run_a_scene_file(tmp_path):
     out = _run("run", str(path), "--frames", "10")
     assert out.returncode == 0, out.stderr
     assert "200 / 0 / 3" in out.stdout
+    # no constraints: no strain or links lines; floor and walls: a container
+    assert "joint strain" not in out.stdout and "links broken" not in out.stdout
+    assert _value(out.stdout, "escaped the container") == "0"
+    assert "kinetic energy / max speed" in out.stdout
+
+
+def test_a_scene_without_a_container_prints_no_escaped_line(tmp_path, capsys):
+    scene = verletpp.Scene(name="obstacle", dim=2, gravity=(0.0, -9.81), positions=[[0.0, 2.0], [0.05, 3.0]],
+                           radius=0.1, colliders=[{"type": "sphere", "center": [0.0, 0.0], "radius": 0.5,
+                                                   "material": "default"}])
+    path = verletpp.save_scene(scene, tmp_path / "obstacle.json")
+    assert main(["run", str(path), "--frames", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "escaped" not in out and "joint strain" not in out
+    assert "max collider penetration" in out and "kinetic energy / max speed" in out
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -45,6 +111,7 @@ def test_run_a_scene_file(tmp_path):
     (("run", "reference", "--frames", "-3"), "--frames"),
     (("run", "reference", "--frames", "ten"), "invalid int"),
     (("run", "reference", "--record", "/no/such/folder/out.rrd"), "does not exist"),
+    (("run", "reference", "--record", "out.txt"), "--record out.txt"),
     (("run", "reference", "--colour"), "unrecognized arguments"),
     (("bogus",), "invalid choice"),
     (("demo", "--out", "/no/such/folder"), "does not exist"),
@@ -70,15 +137,66 @@ def test_every_command_has_help(command):
     assert out.returncode == 0 and "usage:" in out.stdout
 
 
+_TEXT_COLUMNS = {"run", "engine", "scene", "stage"}
+_TABLES = ("reference.csv", "frame_times.csv", "stages.csv", "scaling.csv", "structures.csv", "bridge.csv")
+
+
+def _read_table(path: Path) -> list[dict]:
+    """A CSV's rows; every row as long as the header, every cell outside the text columns a number
+    or empty (a metric that does not apply), every column with at least one value."""
+    with open(path, newline="") as f:
+        header, *rows = list(csv.reader(f))
+    assert rows and len(set(header)) == len(header), path.name
+    for row in rows:
+        assert len(row) == len(header), (path.name, row)
+        for name, cell in zip(header, row):
+            if name not in _TEXT_COLUMNS and cell != "":
+                float(cell)
+    for k, name in enumerate(header):
+        assert any(row[k] != "" for row in rows), (path.name, name)
+    return [dict(zip(header, row)) for row in rows]
+
+
 def test_bench_quick_writes_its_report(tmp_path):
     out = _run("bench", "--quick", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
-    for name in ("report.md", "results.csv", "frame_times.png", "scaling.png", "final_states.png"):
+    for name in ("report.md", "frame_times.png", "scaling.png", "final_states.png", *_TABLES):
         assert (tmp_path / name).stat().st_size > 100, name
+    assert not (tmp_path / "results.csv").exists()
+    tables = {name: _read_table(tmp_path / name) for name in _TABLES}
+    assert {r["engine"] for r in tables["reference.csv"]} == {"verletpp", "pymunk"}
+    structures = {r["scene"]: r for r in tables["structures.csv"]}
+    assert structures["tanks"]["peak_strain_pct"] == "" and structures["bridge"]["worst_volume_error_pct"] == ""
+    assert float(structures["blobs"]["worst_volume_error_pct"]) >= 0 and int(structures["bridge"]["links_broken"]) > 0
     report = (tmp_path / "report.md").read_text()
+    frames = int(tables["reference.csv"][0]["frames"])
+    assert f"6 boxes, {frames} frames at 60 Hz" in report and "600 frames" not in report
     assert "| pymunk defaults" in report and "ns per particle-substep" in report and "collide_particles" in report
     assert "## Structure scenes" in report and all(f"| {name} |" in report for name in ("bridge", "cloth", "blobs", "tanks"))
+    assert "| tanks | 194 | 6 |" in report and "n/a" in report
     assert "## Bridge scene side by side" in report and "| bridge, pymunk defaults | verletpp |" in report
+
+
+def test_bench_without_matplotlib_writes_the_tables(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)      # `import matplotlib` now raises ImportError
+    assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "matplotlib" in err[0]
+    assert not list(tmp_path.glob("*.png"))
+    assert all((tmp_path / name).is_file() for name in _TABLES)
+    assert "No plots" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.parametrize("missing", ["rerun", "pymunk"])
+def test_demo_without_an_optional_package_says_so_and_goes_on(tmp_path, monkeypatch, capsys, missing):
+    monkeypatch.setitem(sys.modules, missing, None)
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and missing in err[0]
+    assert "verletpp, reference scene: 600 frames" in captured.out
+    assert (tmp_path / "reference.rrd").exists() == (missing != "rerun")
+    assert ("Side by side" in captured.out) == (missing != "pymunk")
 
 
 def test_demo_records_and_compares(tmp_path):
@@ -86,6 +204,17 @@ def test_demo_records_and_compares(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "reference.rrd").stat().st_size > 10_000
     assert "faster per frame" in out.stdout and "rerun" in out.stdout
+    # the summary and the side-by-side table measure verletpp the same way: the same numbers
+    summary, table = out.stdout.split("Side by side")
+    for summary_label, table_label, part in (("max overlap (final / peak)", "peak overlap (of radius)", 1),
+                                             ("max collider penetration (final / peak)", "peak penetration (of radius)", 1),
+                                             ("max joint strain (final / peak)", "peak joint strain", 1),
+                                             ("kinetic energy / max speed", "final kinetic energy", 0),
+                                             ("kinetic energy / max speed", "final max speed", 1)):
+        expected = _value(summary, summary_label).replace(" of radius", "").split(" / ")[part]
+        assert _value(table, table_label).split("  ")[0] == expected, table_label
+    assert _value(summary, "escaped the container") == _value(table, "final escaped").split()[0]
+    assert _value(summary, "links broken") == _value(table, "links broken").split()[0] + " of 56"
 
 
 @pytest.mark.parametrize("scene", ["bridge", "tanks"])
@@ -97,6 +226,11 @@ def test_run_a_structure_scene_with_a_recording(tmp_path, scene):
 
     data = read_recording(path)
     assert data["frames"] == 91                            # the initial state and 90 frames
+    if scene == "bridge":                                  # links that broke, of the ones it had
+        broken, links = map(int, re.fullmatch(r"(\d+) of (\d+)", _value(out.stdout, "links broken")).groups())
+        assert links == 99 and 0 < broken == sum(data["scalars"]["stats/broken_constraints"].values())
+    else:                                                  # rigid bodies: no links, no strain
+        assert "joint strain" not in out.stdout and "links broken" not in out.stdout
     if scene == "bridge":                                  # the heavy ball breaks it: marked in the recording
         assert sum(data["scalars"]["stats/broken_constraints"].values()) > 0
         assert any(len(p) for p in data["points"]["world/broken"].values())

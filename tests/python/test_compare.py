@@ -1,4 +1,4 @@
-"""verletpp.compare: the pymunk twin of a scene, the shared quality metrics, side-by-side runs."""
+"""verletpp.compare: the pymunk twin of a scene and side-by-side runs (the metrics: test_metrics.py)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
-from verletpp import compare
+from verletpp import compare, metrics
 
 pymunk = pytest.importorskip("pymunk")
 
@@ -19,15 +19,6 @@ def reference():
 @pytest.fixture(scope="module")
 def reference_pymunk(reference):
     return compare.build_pymunk(reference)
-
-
-def _quality(positions, radii, kinematic=None, pairs=(), rest=(), colliders=(), velocities=None, masses=None):
-    x = np.asarray(positions, float)
-    n = len(x)
-    return compare.quality(x, np.zeros_like(x) if velocities is None else velocities, np.asarray(radii, float),
-                           np.ones(n) if masses is None else masses,
-                           np.zeros(n, bool) if kinematic is None else kinematic,
-                           np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(rest, float), list(colliders))
 
 
 # ----------------------------------------------------------------------- the pymunk scene
@@ -135,10 +126,10 @@ def test_every_collider_type_matches_the_numpy_sdf():
     pm = compare.build_pymunk(scene)
     rng = np.random.default_rng(1)
     for c, shape in zip(scene.colliders, pm.collider_shapes):
-        lo, hi = compare.collider_bounds(c)
+        lo, hi = metrics.collider_bounds(c)
         lo, hi = np.where(np.isfinite(lo), lo, -2.0) - 0.5, np.where(np.isfinite(hi), hi, 2.0) + 0.5
         points = rng.uniform(lo, hi, (200, 2))
-        expected = compare.collider_sdf(points, c)
+        expected = metrics.collider_sdf(points, c)
         got = np.array([shape.point_query(tuple(p)).distance for p in points])
         np.testing.assert_allclose(got, expected, atol=1e-9)
         friction, restitution = scene.materials[c["material"]]
@@ -184,90 +175,13 @@ def test_breakable_constraint_breaks():
     assert pm.broken == 1 and len(pm.joints) == 0 and len(pm.space.constraints) == 0
 
 
-# ----------------------------------------------------------------------------- metrics
-def test_overlap_of_two_circles():
-    q = _quality([[0.0, 0.0], [0.6, 0.0]], [0.5, 0.25])
-    assert q["max_overlap"] == pytest.approx((0.75 - 0.6) / 0.25)
-    assert _quality([[0.0, 0.0], [0.8, 0.0]], [0.5, 0.25])["max_overlap"] == 0.0
-
-
-def test_overlap_between_kinematic_particles_is_ignored():
-    x, r = [[0.0, 0.0], [0.1, 0.0]], [0.5, 0.5]
-    assert _quality(x, r, kinematic=np.array([True, True]))["max_overlap"] == 0.0
-    assert _quality(x, r, kinematic=np.array([True, False]))["max_overlap"] == pytest.approx(0.9 / 0.5)
-
-
-def test_overlap_found_among_many_particles():
-    # a loose lattice with one pair pushed together, far from the first rows
-    g = np.stack(np.meshgrid(np.arange(120), np.arange(100)), -1).reshape(-1, 2) * 1.0
-    g[7777] = g[7778] - [0.3, 0.0]      # 0.3 apart, radius 0.4 -> overlap (0.8 - 0.3) / 0.4
-    q = _quality(g, np.full(len(g), 0.4))
-    assert q["max_overlap"] == pytest.approx(0.5 / 0.4)
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-def test_close_pairs_matches_brute_force(dim):
-    rng = np.random.default_rng(dim)
-    x = rng.uniform(0, 4.0, (1500, dim))
-    x[:40] += 1000.0    # a far cluster stretches the grid
-    i, j = compare.close_pairs(x, 0.35)
-    assert np.all(i != j)
-    found = {(min(a, b), max(a, b)) for a, b in zip(i, j) if np.linalg.norm(x[a] - x[b]) < 0.35}
-    assert len(found) == len(i[np.linalg.norm(x[i] - x[j], axis=1) < 0.35])   # no pair twice
-    d = np.linalg.norm(x[:, None] - x[None], axis=2)
-    a, b = np.nonzero(np.triu(d < 0.35, 1))
-    assert found == set(zip(a.tolist(), b.tolist())) and len(found) > 100
-
-
-def test_penetration_in_a_box():
-    floor = {"type": "box", "center": [0.0, -1.0], "half_extents": [5.0, 1.0]}
-    assert _quality([[0.0, 0.15]], [0.2], colliders=[floor])["max_penetration"] == pytest.approx(0.25)
-    assert _quality([[0.0, -0.1]], [0.2], colliders=[floor])["max_penetration"] == pytest.approx(1.5)
-    assert _quality([[0.0, 0.5]], [0.2], colliders=[floor])["max_penetration"] == 0.0
-    # kinematic particles are not judged
-    assert _quality([[0.0, -0.1]], [0.2], kinematic=np.array([True]), colliders=[floor])["max_penetration"] == 0.0
-    # the nearest collider counts: a second box that the particle sits deeper in
-    wall = {"type": "box", "center": [0.0, 0.5], "half_extents": [0.05, 1.0]}
-    q = _quality([[0.1, 0.5]], [0.2], colliders=[floor, wall])
-    assert q["max_penetration"] == pytest.approx((0.2 - 0.05) / 0.2)
-
-
-def test_sdfs_closed_form():
-    p = np.array([[3.0, 0.0], [0.0, 0.0], [2.0, 2.0]])
-    box = {"type": "box", "center": [0.0, 0.0], "half_extents": [1.0, 0.5]}
-    np.testing.assert_allclose(compare.collider_sdf(p, box), [2.0, -0.5, math.hypot(1.0, 1.5)])
-    c, s = math.cos(math.pi / 2), math.sin(math.pi / 2)
-    turned = {"type": "oriented_box", "center": [0.0, 0.0], "half_extents": [1.0, 0.5], "rotation": [[c, -s], [s, c]]}
-    np.testing.assert_allclose(compare.collider_sdf(p, turned), [2.5, -0.5, math.hypot(1.5, 1.0)], atol=1e-12)
-    sphere = {"type": "sphere", "center": [0.0, 0.0], "radius": 1.0}
-    np.testing.assert_allclose(compare.collider_sdf(p, sphere), [2.0, -1.0, math.sqrt(8) - 1.0])
-    capsule = {"type": "capsule", "start": [0.0, 0.0], "end": [2.0, 0.0], "radius": 0.5}
-    np.testing.assert_allclose(compare.collider_sdf(p, capsule), [0.5, -0.5, 1.5])
-    plane = {"type": "half_plane", "point": [0.0, 1.0], "normal": [0.0, 3.0]}
-    np.testing.assert_allclose(compare.collider_sdf(p, plane), [-1.0, -1.0, 1.0])
-    box3 = {"type": "box", "center": [0.0, 0.0, 0.0], "half_extents": [1.0, 1.0, 1.0]}
-    np.testing.assert_allclose(compare.collider_sdf([[2.0, 2.0, 2.0]], box3), [math.sqrt(3)])
-
-
-def test_strain_of_a_stretched_constraint():
-    q = _quality([[0.0, 0.0], [1.1, 0.0], [1.1, 0.95]], [0.1, 0.1, 0.1], pairs=[[0, 1], [1, 2]], rest=[1.0, 1.0])
-    assert q["max_strain_pct"] == pytest.approx(10.0)
-    q = _quality([[0.0, 0.0], [0.9, 0.0]], [0.1, 0.1], pairs=[[0, 1]], rest=[1.0])
-    assert q["max_strain_pct"] == pytest.approx(10.0)
-
-
-def test_escaped_energy_height_speed():
-    floor = {"type": "box", "center": [0.0, -0.5], "half_extents": [2.0, 0.5]}
-    x = [[0.0, 1.0], [0.0, -1.5], [3.5, 1.0], [2.5, 3.0], [np.nan, 0.0], [9.0, 9.0]]
-    v = np.array([[3.0, 4.0], [0, 0], [0, 0], [0, -1.0], [0, 0], [100.0, 0.0]])
-    kin = np.array([False, False, False, False, True, True])
-    masses = np.array([2.0, 1.0, 1.0, 4.0, 1.0, np.inf])
-    q = _quality(x, np.full(6, 0.1), kinematic=kin, colliders=[floor], velocities=v, masses=masses)
-    # below the floor's bottom (-1), beyond x in [-3, 3], and the NaN row; kinematic rows count too
-    assert q["escaped"] == 4
-    assert q["mean_height_free"] == pytest.approx((1.0 - 1.5 + 1.0 + 3.0) / 4)
-    assert q["kinetic_energy"] == pytest.approx(0.5 * 2.0 * 25.0 + 0.5 * 4.0 * 1.0)
-    assert q["max_speed"] == pytest.approx(5.0)
+def test_twin_leaves_the_scenes_excluded_pairs_out_of_the_overlap():
+    bridge = vp.read_scene("bridge")                 # joined truss nodes overlap and never collide
+    pm = compare.build_pymunk(bridge)
+    np.testing.assert_array_equal(pm.excluded, bridge.collision_exclusions)
+    x, v = pm.state()
+    every_pair = metrics.quality(x, v, pm.radii, pm.masses, pm.kinematic, pm.pairs, pm.rest_length, pm.colliders)
+    assert pm.quality()["max_overlap"] < every_pair["max_overlap"]
 
 
 # ------------------------------------------------------------------------ side by side
@@ -286,7 +200,7 @@ def test_short_side_by_side(reference):
         assert r["final"]["escaped"] == 0
         assert r["positions"].shape == (360, 2) and np.all(np.isfinite(r["positions"]))
         # after 20 frames everything has fallen, and both engines agree roughly on how far
-        assert r["final"]["mean_height_free"] < compare.quality(
+        assert r["final"]["mean_height_free"] < metrics.quality(
             reference.positions, np.zeros((360, 2)), reference.radius, compare.scene_masses(reference),
             reference.kinematic, reference.pairs, compare.scene_rest_lengths(reference),
             reference.colliders)["mean_height_free"] - 0.3

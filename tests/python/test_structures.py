@@ -1,6 +1,7 @@
 """Constraint types, builders, filtering and events."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -580,3 +581,84 @@ def test_a_straight_3d_joint_told_to_bend_does_bend():
     u, v = x[0] - x[1], x[2] - x[1]
     assert math.atan2(np.linalg.norm(np.cross(u, v)), u @ v) == pytest.approx(math.pi / 2, abs=1e-3)
     assert np.linalg.norm(v) == pytest.approx(1.0, abs=1e-4)
+
+
+# Sites per spacing^dim of each lattice: hexagonal 2 / sqrt(3), face-centred cubic sqrt(2).
+LATTICE_DENSITY = {(2, "hex"): 2 / math.sqrt(3), (2, "square"): 1.0, (3, "hex"): math.sqrt(2), (3, "square"): 1.0}
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("lattice", ["hex", "square"])
+def test_fill_packs_a_ball_without_overlaps_at_the_lattice_density(dim, lattice):
+    world = vp.World(dim=dim)
+    radius, size, center = (0.03, 1.5, [1.0, 2.0]) if dim == 2 else (0.06, 1.2, [1.0, 2.0, 3.0])
+    ids = builders.fill(world, (center, size), radius, lattice=lattice)
+    reach = size - radius                   # how far from the centre a particle's centre may be
+    volume = math.pi * reach**2 if dim == 2 else 4 / 3 * math.pi * reach**3
+    assert len(ids) == pytest.approx(volume * LATTICE_DENSITY[dim, lattice] / (2.02 * radius) ** dim, rel=0.03)
+    assert len(world.find_contacts()) == 0
+    assert np.linalg.norm(world.positions - np.array(center), axis=1).max() <= reach + 1e-5
+    assert world.groups["fill"].tolist() == ids.tolist()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", vp.OverlapWarning)
+        world.step()
+
+
+def test_fill_keeps_clear_of_colliders_so_a_bin_fills_inside_its_walls():
+    world = vp.World(dim=2)
+    world.add_box((0, -0.5), (3, 0.5))
+    world.add_box((-2.5, 2), (0.5, 2))
+    world.add_box((2.5, 2), (0.5, 2))
+    ids = builders.fill(world, ((-3, 0), (3, 2)), 0.05, lattice="square")
+    x = world.positions
+    assert world.collider_distance(x).min() >= 0.05 * (1 - 1e-3)
+    assert x[:, 0].min() > -2 and x[:, 0].max() < 2 and x[:, 1].max() <= 2 - 0.05 + 1e-6
+    per_axis = np.floor(np.array([4 - 0.1, 2 - 0.1]) / 0.101) + 1      # the square lattice of the free 4 x 2
+    assert len(ids) == int(np.prod(per_axis))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", vp.OverlapWarning)
+        world.step(1 / 60, 30)
+    assert np.abs(world.positions[:, 0]).max() < 2         # and stays in the bin
+
+
+def test_fill_takes_any_signed_distance_and_jitter_keeps_the_gaps_reproducibly():
+    def shell(p):
+        return np.abs(np.linalg.norm(p, axis=1) - 0.5) - 0.15
+
+    def jittered(seed):
+        world = vp.World(dim=3, gravity=(0, 0, 0))
+        builders.fill(world, shell, 0.04, bounds=([-0.7] * 3, [0.7] * 3), spacing=0.1, jitter=1.0, seed=seed)
+        return world
+
+    world = jittered(7)
+    x = world.positions.astype(np.float64)
+    assert len(x) > 300 and shell(x).max() <= -0.04 + 1e-5
+    assert len(world.find_contacts()) == 0
+    gaps = np.linalg.norm(x[:, None] - x[None], axis=2)[np.triu_indices(len(x), 1)]
+    assert gaps.min() >= 0.08 - 1e-5 and gaps.min() < 0.099    # moved off the lattice, still apart
+    np.testing.assert_array_equal(jittered(7).positions, x.astype(np.float32))
+    assert not np.array_equal(jittered(8).positions, world.positions)
+
+
+def test_fill_passes_particle_options_and_an_empty_region_adds_nothing():
+    world = vp.World(dim=2)
+    heavy = world.add_material(friction=0.3)
+    ids = builders.fill(world, ((0, 0), (1, 1)), 0.1, mass=2.0, material=heavy, velocities=(1.0, 0.0), group=None)
+    assert np.all(world.masses[world.rows(ids)] == 2.0) and np.all(world.particle_materials == heavy)
+    np.testing.assert_allclose(world.velocities, np.tile([1.0, 0.0], (len(ids), 1)), atol=1e-6)
+    assert "fill" not in world.groups
+    world.add_box((0, 0), (5, 5))
+    assert len(builders.fill(world, ((0, 0), (1, 1)), 0.1)) == 0    # all inside the solid box
+
+
+def test_builders_return_the_keys_their_typed_dicts_name():
+    world = vp.World(dim=2)
+    made = [(builders.RopeParts, builders.rope(world, (0, 5), (2, 5), 4, 0.05)),
+            (builders.RopeParts, builders.chain(world, (0, 7), (2, 7), 4, 0.05)),
+            (builders.BridgeParts, builders.bridge(world, (-6, 0), (-2, 0), 6)),
+            (builders.ClothParts, builders.cloth(world, (4, 10), (1, 1), (4, 4))),
+            (builders.BlobParts, builders.soft_blob(world, (8, 4), 0.5)),
+            (builders.BodyParts, builders.box_of_spheres(world, (12, 2), (0.4, 0.4), 0.1)),
+            (builders.BodyParts, builders.tank(world, (16, 1)))]
+    for parts, value in made:
+        assert set(value) == set(parts.__annotations__), parts.__name__
