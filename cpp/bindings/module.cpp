@@ -260,7 +260,8 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       })
       .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
                                           Array<float> compliance, Array<float> break_strain, Array<float> damping,
-                                          Array<std::uint8_t> tether, std::optional<Array<std::int64_t>> path) {
+                                          Array<std::uint8_t> tether, std::optional<Array<std::int64_t>> path,
+                                          std::optional<Array<float>> break_force) {
         const std::size_t n = a.size();
         require_length(b, n, "b");
         if (rest) require_length(*rest, n, "rest_length");
@@ -268,6 +269,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(break_strain, n, "break_strain");
         require_length(damping, n, "damping");
         require_length(tether, n, "rope");
+        if (break_force) require_length(*break_force, n, "break_force");
         // path: (n, 2) link id ranges of long-range attachments, -1 for other rows.
         std::vector<std::int64_t> first, last;
         if (path) {
@@ -276,8 +278,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return w.add_distance_constraints(n, a.data(), b.data(), rest ? rest->data() : nullptr, compliance.data(),
                                           break_strain.data(), damping.data(), tether.data(),
-                                          path ? first.data() : nullptr, path ? last.data() : nullptr);
-      })
+                                          path ? first.data() : nullptr, path ? last.data() : nullptr,
+                                          break_force ? break_force->data() : nullptr);
+      }, py::arg("a"), py::arg("b"), py::arg("rest"), py::arg("compliance"), py::arg("break_strain"), py::arg("damping"),
+         py::arg("tether"), py::arg("path"), py::arg("break_force") = py::none())
       .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) {
         require_length(targets, ids.size() * D, "targets");
         require_length(compliance, ids.size(), "compliance");
@@ -333,6 +337,19 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         Array<std::int64_t> path({static_cast<py::ssize_t>(n), py::ssize_t{2}});
         for (std::size_t k = 0; k < n; ++k) path.mutable_data()[2 * k] = c.path_first[k], path.mutable_data()[2 * k + 1] = c.path_last[k];
         return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether, path);
+      })
+      .def("constraint_tensions", [](const W& w) {
+        // Tension (N) of every distance constraint row in the last substep.
+        const std::vector<float>& t = w.distance_constraints().tension;
+        Array<float> out(static_cast<py::ssize_t>(t.size()));
+        std::copy(t.begin(), t.end(), out.mutable_data());
+        return out;
+      })
+      .def("distance_break_forces", [](const W& w) {
+        const std::vector<float>& f = w.distance_constraints().break_force;
+        Array<float> out(static_cast<py::ssize_t>(f.size()));
+        std::copy(f.begin(), f.end(), out.mutable_data());
+        return out;
       })
       .def("constraint_strains", [](const W& w) {
         // (length - rest) / rest per distance constraint row (0 for rest 0), without copying the store.

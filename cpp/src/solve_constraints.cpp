@@ -100,30 +100,41 @@ void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, flo
     for (std::size_t k = 0; k < pins.size(); ++k) project_pin<D>(particles, pins, k, pins.compliance[k] * inverse_h2);
   }
   damp<D>(particles, distance, h);
+  // The force a link transmits is its multiplier over h^2 (lambda < 0 pulls the ends
+  // together). One substep's value rings after a load changes, because a few Gauss-Seidel
+  // passes have not carried it along the structure yet (a chain released at rest shows +45%
+  // at 8 substeps, +50% at 16); averaged over the last ~frame (time constant
+  // kTensionTimeConstant) it is the load, and breaks happen at the same load for any substep count.
+  const float blend = 1.0f - std::exp(-h / kTensionTimeConstant);
+  for (std::size_t s = 0; s < distance.packed.size(); ++s) {
+    float& tension = distance.tension[static_cast<std::size_t>(distance.solve_order.order[s])];
+    tension += blend * (-distance.packed[s].lambda * inverse_h2 - tension);
+  }
 }
 
 template <int D>
-std::vector<std::pair<std::int64_t, float>> strained_past_breaking(const Particles<D>& particles,
-                                                                   const DistanceConstraints& constraints) {
+std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles<D>& particles,
+                                                                 const DistanceConstraints& constraints) {
   std::vector<std::pair<std::int64_t, float>> broken;
   for (std::size_t k = 0; k < constraints.size(); ++k) {
-    const float limit = constraints.break_strain[k];
-    if (limit <= 0.0f) continue;
+    const float strain_limit = constraints.break_strain[k], force_limit = constraints.break_force[k];
+    if (strain_limit <= 0.0f && force_limit <= 0.0f) continue;
     const float length = (row<D>(particles.position.data(), constraints.a[k]) -
                           row<D>(particles.position.data(), constraints.b[k])).norm();
     const float rest = constraints.rest_length[k];
-    if (rest <= 0.0f) continue;
-    const float strain = std::abs(length - rest) / rest;
-    if (strain > limit) broken.emplace_back(static_cast<std::int64_t>(k), strain);
+    const float strain = rest > 0.0f ? std::abs(length - rest) / rest : 0.0f;
+    const bool overstrained = strain_limit > 0.0f && rest > 0.0f && strain > strain_limit;
+    const bool overloaded = force_limit > 0.0f && constraints.tension[k] > force_limit;
+    if (overstrained || overloaded) broken.emplace_back(static_cast<std::int64_t>(k), strain);
   }
   return broken;
 }
 
 template void solve_constraints<2>(Particles<2>&, Constraints<2>&, float, int, int);
 template void solve_constraints<3>(Particles<3>&, Constraints<3>&, float, int, int);
-template std::vector<std::pair<std::int64_t, float>> strained_past_breaking<2>(const Particles<2>&,
-                                                                              const DistanceConstraints&);
-template std::vector<std::pair<std::int64_t, float>> strained_past_breaking<3>(const Particles<3>&,
-                                                                              const DistanceConstraints&);
+template std::vector<std::pair<std::int64_t, float>> constraints_to_break<2>(const Particles<2>&,
+                                                                            const DistanceConstraints&);
+template std::vector<std::pair<std::int64_t, float>> constraints_to_break<3>(const Particles<3>&,
+                                                                            const DistanceConstraints&);
 
 }  // namespace verletpp

@@ -63,10 +63,11 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
 template <int D>
 void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, float h, int iterations, int threads);
 
-/// (row, strain) of constraints strained past their break_strain, rows ascending.
+/// (row, strain) of the constraints strained past their break_strain or pulled past their
+/// break_force (by the tension of the last solve), rows ascending.
 template <int D>
-std::vector<std::pair<std::int64_t, float>> strained_past_breaking(const Particles<D>& particles,
-                                                 const DistanceConstraints& constraints);
+std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles<D>& particles,
+                                                                 const DistanceConstraints& constraints);
 
 /// Stage 4: pushes particles out of every collider; returns the number of contacts.
 template <int D>

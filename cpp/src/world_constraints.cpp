@@ -14,7 +14,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
                                                 const float* rest_lengths, const float* compliances,
                                                 const float* break_strains, const float* dampings,
                                                 const std::uint8_t* tethers, const std::int64_t* path_first,
-                                                const std::int64_t* path_last) {
+                                                const std::int64_t* path_last, const float* break_forces) {
   require((path_first == nullptr) == (path_last == nullptr), "path_first and path_last must be given together");
   std::vector<std::int32_t> rows_a(count), rows_b(count);
   for (std::size_t k = 0; k < count; ++k) {
@@ -24,6 +24,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     if (rest_lengths) require_finite_at_least(rest_lengths[k], 0.0f, element("rest_length", k));
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
+    if (break_forces) require_finite_at_least(break_forces[k], 0.0f, element("break_force", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
     if (tethers) require(tethers[k] <= 2, element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
     if (path_first && path_first[k] >= 0) {
@@ -47,6 +48,8 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
                                             row<D>(particles_.position.data(), rows_b[k])).norm());
     c.compliance.push_back(compliances[k]);
     c.break_strain.push_back(break_strains[k]);
+    c.break_force.push_back(break_forces ? break_forces[k] : 0.0f);
+    c.tension.push_back(0.0f);
     c.damping.push_back(dampings ? dampings[k] : 0.0f);
     c.tether.push_back(tethers ? tethers[k] : 0);
     const bool has_path = path_first && path_first[k] >= 0;
@@ -78,6 +81,8 @@ template <int D> void World<D>::remove_distance_rows(std::vector<bool> keep) {
   compact_rows(c.rest_length, remap);
   compact_rows(c.compliance, remap);
   compact_rows(c.break_strain, remap);
+  compact_rows(c.break_force, remap);
+  compact_rows(c.tension, remap);
   compact_rows(c.damping, remap);
   compact_rows(c.tether, remap);
   compact_rows(c.path_first, remap);
@@ -161,7 +166,7 @@ template <int D> void World<D>::include_collisions(const std::int64_t* a, const 
 }
 
 template <int D> void World<D>::remove_broken_constraints() {
-  const std::vector<std::pair<std::int64_t, float>> broken = strained_past_breaking<D>(particles_, constraints_.distance);
+  const std::vector<std::pair<std::int64_t, float>> broken = constraints_to_break<D>(particles_, constraints_.distance);
   if (broken.empty()) return;
   std::vector<bool> keep(constraints_.distance.size(), true);
   for (const auto& [k, strain] : broken) {
@@ -175,7 +180,7 @@ template <int D> void World<D>::remove_broken_constraints() {
   template std::int64_t World<D>::add_distance_constraints(std::size_t, const std::int64_t*, const std::int64_t*, \
                                                            const float*, const float*, const float*,              \
                                                            const float*, const std::uint8_t*, const std::int64_t*, \
-                                                           const std::int64_t*);                                  \
+                                                           const std::int64_t*, const float*);                    \
   template std::int64_t World<D>::add_pins(std::size_t, const std::int64_t*, const float*, const float*);         \
   template void World<D>::set_pin_targets(const std::int64_t*, std::size_t, const float*);                        \
   template void World<D>::remove_pins(const std::int64_t*, std::size_t);                                          \

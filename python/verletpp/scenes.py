@@ -63,6 +63,7 @@ class Scene:
     rest_length: np.ndarray = None       # NaN = the distance at build time
     compliance: np.ndarray = None
     break_strain: np.ndarray = None      # 0 = never breaks
+    break_force: np.ndarray = None       # N; 0 = never breaks
     damping: np.ndarray = None           # 1/s along the constraint
     rope: np.ndarray = None              # True: resists stretching only
     long_range: np.ndarray = None        # True: a long-range attachment (implies rope)
@@ -90,6 +91,7 @@ class Scene:
         self.rest_length = np.full(m, np.nan) if self.rest_length is None else np.broadcast_to(np.asarray(self.rest_length, np.float64), (m,)).copy()
         self.compliance = np.zeros(m) if self.compliance is None else np.broadcast_to(np.asarray(self.compliance, np.float64), (m,)).copy()
         self.break_strain = np.zeros(m) if self.break_strain is None else np.broadcast_to(np.asarray(self.break_strain, np.float64), (m,)).copy()
+        self.break_force = np.zeros(m) if self.break_force is None else np.broadcast_to(np.asarray(self.break_force, np.float64), (m,)).copy()
         self.damping = np.zeros(m) if self.damping is None else np.broadcast_to(np.asarray(self.damping, np.float64), (m,)).copy()
         self.rope = np.zeros(m, bool) if self.rope is None else np.broadcast_to(np.asarray(self.rope, bool), (m,)).copy()
         self.long_range = np.zeros(m, bool) if self.long_range is None else np.broadcast_to(np.asarray(self.long_range, bool), (m,)).copy()
@@ -132,7 +134,8 @@ class Scene:
                 next_id = world._core.next_distance_constraint_id()
                 path = np.where(self.path >= 0, self.path + next_id, -1)
             world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
-                                           break_strain=self.break_strain, damping=self.damping, rope=self.rope,
+                                           break_strain=self.break_strain, break_force=self.break_force,
+                                           damping=self.damping, rope=self.rope,
                                            long_range=self.long_range, path=path)
         _add_structures(world, self, ids)
         for c in self.colliders:
@@ -376,7 +379,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         r.fail("distance_constraints", "must be a list")
     m = len(constraints)
     pairs = np.zeros((m, 2), np.int64)
-    rest, compliance, break_strain = np.full(m, np.nan), np.zeros(m), np.zeros(m)
+    rest, compliance, break_strain, break_force = np.full(m, np.nan), np.zeros(m), np.zeros(m), np.zeros(m)
     damping, rope, long_range = np.zeros(m), np.zeros(m, bool), np.zeros(m, bool)
     path = np.full((m, 2), -1, np.int64)
     for k, c in enumerate(constraints):
@@ -393,6 +396,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         compliance[k] = r.number(r.get(c, "compliance", where, 0.0), f"{where}.compliance", 0)
         if c.get("break_strain") is not None:
             break_strain[k] = r.number(c["break_strain"], f"{where}.break_strain", 0)
+        if c.get("break_force") is not None:
+            break_force[k] = r.number(c["break_force"], f"{where}.break_force", 0)
         damping[k] = r.number(r.get(c, "damping", where, 0.0), f"{where}.damping", 0)
         for key, flags in (("rope", rope), ("long_range", long_range)):
             flag = r.get(c, key, where, False)
@@ -448,7 +453,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  density=float(density), settings=settings, materials=materials, positions=positions, radius=radius,
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, pairs=pairs, rest_length=rest,
-                 compliance=compliance, break_strain=break_strain, damping=damping, rope=rope, long_range=long_range,
+                 compliance=compliance, break_strain=break_strain, break_force=break_force, damping=damping, rope=rope, long_range=long_range,
                  path=path, colliders=colliders,
                  **structures)
 
@@ -607,7 +612,8 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  material=np.array([material_names[int(m)] for m in world.particle_materials], object),
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
-                 break_strain=c["break_strain"].astype(np.float64), damping=c["damping"].astype(np.float64),
+                 break_strain=c["break_strain"].astype(np.float64), break_force=c["break_force"].astype(np.float64),
+                 damping=c["damping"].astype(np.float64),
                  rope=c["rope"], long_range=c["long_range"], path=path, colliders=colliders,
                  about=base.about if base else "", **structures)
 
@@ -635,6 +641,8 @@ def scene_to_dict(scene: Scene) -> dict:
             c["compliance"] = f(scene.compliance[k])
         if scene.break_strain[k]:
             c["break_strain"] = f(scene.break_strain[k])
+        if scene.break_force[k]:
+            c["break_force"] = f(scene.break_force[k])
         if scene.damping[k]:
             c["damping"] = f(scene.damping[k])
         if scene.long_range[k]:

@@ -299,7 +299,7 @@ class World:
                                  break_strain: float | npt.ArrayLike | None = None, *,
                                  damping: float | npt.ArrayLike = 0.0, rope: bool | npt.ArrayLike = False,
                                  long_range: bool | npt.ArrayLike = False, path: npt.ArrayLike | None = None,
-                                 collide: bool = True) -> IdArray:
+                                 collide: bool = True, break_force: float | npt.ArrayLike | None = None) -> IdArray:
         """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
 
         Args:
@@ -317,6 +317,10 @@ class World:
                 link constraints between anchor and particle; when any of them goes (cut,
                 broken, a particle removed) the attachment goes too. -1 rows have none.
             collide: False stops the two joined particles colliding with each other.
+            break_force: tension (N) at which a constraint breaks, scalar or (M,); None never
+                breaks. The tension (:meth:`constraint_tensions`) is the load the link carries,
+                averaged over the last 1/60 s, so a rigid link breaks at its load, at any
+                substep count (its strain is only the solver's residual).
         """
         p = int_array(pairs, "pairs", (None, 2))
         m = p.shape[0]
@@ -343,7 +347,8 @@ class World:
             flags[name] = np.broadcast_to(flags[name], (m,))
         tether = np.where(flags["long_range"], 2, np.where(flags["rope"], 1, 0)).astype(np.uint8)
         links = None if path is None else int_array(path, "path", (m, 2))
-        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether, links)
+        force = None if break_force is None else float_array(break_force, "break_force", (m,))
+        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether, links, force)
         if not collide and m:
             self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
         return np.arange(first, first + m, dtype=np.int64)
@@ -566,11 +571,11 @@ class World:
     @property
     def distance_constraints(self) -> dict[str, npt.NDArray[Any]]:
         """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``,
-        ``damping``, ``rope`` and ``long_range`` flags, ``path`` (M, 2) link id ranges."""
+        ``break_force``, ``damping``, ``rope`` and ``long_range`` flags, ``path`` (M, 2) link id ranges."""
         ids, a, b, rest, compliance, strain, damping, tether, path = self._core.distance_constraints()
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
-                "compliance": compliance, "break_strain": strain, "damping": damping, "rope": tether > 0,
-                "long_range": tether == 2, "path": path}
+                "compliance": compliance, "break_strain": strain, "break_force": self._core.distance_break_forces(),
+                "damping": damping, "rope": tether > 0, "long_range": tether == 2, "path": path}
 
     @property
     def constraint_counts(self) -> dict[str, int]:
@@ -578,6 +583,11 @@ class World:
         c = self._core
         return {"distance": len(c.distance_constraint_rows()), "angle": len(c.angle_constraints()[0]),
                 "shape": len(c.shape_groups()[0]), "volume": len(c.volume_constraints()[0]), "pin": len(c.pins()[0])}
+
+    def constraint_tensions(self) -> FloatArray:
+        """(M,) tension (N, > 0 pulling) of every distance constraint, by row: the force it
+        transmits, averaged over the last 1/60 s (a hanging chain's top link: the weight below it)."""
+        return self._core.constraint_tensions()
 
     def constraint_strains(self) -> FloatArray:
         """(M,) signed strain (length - rest) / rest of every distance constraint, by row."""

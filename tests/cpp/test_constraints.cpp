@@ -81,3 +81,70 @@ TEST(overstrained_constraint_breaks_once_and_is_reported) {
   CHECK(broken == 1);
   CHECK(y < -2.0f);  // it fell free after the break
 }
+
+// A hanging chain of n particles of mass m under a kinematic anchor: link k (from the top)
+// carries the weight below it, (n - k) m g. Its tension is the XPBD multiplier over h^2.
+static World<2> hanging_chain(int n, float mass, int substeps, float break_force) {
+  WorldSettings s;
+  s.substeps = substeps;
+  World<2> world(s);
+  std::vector<float> x, radii(n + 1, 0.05f), w(n + 1, 1.0f / mass);
+  for (int i = 0; i <= n; ++i) x.insert(x.end(), {0.0f, -0.3f * i});
+  w[0] = 0.0f;
+  const std::vector<std::uint32_t> m(n + 1, 0);
+  world.add_particles(n + 1, x.data(), radii.data(), w.data(), m.data());
+  std::vector<std::int64_t> a, b;
+  for (int i = 0; i < n; ++i) a.push_back(i), b.push_back(i + 1);
+  const std::vector<float> zero(n, 0.0f), force(n, break_force);
+  world.add_distance_constraints(n, a.data(), b.data(), nullptr, zero.data(), zero.data(), nullptr, nullptr, nullptr,
+                                 nullptr, force.data());
+  return world;
+}
+
+TEST(tension_of_a_hanging_chain_is_the_weight_below_each_link) {
+  for (int substeps : {8, 16}) {
+    World<2> world = hanging_chain(10, 2.0f, substeps, 0.0f);
+    world.step(1.0f / 60.0f, 120);
+    const std::vector<float>& tension = world.distance_constraints().tension;
+    for (int k = 0; k < 10; ++k) CHECK_NEAR(tension[k], (10 - k) * 2.0 * 9.81, 0.01 * (10 - k) * 2.0 * 9.81);
+  }
+}
+
+// Every link may carry 150 N; gravity ramps up, so the top link (10 kg below it) must break
+// first, at g = 15 m/s^2, and alone: the rest of the chain falls free.
+TEST(hanging_chain_breaks_by_force_at_its_top_link_at_the_closed_form_load) {
+  for (int substeps : {8, 16}) {
+    World<2> world = hanging_chain(10, 1.0f, substeps, 150.0f);
+    WorldSettings s = world.settings();
+    float g = 10.0f, g_at_break = 0.0f;
+    std::int64_t first = -1;
+    int breaks = 0;
+    for (int f = 0; f < 600 && first < 0; ++f) {
+      g += 0.01f;
+      s.gravity = {0.0f, -g, 0.0f};
+      world.set_settings(s);
+      world.step(1.0f / 60.0f);
+      if (!world.broken_constraints().empty()) {
+        first = world.broken_constraints()[0].id, g_at_break = g;
+        breaks = static_cast<int>(world.broken_constraints().size());
+      }
+    }
+    CHECK(first == 0);
+    CHECK(breaks == 1);
+    CHECK_NEAR(g_at_break, 15.0, 0.02 * 15.0);
+  }
+}
+
+TEST(break_force_must_be_finite_and_not_negative) {
+  World<2> world = hanging_chain(2, 1.0f, 8, 0.0f);
+  const std::int64_t a = 0, b = 2;
+  const float zero = 0.0f, bad = -1.0f;
+  int thrown = 0;
+  try {
+    world.add_distance_constraints(1, &a, &b, nullptr, &zero, &zero, nullptr, nullptr, nullptr, nullptr, &bad);
+  } catch (const std::invalid_argument&) {
+    ++thrown;
+  }
+  CHECK(thrown == 1);
+  CHECK(world.distance_constraints().size() == 2);
+}

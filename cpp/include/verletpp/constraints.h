@@ -17,6 +17,9 @@ struct ColouredOrder {
   bool dirty = true;
 };
 
+/// Time constant (s) of the tension average: one frame at 60 Hz.
+inline constexpr float kTensionTimeConstant = 1.0f / 60.0f;
+
 /// XPBD distance constraints |x_a - x_b| = rest_length.
 struct DistanceConstraints {
   std::vector<std::int32_t> a, b;
@@ -25,6 +28,13 @@ struct DistanceConstraints {
   std::vector<float> compliance;
   /// |length - rest| / rest above which the constraint breaks; 0 = never.
   std::vector<float> break_strain;
+  /// Tension (N) above which the constraint breaks; 0 = never. A rigid link's strain is the
+  /// solver's residual, not its load; its tension is the load (see `tension`).
+  std::vector<float> break_force;
+  /// Tension (N, > 0 pulling, < 0 pushing): each substep's XPBD multiplier summed over its
+  /// iterations, over h^2, averaged over time with kTensionTimeConstant. It is the force the
+  /// constraint transmits (a hanging chain's top link: the weight below it).
+  std::vector<float> tension;
   /// Damping rate (1/s) of the relative speed along the constraint: a damped spring.
   std::vector<float> damping;
   /// 1 = a rope or tether: it resists stretching only and is slack when shorter than rest.

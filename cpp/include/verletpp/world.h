@@ -59,12 +59,13 @@ template <int D> class World {
   /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
   /// dampings (1/s) and tethers (1 = rope: resists stretching only; 2 = long-range
   /// attachment, see DistanceConstraints) may be null (0). path_first/path_last (null = none)
-  /// give each long-range attachment the id range of the links it depends on.
+  /// give each long-range attachment the id range of the links it depends on. break_forces
+  /// (N, null or 0 = never) break a constraint whose tension exceeds it.
   std::int64_t add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
                                         const float* rest_lengths, const float* compliances,
                                         const float* break_strains, const float* dampings = nullptr,
                                         const std::uint8_t* tethers = nullptr, const std::int64_t* path_first = nullptr,
-                                        const std::int64_t* path_last = nullptr);
+                                        const std::int64_t* path_last = nullptr, const float* break_forces = nullptr);
 
   /// Angle constraints at vertex b[k] between arms to a[k] and c[k] (see AngleConstraints):
   /// kept within [min_angles[k], max_angles[k]] (radians). min/max null = the current angle,
