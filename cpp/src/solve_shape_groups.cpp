@@ -98,6 +98,78 @@ template <int D> void recentre_rest_offsets(const Particles<D>& p, ShapeGroups<D
     row<D>(groups.rest_offset.data(), m) -= mean;
 }
 
+namespace {
+
+// Angular momentum (per substep: sum m r x d) of a group's dynamic members about their
+// centre of mass, with their inertia about it. 2D keeps the z component in [0].
+template <int D> struct Spin {
+  Vec<3> momentum = Vec<3>::Zero();
+  Mat<3> inertia = Mat<3>::Zero();
+};
+
+template <int D> Vec<3> lift(const Vec<D>& v) {
+  Vec<3> out = Vec<3>::Zero();
+  for (int k = 0; k < D; ++k) out[k] = v[k];
+  return out;
+}
+
+// Positions relative to the first member keep their precision far from the origin.
+template <int D>
+Spin<D> spin_of(const Particles<D>& p, const ShapeGroups<D>& groups, std::size_t g, bool with_inertia) {
+  const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
+  const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
+  float total = 0.0f;
+  Vec<D> moment = Vec<D>::Zero();
+  for (std::int32_t m = begin; m < end; ++m) {
+    const std::size_t i = groups.members[m];
+    if (p.inverse_mass[i] > 0.0f) total += 1.0f / p.inverse_mass[i], moment += (row<D>(p.position.data(), i) - origin) / p.inverse_mass[i];
+  }
+  Spin<D> spin;
+  if (total <= 0.0f) return spin;
+  const Vec<D> centre = moment / total;
+  for (std::int32_t m = begin; m < end; ++m) {
+    const std::size_t i = groups.members[m];
+    const float w = p.inverse_mass[i];
+    if (w <= 0.0f) continue;
+    const Vec<3> r = lift<D>(Vec<D>(row<D>(p.position.data(), i) - origin - centre));
+    spin.momentum += r.cross(lift<D>(Vec<D>(row<D>(p.displacement.data(), i)))) / w;
+    if (with_inertia) spin.inertia += (r.squaredNorm() * Mat<3>::Identity() - r * r.transpose()) / w;
+  }
+  return spin;
+}
+
+// Shape matching is internal to a group, so it must not change the group's angular
+// momentum; but each projection pulls the members back onto the rigid shape along the
+// chord, not the arc, which takes cos(omega h) of the spin every substep (-3.8% in 5 s at
+// 2 rad/s). The pass's own change is given back as a rigid spin of the displacements,
+// d += dw x r with I dw = L_before - L_after: linear momentum and positions stay as they are.
+template <int D>
+void restore_spin(Particles<D>& p, const ShapeGroups<D>& groups, std::size_t g, const Vec<3>& before) {
+  const Spin<D> after = spin_of<D>(p, groups, g, true);
+  const float scale = after.inertia.trace();
+  if (!(scale > 0.0f)) return;
+  // Regularised: a collinear (3D) or single-member group has no inertia about some axis.
+  const Vec<3> turn = (after.inertia + 1e-6f * scale * Mat<3>::Identity()).ldlt().solve(Vec<3>(before - after.momentum));
+  const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
+  const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
+  float total = 0.0f;
+  Vec<D> moment = Vec<D>::Zero();
+  for (std::int32_t m = begin; m < end; ++m) {
+    const std::size_t i = groups.members[m];
+    if (p.inverse_mass[i] > 0.0f) total += 1.0f / p.inverse_mass[i], moment += (row<D>(p.position.data(), i) - origin) / p.inverse_mass[i];
+  }
+  const Vec<D> centre = moment / total;
+  for (std::int32_t m = begin; m < end; ++m) {
+    const std::size_t i = groups.members[m];
+    if (p.inverse_mass[i] <= 0.0f) continue;
+    const Vec<3> spin = turn.cross(lift<D>(Vec<D>(row<D>(p.position.data(), i) - origin - centre)));
+    auto d = row<D>(p.displacement.data(), i);
+    for (int k = 0; k < D; ++k) d[k] += spin[k];
+  }
+}
+
+}  // namespace
+
 // A stiffness s per substep spread over n passes: each pass closes 1 - (1 - s)^(1/n) of the
 // remaining gap, so the iteration count does not change how stiff a group is.
 template <int D> void solve_shape_groups_pass(Particles<D>& p, ShapeGroups<D>& groups, int iterations) {
@@ -125,10 +197,12 @@ template <int D> void solve_shape_groups_pass(Particles<D>& p, ShapeGroups<D>& g
     }
     if (total <= 0.0f) continue;
     mean /= total;
+    const Vec<3> spin_before = spin_of<D>(p, groups, g, false).momentum;
     for (std::int32_t m = begin; m < end; ++m) {
       const std::size_t i = groups.members[m];
       if (p.inverse_mass[i] > 0.0f) move_particle<D>(p, i, fraction * (to_goal(m) - mean));
     }
+    restore_spin<D>(p, groups, g, spin_before);
   }
 }
 

@@ -662,3 +662,30 @@ def test_builders_return_the_keys_their_typed_dicts_name():
             (builders.BodyParts, builders.tank(world, (16, 1)))]
     for parts, value in made:
         assert set(value) == set(parts.__annotations__), parts.__name__
+
+
+def _momenta(world):
+    """Linear momentum and angular momentum about the centre of mass (3 components), float64."""
+    x, v, m = world.positions.astype(np.float64), world.velocities.astype(np.float64), world.masses
+    r = x - (m[:, None] * x).sum(0) / m.sum()
+    lift = (lambda a: np.c_[a, np.zeros(len(a))]) if world.dim == 2 else (lambda a: a)
+    return (m[:, None] * v).sum(0), (m[:, None] * np.cross(lift(r), lift(v))).sum(0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("omega", [2.0, 5.0])
+def test_a_free_spinning_rigid_body_keeps_its_angular_momentum(dim, omega):
+    """No gravity, 300 frames: shape matching is internal, so |dL| / |L| stays under 0.1%
+    (the projections along the chord used to take cos(omega h) of the spin each substep:
+    3.8% at 2 rad/s in 2D), and linear momentum stays at rounding level."""
+    world = vp.World(dim=dim, gravity=(0.0,) * dim)
+    builders.box_of_spheres(world, (0.0,) * dim, (1.0, 0.6, 0.4)[:dim], 0.1)
+    r = world.positions.astype(np.float64) - world.positions.astype(np.float64).mean(0)
+    axis = np.array([0.0, 0.0, 1.0]) if dim == 2 else np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+    spin = np.cross(omega * axis, np.c_[r, np.zeros(len(r))] if dim == 2 else r)[:, :dim]
+    world.set_velocities(spin)
+    p0, l0 = _momenta(world)
+    world.step(1 / 60, 300)
+    p1, l1 = _momenta(world)
+    assert np.linalg.norm(l1 - l0) / np.linalg.norm(l0) < 1e-3
+    assert np.linalg.norm(p1 - p0) < 1e-5 * world.masses.sum() * omega
