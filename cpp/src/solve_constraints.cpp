@@ -81,8 +81,16 @@ template <int D> void damp(Particles<D>& p, const DistanceConstraints& c, float 
 
 // Pass order: distances (the structure), angles, volumes, shape groups (whole bodies), and
 // pins last, so that a dragged or anchored particle ends each pass where it is held.
+//
+// Shape-group members also meet the colliders in every pass. With the colliders only in
+// stage 4, after the fit, a body landing on the floor stayed compressed: each substep the
+// fit pulled its lowest spheres back into the floor and stage 4 pushed them out, so the
+// squeeze grew and sprang back as a bounce (a box of spheres dropped 4.4 m at restitution 0
+// rebounded 0.56 m, 13%; now 0.4%). Solving both in the same Gauss-Seidel passes leaves
+// the body rigid and out of the floor together.
 template <int D>
-void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, float h, int iterations, int threads) {
+void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, const std::vector<Collider<D>>& colliders,
+                       const ContactContext& context, float h, int iterations, int threads) {
   if (constraints.size() == 0) return;
   DistanceConstraints& distance = constraints.distance;
   Pins<D>& pins = constraints.pins;
@@ -96,7 +104,10 @@ void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, flo
                       [&](std::int64_t s) { project<D>(particles, distance.packed[s], inverse_h2); });
     if (constraints.angles.size()) solve_angles_pass<D>(particles, constraints.angles, inverse_h2, threads);
     if (constraints.volumes.size()) solve_volumes_pass<D>(particles, constraints.volumes, inverse_h2);
-    if (constraints.shapes.size()) solve_shape_groups_pass<D>(particles, constraints.shapes, iterations);
+    if (constraints.shapes.size()) {
+      solve_shape_groups_pass<D>(particles, constraints.shapes, iterations);
+      if (!colliders.empty()) collide_rows_with_colliders<D>(particles, constraints.shapes.members, colliders, context);
+    }
     for (std::size_t k = 0; k < pins.size(); ++k) project_pin<D>(particles, pins, k, pins.compliance[k] * inverse_h2);
   }
   damp<D>(particles, distance, h);
@@ -130,8 +141,10 @@ std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles
   return broken;
 }
 
-template void solve_constraints<2>(Particles<2>&, Constraints<2>&, float, int, int);
-template void solve_constraints<3>(Particles<3>&, Constraints<3>&, float, int, int);
+template void solve_constraints<2>(Particles<2>&, Constraints<2>&, const std::vector<Collider<2>>&,
+                                   const ContactContext&, float, int, int);
+template void solve_constraints<3>(Particles<3>&, Constraints<3>&, const std::vector<Collider<3>>&,
+                                   const ContactContext&, float, int, int);
 template std::vector<std::pair<std::int64_t, float>> constraints_to_break<2>(const Particles<2>&,
                                                                             const DistanceConstraints&);
 template std::vector<std::pair<std::int64_t, float>> constraints_to_break<3>(const Particles<3>&,

@@ -59,9 +59,11 @@ template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles,
                                                                              const ContactContext& context);
 
-/// Stage 3: `iterations` passes over every constraint type (XPBD and shape matching).
+/// Stage 3: `iterations` passes over every constraint type (XPBD and shape matching). Each
+/// pass also pushes shape-group members out of the colliders (see solve_constraints.cpp).
 template <int D>
-void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, float h, int iterations, int threads);
+void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, const std::vector<Collider<D>>& colliders,
+                       const ContactContext& context, float h, int iterations, int threads);
 
 /// (row, strain) of the constraints strained past their break_strain or pulled past their
 /// break_force (by the tension of the last solve), rows ascending.
@@ -73,5 +75,10 @@ std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles
 template <int D>
 std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collider<D>>& colliders,
                                const ContactContext& context, int threads);
+
+/// The same for the given rows only, serially (stage 3 uses it for shape-group members).
+template <int D>
+void collide_rows_with_colliders(Particles<D>& particles, const std::vector<std::int32_t>& rows,
+                                 const std::vector<Collider<D>>& colliders, const ContactContext& context);
 
 }  // namespace verletpp

@@ -73,7 +73,7 @@ template <int D> void World<D>::substep(float h) {
   stats_.contacts_all_substeps += contacts;
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
-  solve_constraints<D>(particles_, constraints_, h, settings_.iterations, threads);
+  solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
   remove_broken_constraints();
   stats_.time.solve_constraints_ms += elapsed_ms(t);
 
