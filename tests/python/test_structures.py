@@ -689,3 +689,35 @@ def test_a_free_spinning_rigid_body_keeps_its_angular_momentum(dim, omega):
     p1, l1 = _momenta(world)
     assert np.linalg.norm(l1 - l0) / np.linalg.norm(l0) < 1e-3
     assert np.linalg.norm(p1 - p0) < 1e-5 * world.masses.sum() * omega
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_heavy_load_tied_to_a_rope_stretches_neither(dim):
+    """A 20 kg ball on a rope of 8 g (2D) / 0.5 g (3D) links, 2,500:1 and 38,000:1, at the
+    default 4 iterations: the tie stays within 1%, the links within 2% while it swings and
+    1% at rest; cutting the rope lets the ball fall."""
+    world = vp.World(dim=dim)
+    rope = builders.rope(world, start=(-4, 8, 0)[:dim], end=(0, 8, 0)[:dim], segments=20, radius=0.05)
+    ball = world.add_particles((0.3, 8, 0)[:dim], radius=0.25, mass=20.0)
+    made = builders.tie(world, rope, ball)
+    assert world.masses[world.rows(ball)][0] / world.masses[world.rows(rope["particles"][1:2])][0] > 1000
+    peak_link = peak_tie = 0.0
+    for _ in range(240):
+        world.step(1 / 60)
+        strain, ids = world.constraint_strains(), world.distance_constraints["ids"]
+        links, tie = strain[np.isin(ids, rope["constraints"])], strain[np.isin(ids, made["ties"])]
+        peak_link, peak_tie = max(peak_link, links.max()), max(peak_tie, tie.max())
+    assert peak_tie < 0.01 and peak_link < 0.02 and links.max() < 0.01
+    builders.cut(world, rope, 10)
+    assert not np.isin(made["long_range"], world.distance_constraints["ids"]).any()
+    vy = world.velocities[world.rows(ball)[0], 1]
+    world.step(1 / 60, 30)         # held by nothing but its half of the rope (1% of its mass): it falls
+    assert world.velocities[world.rows(ball)[0], 1] - vy == pytest.approx(-9.81 * 0.5, rel=0.05)
+
+
+def test_tie_needs_a_rope_pinned_at_one_end():
+    world = vp.World(dim=2)
+    rope = builders.rope(world, (0, 0), (2, 0), 4, 0.05, pinned=(True, True))
+    ball = world.add_particles((3, 0), radius=0.2)
+    with pytest.raises(ValueError, match="pinned at exactly one end"):
+        builders.tie(world, rope, ball)
