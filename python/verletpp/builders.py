@@ -292,14 +292,21 @@ def chain(world: World, start: npt.ArrayLike, end: npt.ArrayLike, links: int, ra
 
 
 def bridge(world: World, anchor_a: npt.ArrayLike, anchor_b: npt.ArrayLike, planks: int, *, radius: float = 0.15,
-           sag: float = 0.0, break_strain: float = 0.02, mass: float | None = None, material: int | None = None,
-           group: str | None = "bridge") -> BridgeParts:
+           sag: float = 0.0, break_force: float | None = None, break_strain: float | None = None,
+           mass: float | None = None, material: int | None = None, group: str | None = "bridge") -> BridgeParts:
     """A truss bridge: a deck of `planks` particles between two fixed anchors.
 
-    Consecutive deck particles and the anchors are joined by rigid distance constraints that
-    break past `break_strain` (2% by default); a second row of diagonal braces underneath
-    (one particle per plank, half a spacing lower) makes it a truss.
+    Consecutive deck particles and the anchors are joined by rigid distance constraints; a
+    second row of diagonal braces underneath (one particle per plank, half a spacing lower)
+    makes it a truss. Its members break by load, past `break_force` newtons (default 3000 N:
+    with the default spheres a 24-plank bridge holds a 5 kg ball, whose largest member
+    tension stays under 1.9 kN, and gives way under 400 kg), so it fails at its most loaded
+    member first, and the same way at 8 and 16 substeps. ``break_strain`` instead (or as
+    well, when both are given) breaks members by stretch, which for rigid members is the
+    solver's residual: it depends on the substeps and iterations.
     """
+    if break_force is None and break_strain is None:
+        break_force = 3000.0
     if planks < 1:
         raise ValueError(f"planks must be >= 1, got {planks}")
     a, b = np.asarray(anchor_a, np.float64), np.asarray(anchor_b, np.float64)
@@ -317,7 +324,7 @@ def bridge(world: World, anchor_a: npt.ArrayLike, anchor_b: npt.ArrayLike, plank
                             np.column_stack([deck_ids[:-1], under_ids]),                # braces
                             np.column_stack([deck_ids[1:], under_ids]),
                             np.column_stack([under_ids[:-1], under_ids[1:]])])          # bottom chord
-    ids = world.add_distance_constraints(pairs, break_strain=break_strain, collide=False)
+    ids = world.add_distance_constraints(pairs, break_strain=break_strain, break_force=break_force, collide=False)
     _add_group(world, group, np.concatenate([deck_ids, under_ids]))
     return {"particles": np.concatenate([deck_ids, under_ids]), "deck": deck_ids, "constraints": ids}
 

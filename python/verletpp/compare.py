@@ -83,7 +83,7 @@ class PymunkScene:
     """
 
     def __init__(self, space, bodies, shapes, collider_shapes, joints, pairs, rest_length, break_strain,
-                 masses, radii, kinematic, colliders, excluded=None) -> None:
+                 masses, radii, kinematic, colliders, excluded=None, break_force=None) -> None:
         import pymunk.batch as batch
 
         self.space = space
@@ -94,6 +94,7 @@ class PymunkScene:
         self.pairs = pairs
         self.rest_length = rest_length
         self.break_strain = break_strain
+        self.break_force = np.zeros(len(pairs)) if break_force is None else np.asarray(break_force, np.float64)
         self.masses = masses
         self.radii = radii
         self.kinematic = kinematic
@@ -120,25 +121,31 @@ class PymunkScene:
             raise ValueError(f"substeps must be >= 1, got {substeps}")
         h = frame_dt / substeps
         space_step = self.space.step
-        breakable = bool(np.any(self.break_strain > 0))
+        breakable = bool(np.any(self.break_strain > 0) or np.any(self.break_force > 0))
         for _ in range(substeps):
             space_step(h)
             if breakable:
-                self._break_strained()
+                self._break(h)
 
-    def _break_strained(self) -> None:
+    def _break(self, h: float) -> None:
+        """Removes the joints strained past their break_strain or pulled past their break_force
+        (the joint's last impulse over the step)."""
         x = self.positions()
         length = np.linalg.norm(x[self.pairs[:, 0]] - x[self.pairs[:, 1]], axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             strain = np.abs(length - self.rest_length) / self.rest_length
         broken = (self.break_strain > 0) & (strain > self.break_strain)
+        if np.any(self.break_force > 0):
+            force = np.array([j.impulse for j in self.joints]) / h
+            broken |= (self.break_force > 0) & (force > self.break_force)
         if not np.any(broken):
             return
         for k in np.flatnonzero(broken):
             self.space.remove(self.joints[k])
         keep = ~broken
         self.joints = [j for j, kept in zip(self.joints, keep) if kept]
-        self.pairs, self.rest_length, self.break_strain = self.pairs[keep], self.rest_length[keep], self.break_strain[keep]
+        self.pairs, self.rest_length = self.pairs[keep], self.rest_length[keep]
+        self.break_strain, self.break_force = self.break_strain[keep], self.break_force[keep]
         self.broken += int(broken.sum())
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -285,7 +292,8 @@ def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkSce
 
     return PymunkScene(space, bodies, shapes, collider_shapes, joints, np.asarray(scene.pairs, np.int64).reshape(-1, 2).copy(),
                        rest, np.asarray(scene.break_strain, np.float64).copy(), masses, radii, kinematic,
-                       [dict(c) for c in scene.colliders], excluded=scene.collision_exclusions.copy())
+                       [dict(c) for c in scene.colliders], excluded=scene.collision_exclusions.copy(),
+                       break_force=np.asarray(scene.break_force, np.float64).copy())
 
 
 # --------------------------------------------------------------------------- side by side

@@ -761,7 +761,7 @@ def _structure_scene(name: str, about: str, dim: int, build: Callable[[World, di
 
 
 def bridge_scene() -> Scene:
-    """The seed's bridge: a truss over a gap that holds a light ball and breaks under a heavy one."""
+    """A truss over a gap that holds a light ball and breaks under a heavy one."""
     from . import builders
 
     def build(world: World, m: dict) -> None:
@@ -773,7 +773,10 @@ def bridge_scene() -> Scene:
                                             material=m["default"])
         world.groups["load"] = load
 
-    return _structure_scene("bridge", "A breakable truss bridge (2% strain): it holds a 5 kg ball, "
+    # 16 x 12: at the defaults the truss holds the light ball and breaks the same way, but
+    # the remnants trapped under the 400 kg ball (5,700 times a sphere's mass) can gain energy
+    # (the contact solver's mass-ratio limit, measured in docs/structures.md).
+    return _structure_scene("bridge", "A truss bridge whose members break past 3 kN: it holds a 5 kg ball, "
                             "a 400 kg one breaks it.", 2, build, substeps=16, iterations=12)
 
 

@@ -342,3 +342,20 @@ def test_the_published_schema_is_valid_and_accepts_every_packaged_scene():
     doc = _reference_doc()
     doc["particles"][0]["colour"] = "red"
     assert [e.validator for e in validator.iter_errors(doc)] == ["additionalProperties"]
+
+
+def test_the_bridge_breaks_by_load_the_same_way_at_any_solver_setting():
+    """Breaking by force: at 8 x 4, 16 x 4 and 16 x 12 the 5 kg ball rests on the deck, the
+    400 kg one lands at about frame 55, the same member goes first and others follow
+    (progressively, over several frames). By strain, 8 x 4 broke under the light ball."""
+    firsts = []
+    for substeps, iterations in ((8, 4), (16, 4), (16, 12)):
+        world = vp.read_scene("bridge").build(substeps=substeps, iterations=iterations)
+        breaks = []
+        for frame in range(90):
+            world.step(1 / 60)
+            breaks += [(frame, int(i)) for i in world.broken_constraints[0]]
+        assert breaks and breaks[0][0] > 50, (substeps, iterations, breaks[:3])
+        assert len({frame for frame, _ in breaks}) >= 3 and len(breaks) >= 5
+        firsts.append(breaks[0][1])
+    assert len(set(firsts)) == 1, firsts
