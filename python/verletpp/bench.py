@@ -2,7 +2,7 @@
 
 ``verletpp bench [--quick] [--out DIR]`` (or ``python -m verletpp.bench``) writes
 ``report.md``, one CSV per table (reference, frame_times, stages, scaling, structures,
-bridge, memory) and PNG plots into DIR. Everything is measured in one process run, so the
+bridge, settling, memory) and PNG plots into DIR. Everything is measured in one process run, so the
 ratios compare engines on the same machine at the same time. Without pymunk the report
 covers verletpp alone; without matplotlib it has no plots.
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import History, collider_bounds, volume_error_pct, world_quality
+from .metrics import History, collider_bounds, motion, volume_error_pct, world_quality
 from .scenes import pile, read_scene
 
 # ------------------------------------------------------------------------------ scaling
@@ -166,6 +166,32 @@ def memory_per_particle(n: int, dim: int) -> tuple[float, float]:
 # ---------------------------------------------------------------------------- reference
 
 
+def settling(scenes: dict, frames: int, every: int, with_pymunk: bool) -> list[dict]:
+    """Does each engine bring a scene to rest? Kinetic energy and the fastest particle's
+    speed every `every` frames (and at the last), verletpp and pymunk each at its defaults,
+    stepped alternately in one run. `scenes` maps a label to a 2D Scene."""
+    from .compare import build_pymunk
+
+    rows = []
+    for label, scene in scenes.items():
+        world = scene.build()
+        twin = build_pymunk(scene) if with_pymunk else None
+        for frame in range(1, frames + 1):
+            world.step(scene.frame_dt)
+            if twin is not None:
+                twin.step(scene.frame_dt)
+            if frame % every and frame != frames:
+                continue
+            states = {"verletpp": (world.velocities, world.masses, world.kinematic)}
+            if twin is not None:
+                states["pymunk"] = (twin.velocities(), twin.masses, twin.kinematic)
+            for engine, state in states.items():
+                energy, speed = motion(*state)
+                rows.append({"scene": label, "engine": engine, "frame": frame, "time_s": frame * scene.frame_dt,
+                             "kinetic_energy_j": energy, "max_speed_m_s": speed})
+    return rows
+
+
 def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations."""
     from .compare import run_side_by_side
@@ -249,6 +275,64 @@ def _quality_table(runs: dict) -> list[str]:
 # ---------------------------------------------------------------------------------- plots
 
 
+def _pyplot():
+    """matplotlib.pyplot on the file-only backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _settling_table(settle: list[dict]) -> list[str]:
+    """Kinetic energy and fastest speed at four moments of each settling run, engines side by side."""
+    frames = sorted({r["frame"] for r in settle})
+    last = frames[-1]
+    moments = sorted({min(frames, key=lambda f: abs(f - last * q)) for q in (0.25, 0.5, 0.75, 1.0)})
+    at = {(r["scene"], r["engine"], r["frame"]): r for r in settle}
+    engines = sorted({r["engine"] for r in settle}, key=lambda e: e != "verletpp")
+    lines = ["", f"## Settling: does the scene come to rest? (each engine at its defaults, {last} frames)", "",
+             "Kinetic energy (J) and the fastest particle's speed (m/s) of the free particles; targets for "
+             "verletpp: the pile under 1 J and 0.05 m/s at frame 600, every free sphere of the reference scene "
+             "under 0.05 m/s by frame 900.", "",
+             "| scene | engine | " + " | ".join(f"frame {f}: KE / max speed" for f in moments) + " |",
+             "|---|---|" + "---|" * len(moments)]
+    for scene in dict.fromkeys(r["scene"] for r in settle):
+        for engine in engines:
+            cells = [f"{at[(scene, engine, f)]['kinetic_energy_j']:.3g} J / {at[(scene, engine, f)]['max_speed_m_s']:.3g} m/s"
+                     for f in moments if (scene, engine, f) in at]
+            if cells:
+                lines.append(f"| {scene} | {engine} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _settling_plot(out: Path, settle: list[dict]) -> str:
+    plt = _pyplot()
+
+    scenes = list(dict.fromkeys(r["scene"] for r in settle))
+    fig, axes = plt.subplots(len(scenes), 2, figsize=(11, 3.6 * len(scenes)), squeeze=False)
+    for row, scene in zip(axes, scenes):
+        for engine, color in (("verletpp", "tab:blue"), ("pymunk", "tab:orange")):
+            sel = [r for r in settle if r["scene"] == scene and r["engine"] == engine]
+            if not sel:
+                continue
+            t = [r["time_s"] for r in sel]
+            row[0].plot(t, [max(r["kinetic_energy_j"], 1e-9) for r in sel], color=color, label=engine)
+            row[1].plot(t, [max(r["max_speed_m_s"], 1e-9) for r in sel], color=color, label=engine)
+        for ax, what in zip(row, ("kinetic energy (J, log scale)", "fastest particle (m/s, log scale)")):
+            ax.set_yscale("log")
+            ax.set_xlabel("simulated time (s)")
+            ax.set_ylabel(what)
+            ax.set_title(f"{scene}: {what.split(' (')[0]}", fontsize=10)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        row[1].axhline(0.05, color="0.5", linestyle="--", linewidth=1)
+    fig.suptitle(f"Settling, each engine at its defaults ({max(r['frame'] for r in settle)} frames at 60 Hz)",
+                 fontsize=11)
+    return _save(plt, fig, out / "settling.png", 100)
+
+
 def _save(plt, fig, path: Path, dpi: int) -> str:
     """Lays out, writes and closes a figure; returns the file's name for the report."""
     fig.tight_layout()
@@ -258,10 +342,7 @@ def _save(plt, fig, path: Path, dpi: int) -> str:
 
 
 def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
     written = []
@@ -330,16 +411,20 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
 
 
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
-                 structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True) -> list[str]:
+                 structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True,
+                 settle: list[dict] | None = None) -> list[str]:
     """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
 
     `runs` and `bridge` are empty where pymunk was not there to compare with."""
     out.mkdir(parents=True, exist_ok=True)
     scene = read_scene("reference")
     files = _plots(out, runs, rows, scene) if plots else []
+    if plots and settle:
+        files.append(_settling_plot(out, settle))
     tables = {"reference.csv": _comparison_rows(runs), "frame_times.csv": _frame_rows(runs),
               "stages.csv": [{"stage": k, "ms": v} for k, v in stages.items()], "scaling.csv": rows,
               "structures.csv": structures or [], "bridge.csv": _comparison_rows(bridge or {}),
+              "settling.csv": settle or [],
               "memory.csv": [{"scene": k, "resident_bytes_per_particle": v[0], "live_bytes_per_particle": v[1]}
                              for k, v in memory.items()]}
     for name, table in tables.items():
@@ -390,6 +475,8 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   "12 iterations); in pymunk the same joints break when their impulse over the step passes "
                   "the same force (checked after every step).", ""]
         lines += _quality_table(bridge)
+    if settle:
+        lines += _settling_table(settle)
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
@@ -410,11 +497,12 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     if quick:
         settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
                         dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[],
-                        structure_frames=120)
+                        structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000)
     else:
         settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
                         sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
-                        scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600)
+                        scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600,
+                        settle_frames=900, settle_every=10, settle_pile=10_000)
     pymunk = available("pymunk", "benchmarking verletpp alone")
     plots = available("matplotlib", "writing the tables without plots")
     runs, bridge = {}, {}
@@ -439,12 +527,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
         for label, r in bridge.items():
             print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms ({r['verletpp']['broken_constraints']} broke), "
                   f"pymunk {r['pymunk']['median_ms']:.3f} ms ({r['pymunk']['broken_constraints']} broke)", flush=True)
+    print("settling ...", flush=True)
+    n = settings["settle_pile"]
+    settle = settling({"reference": read_scene("reference"), f"pile({n})": pile(n, 2, radius_spread=0.4)},
+                      settings["settle_frames"], settings["settle_every"], pymunk)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
-    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots)
+    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

@@ -220,6 +220,15 @@ def _max_strain_pct(x: Floats, pairs: Ints, rest: Floats, rope: npt.NDArray[np.b
 
 
 # --------------------------------------------------------------------------------- states
+def motion(velocities: npt.ArrayLike, masses: npt.ArrayLike, kinematic: npt.ArrayLike) -> tuple[float, float]:
+    """(kinetic energy in J, largest speed in m/s) of the non-kinematic particles: how far a
+    state is from rest, cheap enough to take every frame of a large pile."""
+    free = ~np.asarray(kinematic, bool)
+    speed = np.linalg.norm(np.asarray(velocities, np.float64)[free], axis=1)
+    energy = 0.5 * np.sum(np.asarray(masses, np.float64)[free] * speed ** 2)
+    return float(energy), float(speed.max()) if len(speed) else 0.0
+
+
 def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.ArrayLike, masses: npt.ArrayLike,
             kinematic: npt.ArrayLike, pairs: npt.ArrayLike, rest_length: npt.ArrayLike,
             colliders: Sequence[Collider], rope: npt.ArrayLike | None = None,
@@ -248,15 +257,15 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
     excluded = np.zeros((0, 2), np.int64) if excluded is None else np.asarray(excluded, np.int64).reshape(-1, 2)
     free = ~kin
     finite = np.all(np.isfinite(x), axis=1)
-    speed = np.linalg.norm(v[free], axis=1)
+    kinetic_energy, max_speed = motion(v, m, kin)
     return {
         "max_overlap": _max_overlap(x, r, kin, finite, excluded),
         "max_penetration": _max_penetration(x, r, free & finite, colliders),
         "max_strain_pct": _max_strain_pct(x, pairs, rest, rope),
         "escaped": escaped(x, colliders),
         "mean_height_free": float(x[free, UP].mean()) if np.any(free) else float("nan"),
-        "kinetic_energy": float(0.5 * np.sum(m[free] * speed ** 2)),
-        "max_speed": float(speed.max()) if len(speed) else 0.0,
+        "kinetic_energy": kinetic_energy,
+        "max_speed": max_speed,
     }
 
 

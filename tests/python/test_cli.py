@@ -138,7 +138,8 @@ def test_every_command_has_help(command):
 
 
 _TEXT_COLUMNS = {"run", "engine", "scene", "stage"}
-_TABLES = ("reference.csv", "frame_times.csv", "stages.csv", "scaling.csv", "structures.csv", "bridge.csv")
+_TABLES = ("reference.csv", "frame_times.csv", "stages.csv", "scaling.csv", "structures.csv", "bridge.csv",
+           "settling.csv")
 
 
 def _read_table(path: Path) -> list[dict]:
@@ -175,6 +176,10 @@ def test_bench_quick_writes_its_report(tmp_path):
     assert "## Structure scenes" in report and all(f"| {name} |" in report for name in ("bridge", "cloth", "blobs", "tanks"))
     assert "| tanks | 194 | 6 |" in report and "n/a" in report
     assert "## Bridge scene side by side" in report and "| bridge, pymunk defaults | verletpp |" in report
+    settle = tables["settling.csv"]
+    assert {(r["scene"], r["engine"]) for r in settle} == {(s, e) for s in ("reference", "pile(1000)")
+                                                           for e in ("verletpp", "pymunk")}
+    assert "## Settling" in report and (tmp_path / "settling.png").stat().st_size > 100
 
 
 def test_bench_without_matplotlib_writes_the_tables(tmp_path, monkeypatch, capsys):

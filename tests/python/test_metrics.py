@@ -206,3 +206,20 @@ def test_history_gives_final_values_and_peaks():
 def test_compare_keeps_the_old_names():
     for name in ("quality", "world_quality", "collider_sdf", "collider_bounds", "close_pairs"):
         assert getattr(compare, name) is getattr(metrics, name)
+
+
+def test_motion_is_the_kinetic_energy_and_fastest_speed_of_the_free_particles():
+    v = np.array([[3.0, 4.0], [0.0, 1.0], [100.0, 0.0]])
+    energy, speed = metrics.motion(v, [2.0, 4.0, 1.0], [False, False, True])
+    assert energy == pytest.approx(0.5 * 2.0 * 25.0 + 0.5 * 4.0 * 1.0) and speed == pytest.approx(5.0)
+    assert metrics.motion(v, [1.0, 1.0, 1.0], [True, True, True]) == (0.0, 0.0)
+
+
+def test_settling_samples_both_engines_and_a_resting_sphere_comes_to_rest():
+    from verletpp.bench import settling
+
+    scene = vp.Scene(name="rest", dim=2, gravity=(0.0, -9.81), positions=np.array([[0.0, 0.1]]), radius=np.array([0.1]),
+                     colliders=[{"type": "box", "center": [0.0, -0.5], "half_extents": [5.0, 0.5]}])
+    rows = settling({"rest": scene}, frames=25, every=10, with_pymunk=True)
+    assert [(r["engine"], r["frame"]) for r in rows] == [(e, f) for f in (10, 20, 25) for e in ("verletpp", "pymunk")]
+    assert all(r["kinetic_energy_j"] < 1e-6 and r["max_speed_m_s"] < 1e-3 for r in rows if r["engine"] == "verletpp")
