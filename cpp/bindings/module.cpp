@@ -6,6 +6,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <atomic>
+
 #include "verletpp/world.h"
 
 namespace py = pybind11;
@@ -22,16 +24,55 @@ template <typename T> void require_length(const Array<T>& a, std::size_t n, cons
     throw std::invalid_argument(std::string(name) + " must have " + std::to_string(n) + " entries, got " + std::to_string(a.size()));
 }
 
-/// An (N, width) view of engine memory, kept alive by (and invalidated with) the world.
-template <typename T>
-py::array view(std::vector<T>& data, std::size_t rows, std::size_t width, py::handle owner, bool writeable) {
+/// The world as Python holds it: the engine plus what keeps Python from breaking it.
+///  - `views`: numpy views of its particle arrays that are alive. While any is, adding or
+///    removing particles raises BufferError (as a bytearray with exported buffers does):
+///    growth would leave the views on freed memory, removal would shift their rows.
+///  - `stepping`: set while step() runs with the GIL released; every other call (from another
+///    Python thread) raises RuntimeError instead of racing the engine. Both are read and
+///    written only with the GIL held, so no call can slip between a check and a step.
+template <int D> struct PyWorld : World<D> {
+  using World<D>::World;
+  std::int64_t views = 0;
+  std::atomic<bool> stepping{false};
+};
+
+template <int D> void require_idle(const PyWorld<D>& w) {
+  if (w.stepping.load()) throw std::runtime_error("the world is stepping in another thread: wait for step() to return");
+}
+
+template <int D> void require_no_views(const PyWorld<D>& w, const char* action) {
+  if (w.views > 0)
+    throw py::buffer_error("cannot " + std::string(action) + " while " + std::to_string(w.views) +
+                           " numpy view(s) of the world's particle arrays (positions, radii, ...) are alive: "
+                           "del them, or keep copies (np.array(world.positions))");
+}
+
+/// What a view's base holds: its world (kept alive) and the world's count of live views.
+template <int D> struct ViewLease {
+  PyObject* owner;
+  PyWorld<D>* world;
+};
+
+/// An (N, width) view of engine memory. Its base is a lease that keeps the world alive and
+/// counted in `views` until the last array derived from it is gone.
+template <int D, typename T>
+py::array view(std::vector<T>& data, std::size_t rows, std::size_t width, py::object owner, bool writeable) {
   std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(rows)}, strides{static_cast<py::ssize_t>(width * sizeof(T))};
   if (width > 1) {
     shape.push_back(static_cast<py::ssize_t>(width));
     strides.push_back(sizeof(T));
   }
+  PyWorld<D>& w = owner.cast<PyWorld<D>&>();
+  py::capsule lease(new ViewLease<D>{owner.inc_ref().ptr(), &w}, [](void* p) {
+    auto* l = static_cast<ViewLease<D>*>(p);
+    --l->world->views;
+    Py_DECREF(l->owner);
+    delete l;
+  });
+  ++w.views;
   static T empty{};
-  py::array a(py::dtype::of<T>(), shape, strides, data.empty() ? &empty : data.data(), owner);
+  py::array a(py::dtype::of<T>(), shape, strides, data.empty() ? &empty : data.data(), lease);
   if (!writeable) a.attr("flags").attr("writeable") = false;
   return a;
 }
@@ -177,24 +218,26 @@ template <int D> py::dict collider_dict(const Collider<D>& c) {
 }
 
 template <int D> void bind_world(py::module_& m, const char* name) {
-  using W = World<D>;
+  using W = PyWorld<D>;
   py::class_<W> cls(m, name, "The C++ world; use verletpp.World, which validates and documents every argument.");
   cls.def(py::init([](py::dict settings) { return new W(settings_from(settings)); }), py::arg("settings"))
       .def_property_readonly_static("dim", [](py::object) { return D; })
-      .def("settings", [](const W& w) { return settings_dict<D>(w.settings()); })
-      .def("set_settings", [](W& w, py::dict d) {
+      .def("settings", [](const W& w) { require_idle(w); return settings_dict<D>(w.settings()); })
+      .def("set_settings", [](W& w, py::dict d) { require_idle(w);
         py::dict merged = settings_dict<D>(w.settings());
         for (auto item : d) merged[item.first] = item.second;
         w.set_settings(settings_from(merged));
       })
-      .def("add_material", [](W& w, float friction, float restitution) { return w.add_material(Material{friction, restitution}); })
-      .def("materials", [](const W& w) {
+      .def("add_material", [](W& w, float friction, float restitution) { require_idle(w); return w.add_material(Material{friction, restitution}); })
+      .def("materials", [](const W& w) { require_idle(w);
         std::vector<std::pair<float, float>> out;
         for (const Material& mat : w.materials()) out.emplace_back(mat.friction, mat.restitution);
         return out;
       })
       .def("add_particles", [](W& w, Array<float> x, Array<float> r, Array<float> inv_m, Array<std::uint32_t> mat,
                                std::optional<Array<double>> v) {
+        require_idle(w);
+        require_no_views(w, "add particles");
         const std::size_t n = rows_of(r);
         require_length(x, n * D, "positions");
         require_length(inv_m, n, "inverse_mass");
@@ -202,58 +245,62 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         if (v) require_length(*v, n * D, "velocities");
         return w.add_particles(n, x.data(), r.data(), inv_m.data(), mat.data(), v ? v->data() : nullptr);
       })
-      .def("remove_particles", [](W& w, Array<std::int64_t> ids) { w.remove_particles(ids.data(), ids.size()); })
-      .def("rows", [](const W& w, Array<std::int64_t> ids, const char* argument) {
+      .def("remove_particles", [](W& w, Array<std::int64_t> ids) {
+        require_idle(w);
+        require_no_views(w, "remove particles");
+        w.remove_particles(ids.data(), ids.size());
+      })
+      .def("rows", [](const W& w, Array<std::int64_t> ids, const char* argument) { require_idle(w);
         Array<std::int64_t> out(ids.size());
         for (py::ssize_t k = 0; k < ids.size(); ++k)
           out.mutable_data()[k] = static_cast<std::int64_t>(w.particle_row(ids.data()[k], argument));
         return out;
       })
-      .def("ids", [](const W& w) { return ids_of(w.particles().ids); })
-      .def("count", [](const W& w) { return w.particles().size(); })
-      .def("positions", [](py::object self) {
+      .def("ids", [](const W& w) { require_idle(w); return ids_of(w.particles().ids); })
+      .def("count", [](const W& w) { require_idle(w); return w.particles().size(); })
+      .def("positions", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().position, w.particles().size(), D, self, true);
+        return view<D>(w.particles().position, w.particles().size(), D, self, true);
       })
-      .def("previous_positions", [](py::object self) {
+      .def("previous_positions", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
         w.refresh_previous_positions();
-        return view(w.particles().previous_position, w.particles().size(), D, self, false);
+        return view<D>(w.particles().previous_position, w.particles().size(), D, self, false);
       })
-      .def("displacements", [](py::object self) {
+      .def("displacements", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().displacement, w.particles().size(), D, self, false);
+        return view<D>(w.particles().displacement, w.particles().size(), D, self, false);
       })
-      .def("radii", [](py::object self) {
+      .def("radii", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().radius, w.particles().size(), 1, self, false);
+        return view<D>(w.particles().radius, w.particles().size(), 1, self, false);
       })
-      .def("inverse_masses", [](py::object self) {
+      .def("inverse_masses", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().inverse_mass, w.particles().size(), 1, self, false);
+        return view<D>(w.particles().inverse_mass, w.particles().size(), 1, self, false);
       })
-      .def("particle_materials", [](py::object self) {
+      .def("particle_materials", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().material, w.particles().size(), 1, self, false);
+        return view<D>(w.particles().material, w.particles().size(), 1, self, false);
       })
-      .def("collision_groups", [](py::object self) {
+      .def("collision_groups", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().collision_group, w.particles().size(), 1, self, false);
+        return view<D>(w.particles().collision_group, w.particles().size(), 1, self, false);
       })
-      .def("collision_masks", [](py::object self) {
+      .def("collision_masks", [](py::object self) { require_idle(self.cast<W&>());
         W& w = self.cast<W&>();
-        return view(w.particles().collision_mask, w.particles().size(), 1, self, false);
+        return view<D>(w.particles().collision_mask, w.particles().size(), 1, self, false);
       })
-      .def("velocities", [](const W& w) {
+      .def("velocities", [](const W& w) { require_idle(w);
         Array<float> out({static_cast<py::ssize_t>(w.particles().size()), static_cast<py::ssize_t>(D)});
         w.get_velocities(out.mutable_data());
         return out;
       })
-      .def("set_velocities", [](W& w, Array<std::int64_t> ids, Array<double> v) {
+      .def("set_velocities", [](W& w, Array<std::int64_t> ids, Array<double> v) { require_idle(w);
         require_length(v, ids.size() * D, "velocities");
         w.set_velocities(ids.data(), ids.size(), v.data());
       })
-      .def("set_collision_filter", [](W& w, Array<std::int64_t> ids, Array<std::uint32_t> group, Array<std::uint32_t> mask) {
+      .def("set_collision_filter", [](W& w, Array<std::int64_t> ids, Array<std::uint32_t> group, Array<std::uint32_t> mask) { require_idle(w);
         require_length(group, ids.size(), "group");
         require_length(mask, ids.size(), "mask");
         w.set_collision_filter(ids.data(), ids.size(), group.data(), mask.data());
@@ -261,7 +308,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
                                           Array<float> compliance, Array<float> break_strain, Array<float> damping,
                                           Array<std::uint8_t> tether, std::optional<Array<std::int64_t>> path,
-                                          std::optional<Array<float>> break_force) {
+                                          std::optional<Array<float>> break_force) { require_idle(w);
         const std::size_t n = a.size();
         require_length(b, n, "b");
         if (rest) require_length(*rest, n, "rest_length");
@@ -282,21 +329,21 @@ template <int D> void bind_world(py::module_& m, const char* name) {
                                           break_force ? break_force->data() : nullptr);
       }, py::arg("a"), py::arg("b"), py::arg("rest"), py::arg("compliance"), py::arg("break_strain"), py::arg("damping"),
          py::arg("tether"), py::arg("path"), py::arg("break_force") = py::none())
-      .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) {
+      .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) { require_idle(w);
         require_length(targets, ids.size() * D, "targets");
         require_length(compliance, ids.size(), "compliance");
         return w.add_pins(ids.size(), ids.data(), targets.data(), compliance.data());
       })
-      .def("set_pin_targets", [](W& w, Array<std::int64_t> ids, Array<float> targets) {
+      .def("set_pin_targets", [](W& w, Array<std::int64_t> ids, Array<float> targets) { require_idle(w);
         require_length(targets, ids.size() * D, "targets");
         w.set_pin_targets(ids.data(), ids.size(), targets.data());
       })
-      .def("remove_pins", [](W& w, Array<std::int64_t> ids) { w.remove_pins(ids.data(), ids.size()); })
-      .def("remove_distance_constraints", [](W& w, Array<std::int64_t> ids) { w.remove_distance_constraints(ids.data(), ids.size()); })
-      .def("remove_angle_constraints", [](W& w, Array<std::int64_t> ids) { w.remove_angle_constraints(ids.data(), ids.size()); })
-      .def("remove_shape_groups", [](W& w, Array<std::int64_t> ids) { w.remove_shape_groups(ids.data(), ids.size()); })
-      .def("remove_volume_constraints", [](W& w, Array<std::int64_t> ids) { w.remove_volume_constraints(ids.data(), ids.size()); })
-      .def("pins", [](const W& w) {
+      .def("remove_pins", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_pins(ids.data(), ids.size()); })
+      .def("remove_distance_constraints", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_distance_constraints(ids.data(), ids.size()); })
+      .def("remove_angle_constraints", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_angle_constraints(ids.data(), ids.size()); })
+      .def("remove_shape_groups", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_shape_groups(ids.data(), ids.size()); })
+      .def("remove_volume_constraints", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_volume_constraints(ids.data(), ids.size()); })
+      .def("pins", [](const W& w) { require_idle(w);
         const Pins<D>& p = w.pins();
         const std::size_t n = p.size();
         Array<std::int64_t> id(n), particle(n);
@@ -309,15 +356,15 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return py::make_tuple(id, particle, target, compliance);
       })
-      .def("exclude_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) {
+      .def("exclude_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) { require_idle(w);
         require_length(b, a.size(), "b");
         w.exclude_collisions(a.data(), b.data(), a.size());
       })
-      .def("include_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) {
+      .def("include_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) { require_idle(w);
         require_length(b, a.size(), "b");
         w.include_collisions(a.data(), b.data(), a.size());
       })
-      .def("distance_constraints", [](const W& w) {
+      .def("distance_constraints", [](const W& w) { require_idle(w);
         // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2, path) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();
         const std::size_t n = c.size();
@@ -338,20 +385,20 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         for (std::size_t k = 0; k < n; ++k) path.mutable_data()[2 * k] = c.path_first[k], path.mutable_data()[2 * k + 1] = c.path_last[k];
         return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether, path);
       })
-      .def("constraint_tensions", [](const W& w) {
+      .def("constraint_tensions", [](const W& w) { require_idle(w);
         // Tension (N) of every distance constraint row in the last substep.
         const std::vector<float>& t = w.distance_constraints().tension;
         Array<float> out(static_cast<py::ssize_t>(t.size()));
         std::copy(t.begin(), t.end(), out.mutable_data());
         return out;
       })
-      .def("distance_break_forces", [](const W& w) {
+      .def("distance_break_forces", [](const W& w) { require_idle(w);
         const std::vector<float>& f = w.distance_constraints().break_force;
         Array<float> out(static_cast<py::ssize_t>(f.size()));
         std::copy(f.begin(), f.end(), out.mutable_data());
         return out;
       })
-      .def("constraint_strains", [](const W& w) {
+      .def("constraint_strains", [](const W& w) { require_idle(w);
         // (length - rest) / rest per distance constraint row (0 for rest 0), without copying the store.
         const DistanceConstraints& c = w.distance_constraints();
         const float* x = w.particles().position.data();
@@ -364,7 +411,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return out;
       })
       .def("add_angle_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, Array<std::int64_t> c,
-                                       std::optional<Array<float>> min, std::optional<Array<float>> max, Array<float> compliance) {
+                                       std::optional<Array<float>> min, std::optional<Array<float>> max, Array<float> compliance) { require_idle(w);
         const std::size_t n = a.size();
         require_length(b, n, "b");
         require_length(c, n, "c");
@@ -374,13 +421,13 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return w.add_angle_constraints(n, a.data(), b.data(), c.data(), min ? min->data() : nullptr,
                                        max ? max->data() : nullptr, compliance.data());
       })
-      .def("angle_constraints", [](const W& w) {
+      .def("angle_constraints", [](const W& w) { require_idle(w);
         const AngleConstraints& c = w.angle_constraints();
         return py::make_tuple(ids_of(c.ids), ids_of_rows(w, c.a), ids_of_rows(w, c.b), ids_of_rows(w, c.c),
                               copy_of(c.min_angle), copy_of(c.max_angle), copy_of(c.compliance));
       })
       .def("add_shape_groups", [](W& w, Array<std::int64_t> sizes, Array<std::int64_t> ids, Array<float> stiffness,
-                                  std::optional<Array<float>> rest_offsets, std::optional<Array<float>> rotations) {
+                                  std::optional<Array<float>> rest_offsets, std::optional<Array<float>> rotations) { require_idle(w);
         require_length(stiffness, sizes.size(), "stiffness");
         std::int64_t total = 0;
         for (py::ssize_t g = 0; g < sizes.size(); ++g) total += std::max<std::int64_t>(0, sizes.data()[g]);
@@ -390,7 +437,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data(),
                                   rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr);
       })
-      .def("shape_groups", [](const W& w) {
+      .def("shape_groups", [](const W& w) { require_idle(w);
         // (ids, sizes, member ids, stiffness, rest offsets, centres, rotations)
         const ShapeGroups<D>& g = w.shape_groups();
         return py::make_tuple(ids_of(g.ids), sizes_of(g.member_begin), ids_of_rows(w, g.members), copy_of(g.stiffness),
@@ -398,12 +445,12 @@ template <int D> void bind_world(py::module_& m, const char* name) {
                               copy_of(g.rotation, ShapeGroups<D>::rotation_width));
       })
       .def("add_volume_constraint", [](W& w, Array<std::int64_t> faces, float pressure, float compliance,
-                                       std::optional<float> rest_volume) {
+                                       std::optional<float> rest_volume) { require_idle(w);
         if (faces.size() % D) throw std::invalid_argument("faces must have " + std::to_string(D) + " particle ids per face");
         return w.add_volume_constraint(faces.size() / D, faces.data(), pressure, compliance,
                                        rest_volume ? &*rest_volume : nullptr);
       })
-      .def("excluded_pairs", [](const W& w) {
+      .def("excluded_pairs", [](const W& w) { require_idle(w);
         // (K, 2) particle ids that never collide with each other.
         const auto& keys = w.excluded_pairs();
         Array<std::int64_t> out({static_cast<py::ssize_t>(keys.size()), py::ssize_t{2}});
@@ -413,7 +460,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return out;
       })
-      .def("volume_constraints", [](const W& w) {
+      .def("volume_constraints", [](const W& w) { require_idle(w);
         // (ids, face counts, faces as particle ids (F, D), rest volumes, pressures, compliances)
         const VolumeConstraints& v = w.volume_constraints();
         Array<std::int64_t> faces({static_cast<py::ssize_t>(v.faces.size() / D), static_cast<py::ssize_t>(D)});
@@ -423,29 +470,29 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return py::make_tuple(ids_of(v.ids), sizes_of(v.face_begin), faces, copy_of(v.rest_volume),
                               copy_of(v.pressure), copy_of(v.compliance));
       })
-      .def("enclosed_volumes", [](const W& w) { return copy_of(w.enclosed_volumes()); })
-      .def("update_contact_events", &W::update_contact_events)
-      .def("contact_events", [](const W& w) { return events_dict<D>(w.contact_events()); })
-      .def("next_distance_constraint_id", [](const W& w) { return w.distance_constraints().ids.issued(); })
-      .def("distance_constraint_rows", [](const W& w) {
+      .def("enclosed_volumes", [](const W& w) { require_idle(w); return copy_of(w.enclosed_volumes()); })
+      .def("update_contact_events", [](W& w) { require_idle(w); w.update_contact_events(); })
+      .def("contact_events", [](const W& w) { require_idle(w); return events_dict<D>(w.contact_events()); })
+      .def("next_distance_constraint_id", [](const W& w) { require_idle(w); return w.distance_constraints().ids.issued(); })
+      .def("distance_constraint_rows", [](const W& w) { require_idle(w);
         const DistanceConstraints& c = w.distance_constraints();
         Array<std::int32_t> out({static_cast<py::ssize_t>(c.size()), py::ssize_t{2}});
         for (std::size_t k = 0; k < c.size(); ++k) out.mutable_data()[2 * k] = c.a[k], out.mutable_data()[2 * k + 1] = c.b[k];
         return out;
       })
-      .def("broken_constraints", [](const W& w) {
+      .def("broken_constraints", [](const W& w) { require_idle(w);
         const auto& broken = w.broken_constraints();
         Array<std::int64_t> ids(broken.size());
         Array<float> strain(broken.size());
         for (std::size_t k = 0; k < broken.size(); ++k) ids.mutable_data()[k] = broken[k].id, strain.mutable_data()[k] = broken[k].strain;
         return py::make_tuple(ids, strain);
       })
-      .def("add_box", [](W& w, Array<float> center, Array<float> half, std::uint32_t material) {
+      .def("add_box", [](W& w, Array<float> center, Array<float> half, std::uint32_t material) { require_idle(w);
         Collider<D> c;
         c.type = ShapeType::Box, c.center = vec<D>(center, "center"), c.half_extents = vec<D>(half, "half_extents"), c.material = material;
         return w.add_collider(c);
       })
-      .def("add_oriented_box", [](W& w, Array<float> center, Array<float> half, Array<float> rotation, std::uint32_t material) {
+      .def("add_oriented_box", [](W& w, Array<float> center, Array<float> half, Array<float> rotation, std::uint32_t material) { require_idle(w);
         Collider<D> c;
         c.type = ShapeType::OrientedBox, c.center = vec<D>(center, "center"), c.half_extents = vec<D>(half, "half_extents");
         if (rotation.size() != D * D) throw std::invalid_argument("rotation must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
@@ -454,27 +501,27 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         c.material = material;
         return w.add_collider(c);
       })
-      .def("add_sphere", [](W& w, Array<float> center, float radius, std::uint32_t material) {
+      .def("add_sphere", [](W& w, Array<float> center, float radius, std::uint32_t material) { require_idle(w);
         Collider<D> c;
         c.type = ShapeType::Sphere, c.center = vec<D>(center, "center"), c.radius = radius, c.material = material;
         return w.add_collider(c);
       })
-      .def("add_capsule", [](W& w, Array<float> start, Array<float> end, float radius, std::uint32_t material) {
+      .def("add_capsule", [](W& w, Array<float> start, Array<float> end, float radius, std::uint32_t material) { require_idle(w);
         Collider<D> c;
         c.type = ShapeType::Capsule, c.center = vec<D>(start, "start"), c.axis_end = vec<D>(end, "end"), c.radius = radius, c.material = material;
         return w.add_collider(c);
       })
-      .def("add_half_plane", [](W& w, Array<float> point, Array<float> normal, std::uint32_t material) {
+      .def("add_half_plane", [](W& w, Array<float> point, Array<float> normal, std::uint32_t material) { require_idle(w);
         Collider<D> c;
         c.type = ShapeType::HalfPlane, c.center = vec<D>(point, "point"), c.normal = vec<D>(normal, "normal"), c.material = material;
         return w.add_collider(c);
       })
-      .def("colliders", [](const W& w) {
+      .def("colliders", [](const W& w) { require_idle(w);
         py::list out;
         for (const Collider<D>& c : w.colliders()) out.append(collider_dict<D>(c));
         return out;
       })
-      .def("collider_distance", [](const W& w, Array<float> points, std::int64_t index) {
+      .def("collider_distance", [](const W& w, Array<float> points, std::int64_t index) { require_idle(w);
         // Signed distance of each point to collider `index`, or to the union of all (-1).
         const std::size_t n = points.size() / D;
         Array<float> out(n);
@@ -489,7 +536,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return out;
       })
-      .def("collider_gradient", [](const W& w, Array<float> points, std::int64_t index) {
+      .def("collider_gradient", [](const W& w, Array<float> points, std::int64_t index) { require_idle(w);
         const std::size_t n = points.size() / D;
         const auto& cs = w.colliders();
         if (index >= static_cast<std::int64_t>(cs.size()) || index < 0) throw std::out_of_range("collider index " + std::to_string(index) + " out of range");
@@ -497,16 +544,25 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         for (std::size_t i = 0; i < n; ++i) row<D>(out.mutable_data(), i) = gradient<D>(cs[index], row<D>(points.data(), i));
         return out;
       })
-      .def("step", &W::step, py::arg("dt"), py::arg("frames"), py::call_guard<py::gil_scoped_release>())
-      .def("find_contacts", [](W& w, const std::string& method) {
+      .def("step", [](W& w, float dt, int frames) {
+        require_idle(w);
+        w.stepping = true;
+        struct Done {
+          W& w;
+          ~Done() { w.stepping = false; }   // with the GIL held again (released below, inside)
+        } done{w};
+        py::gil_scoped_release release;
+        w.step(dt, frames);
+      }, py::arg("dt"), py::arg("frames"))
+      .def("state_hash", [](const W& w) { require_idle(w); return w.state_hash(); })
+      .def("substep_dt", [](const W& w) { require_idle(w); return w.substep_dt(); })
+      .def("find_contacts", [](W& w, const std::string& method) { require_idle(w);
         const auto pairs = w.find_contacts(method == "brute_force" ? Broadphase::BruteForce : Broadphase::Grid);
         Array<std::int64_t> out({static_cast<py::ssize_t>(pairs.size()), py::ssize_t{2}});
         for (std::size_t k = 0; k < pairs.size(); ++k) out.mutable_data()[2 * k] = pairs[k].first, out.mutable_data()[2 * k + 1] = pairs[k].second;
         return out;
       })
-      .def("stats", [](const W& w) { return stats_dict(w.stats()); })
-      .def("state_hash", &W::state_hash)
-      .def("substep_dt", &W::substep_dt);
+      .def("stats", [](const W& w) { require_idle(w); return stats_dict(w.stats()); });
 }
 
 }  // namespace

@@ -228,8 +228,11 @@ class World:
     def positions(self) -> FloatArray:
         """(N, dim) float32 view of the positions, writable (writing teleports, keeping velocity).
 
-        The view is owned by the world and invalidated by adding or removing particles:
-        take a fresh one after either.
+        The view is engine memory and never dangles: while it, or any array made from it
+        (a slice, ``reshape``), is alive, adding or removing particles raises ``BufferError``
+        (growth would move the memory, removal would shift the rows), as a ``bytearray``
+        does. ``del`` the view, or keep a copy (``np.array(world.positions)``). The same holds
+        for every particle-array view (radii, displacements, ...).
         """
         return self._core.positions()
 
@@ -665,7 +668,9 @@ class World:
 
     # --------------------------------------------------------------- simulation
     def step(self, dt: float = 1.0 / 60.0, frames: int = 1) -> None:
-        """Advances `frames` frames of `dt` seconds. Releases the GIL while the engine runs.
+        """Advances `frames` frames of `dt` seconds. Releases the GIL while the engine runs;
+        meanwhile any call on this world from another thread (a second step included) raises
+        ``RuntimeError`` instead of racing the engine.
 
         Callbacks registered with :meth:`on_frame` and :meth:`on_events` run after each frame,
         in the order they were registered. The first step after particles were added checks

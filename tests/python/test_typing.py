@@ -26,7 +26,6 @@ world.add_pins(ids[1:2], compliance=np.zeros(1))
 world.gravity = (0.0, -1.0)
 world.gravity = np.array([0.0, -2.0])
 gravity: tuple[float, ...] = world.gravity
-x: npt.NDArray[np.float32] = world.positions[:3]
 
 
 def follow(w: vp.World) -> None:
@@ -42,6 +41,7 @@ volume: int = builders.soft_blob(world, (4, 4), 0.5)["volume"]
 shape: int = builders.tank(world, (8, 1))["shape"]
 grid: npt.NDArray[np.int64] = builders.cloth(world, (0, 10), (1, 1), (4, 4))["grid"]
 filled: npt.NDArray[np.int64] = builders.fill(world, ((0, -5), (1, -4)), 0.1, lattice="square")
+x: npt.NDArray[np.float32] = world.positions[:3]
 '''
 
 WRONG = '''\

@@ -1,0 +1,106 @@
+"""Nothing a user does from Python reaches freed memory or races the engine: views of the
+particle arrays block growth and removal while alive, and a stepping world refuses other calls."""
+
+import gc
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import verletpp as vp
+
+
+def small_world(n=10):
+    world = vp.World(dim=2)
+    world.add_particles(np.c_[np.arange(n) * 0.3, np.zeros(n)], radius=0.1)
+    return world
+
+
+@pytest.mark.parametrize("name", ["positions", "previous_positions", "displacements", "radii", "inverse_masses",
+                                  "particle_materials"])
+def test_a_live_view_blocks_adding_and_removing_particles_and_nothing_changes(name):
+    world = small_world()
+    before = (world.state_hash(), len(world))
+    view = getattr(world, name)
+    with pytest.raises(BufferError, match="view"):
+        world.add_particles([[5.0, 5.0]], radius=0.1)
+    with pytest.raises(BufferError, match="view"):
+        world.remove_particles([0])
+    assert (world.state_hash(), len(world)) == before
+    del view
+    world.add_particles([[5.0, 5.0]], radius=0.1)
+    world.remove_particles([0])
+    assert len(world) == 10
+
+
+def test_a_slice_of_a_view_keeps_it_alive_and_reads_and_writes_the_engine():
+    world = small_world()
+    part = world.positions[2:4]
+    part[:, 1] = 7.0                                   # writing goes to the engine
+    assert world.positions[2, 1] == 7.0 and world.positions[3, 1] == 7.0
+    with pytest.raises(BufferError):
+        world.add_particles([[5.0, 5.0]], radius=0.1)
+    copy = np.array(part)                               # a copy holds nothing
+    del part
+    gc.collect()
+    world.add_particles(np.random.default_rng(0).random((1000, 2)) * 50 + 100, radius=0.1)   # grows, moves memory
+    assert copy[0, 1] == 7.0 and len(world) == 1010
+    fresh = world.positions
+    assert fresh.shape == (1010, 2) and fresh[2, 1] == 7.0
+
+
+def test_a_view_keeps_its_world_alive():
+    view = small_world().positions        # the world has no other reference
+    gc.collect()
+    assert view.shape == (10, 2) and view[1, 0] == pytest.approx(0.3)
+
+
+CALLS = {
+    "step": lambda w: w.step(1 / 60),
+    "add_particles": lambda w: w.add_particles([[0.0, 50.0]], radius=0.1),
+    "remove_particles": lambda w: w.remove_particles([0]),
+    "positions": lambda w: w.positions,
+    "contact_events": lambda w: w.contact_events(),
+    "find_contacts": lambda w: w.find_contacts(),
+    "state_hash": lambda w: w.state_hash(),
+    "add_distance_constraints": lambda w: w.add_distance_constraints([[0, 1]]),
+    "set_settings": lambda w: w.set_settings(substeps=4),
+}
+
+
+@pytest.mark.filterwarnings("ignore::verletpp.OverlapWarning")   # a random spawn, on purpose
+@pytest.mark.parametrize("call", sorted(CALLS))
+def test_calls_from_another_thread_while_stepping_raise_and_change_nothing(call):
+    """While a 20k-particle world steps 40 frames in a second thread, twenty tries of each call
+    from this thread are refused with RuntimeError; afterwards the world's hash equals that of
+    the same world stepped alone, so nothing slipped in."""
+    x = np.random.default_rng(1).random((20_000, 2)) * [100, 40]
+
+    def build():
+        w = vp.World(dim=2)
+        w.add_particles(x, radius=0.1)
+        w.step(1 / 60)          # the overlap check of the first step happens here, not in the thread
+        return w
+
+    alone = build()
+    alone.step(1 / 60, 40)
+    world = build()
+    runner = threading.Thread(target=world.step, args=(1 / 60, 40))
+    runner.start()
+    while runner.is_alive():    # wait until the step holds the world
+        try:
+            world.state_hash()
+        except RuntimeError:
+            break
+    tries = refused = 0
+    while runner.is_alive() and tries < 20:
+        tries += 1
+        try:
+            CALLS[call](world)
+        except RuntimeError as error:
+            assert "stepping in another thread" in str(error)
+            refused += 1
+    runner.join()
+    assert tries > 0 and refused == tries
+    assert world.state_hash() == alone.state_hash()
