@@ -1,6 +1,7 @@
 // Broadphase: counting sort of particles into a uniform grid over their bounding box.
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "parallel.h"
 #include "verletpp/broadphase_grid.h"
@@ -37,6 +38,12 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
   if (n > 0) bounding_box<D>(position, n, threads, lo, hi);
 
+  // step() refuses non-finite positions; one can still arise inside a step (a huge dt, a
+  // diverging constraint), and no cell size would then make the count fit.
+  for (int k = 0; k < D; ++k)
+    if (!std::isfinite(lo[k]) || !std::isfinite(hi[k]))
+      throw std::runtime_error("a particle position is not finite (a step with a huge dt, or a diverging "
+                               "constraint); stepping stopped there");
   double cell = std::max<double>(min_cell_size, requested) * kCellMargin;
   if (!(cell > 0.0)) cell = 1.0;
   // Grow the cell until the count fits the cap: coarser cells are still correct.

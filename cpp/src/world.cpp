@@ -25,6 +25,7 @@ double elapsed_ms(Clock::time_point& since) {
 template <int D> void World<D>::step(float dt, int frames) {
   if (!std::isfinite(dt) || dt <= 0.0f) throw std::invalid_argument("dt must be a finite number > 0, got " + std::to_string(dt));
   if (frames < 0) throw std::invalid_argument("frames must be >= 0, got " + std::to_string(frames));
+  require_finite_motion();
   const float h = dt / static_cast<float>(settings_.substeps);
   // Displacements are velocity * h: keep the velocity when h changes.
   if (h != substep_dt_) {

@@ -1,6 +1,8 @@
 // Adding, removing and editing particles.
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "parallel.h"
 #include "stages.h"
@@ -96,8 +98,21 @@ template <int D> void World<D>::refresh_previous_positions() {
   for (std::size_t k = 0; k < p.position.size(); ++k) p.previous_position[k] = p.position[k] - p.displacement[k];
 }
 
+// A non-finite position (written through a view, say) has no grid cell: refuse it before
+// anything moves, naming the particle. O(N D) compares, once per call, not per substep.
+template <int D> void World<D>::require_finite_motion() const {
+  const float* x = particles_.position.data();
+  const float* d = particles_.displacement.data();
+  for (std::size_t i = 0; i < particles_.size() * D; ++i)
+    if (!std::isfinite(x[i]) || !std::isfinite(d[i]))
+      throw std::invalid_argument(std::string(std::isfinite(x[i]) ? "velocity" : "position") + " of particle " +
+                                  std::to_string(particles_.ids.id_of(i / D)) + " is not finite (" +
+                                  std::to_string(std::isfinite(x[i]) ? d[i] : x[i]) + "): set a finite value first");
+}
+
 template <int D>
 std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase method) {
+  require_finite_motion();
   const ParallelMinItemsScope parallel(settings_.parallel_min_items);
   const ContactContext context = contact_context(substep_dt_);
   if (method == Broadphase::BruteForce) return find_contacts_brute_force<D>(particles_, context);
@@ -116,6 +131,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broad
   template void World<D>::set_collision_filter(const std::int64_t*, std::size_t, const std::uint32_t*,          \
                                                const std::uint32_t*);                                           \
   template void World<D>::refresh_previous_positions();                                                         \
+  template void World<D>::require_finite_motion() const;                                                        \
   template std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

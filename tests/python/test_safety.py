@@ -104,3 +104,44 @@ def test_calls_from_another_thread_while_stepping_raise_and_change_nothing(call)
     runner.join()
     assert tries > 0 and refused == tries
     assert world.state_hash() == alone.state_hash()
+
+
+HANG_PRONE = r"""
+import numpy as np, verletpp as vp
+for dim in (2, 3):
+    w = vp.World(dim=dim)
+    w.add_particles(np.c_[np.arange(2.0), np.zeros((2, dim - 1))], radius=0.1)
+    before = w.state_hash()
+    for bad in (np.inf, -np.inf, np.nan):
+        w.positions[1, 0] = bad
+        for call in (lambda: w.step(1 / 60), w.find_contacts):
+            try:
+                call()
+                print("accepted", dim, bad)
+            except ValueError as error:
+                assert "particle 1" in str(error) and "not finite" in str(error), error
+        w.positions[1, 0] = 1.0
+    assert w.state_hash() == before
+    for dt in (1e20, 1e30):
+        huge = vp.World(dim=dim)
+        huge.add_particles(np.c_[np.arange(2.0), np.zeros((2, dim - 1))], radius=0.1)
+        try:
+            huge.step(dt)
+            huge.step(1 / 60)
+            assert np.isfinite(huge.positions).all()
+        except (ValueError, RuntimeError) as error:
+            assert "not finite" in str(error), error
+print("done")
+"""
+
+
+def test_non_finite_positions_and_huge_steps_raise_instead_of_hanging():
+    """A position of inf or NaN (written through the view) used to make the broadphase loop
+    forever; now step and find_contacts refuse it naming the particle, and leave the world
+    as it was. Run in a child process so that a regression fails here instead of hanging."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", HANG_PRONE], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["done"]

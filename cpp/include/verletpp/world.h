@@ -152,6 +152,8 @@ template <int D> class World {
   void substep(float h);
   void rebuild_contact_materials();
   void remove_broken_constraints();
+  /// Throws std::invalid_argument naming the first particle whose position or velocity is not finite.
+  void require_finite_motion() const;
   void remove_distance_rows(std::vector<bool> keep);
   void remove_pin_rows(const std::vector<bool>& keep);
   void remove_angle_rows(const std::vector<bool>& keep);
