@@ -31,6 +31,7 @@ _COLLIDER_FIELDS = {
     "half_plane": ("point", "normal"),
 }
 _SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed")
+ALL_BITS = 0xFFFFFFFF
 
 
 class SceneError(ValueError):
@@ -59,6 +60,8 @@ class Scene:
     group: np.ndarray = None
     material: np.ndarray = None          # names, one per particle
     velocity: np.ndarray | None = None
+    collision_group: np.ndarray = None   # uint32 bits, default 1 (see World.set_collision_filter)
+    collision_mask: np.ndarray = None    # uint32 bits, default all
     pairs: np.ndarray = None             # (M, 2) particle indices in this scene
     rest_length: np.ndarray = None       # NaN = the distance at build time
     compliance: np.ndarray = None
@@ -86,6 +89,10 @@ class Scene:
         self.kinematic = np.zeros(n, bool) if self.kinematic is None else np.broadcast_to(np.asarray(self.kinematic, bool), (n,)).copy()
         self.group = np.full(n, "default", object) if self.group is None else np.broadcast_to(np.asarray(self.group, object), (n,)).copy()
         self.material = np.full(n, next(iter(self.materials)), object) if self.material is None else np.broadcast_to(np.asarray(self.material, object), (n,)).copy()
+        self.collision_group = (np.ones(n, np.int64) if self.collision_group is None
+                                else np.broadcast_to(np.asarray(self.collision_group, np.int64), (n,)).copy())
+        self.collision_mask = (np.full(n, ALL_BITS, np.int64) if self.collision_mask is None
+                               else np.broadcast_to(np.asarray(self.collision_mask, np.int64), (n,)).copy())
         self.pairs = np.zeros((0, 2), np.int64) if self.pairs is None else np.asarray(self.pairs, np.int64).reshape(-1, 2)
         m = len(self.pairs)
         self.rest_length = np.full(m, np.nan) if self.rest_length is None else np.broadcast_to(np.asarray(self.rest_length, np.float64), (m,)).copy()
@@ -124,6 +131,9 @@ class Scene:
         materials = np.array([index[m] for m in self.material], np.int64) if n else np.zeros(0, np.int64)
         ids = world.add_particles(self.positions, radius=self.radius, mass=mass, kinematic=self.kinematic,
                                   material=materials, velocities=self.velocity) if n else np.zeros(0, np.int64)
+        filtered = (self.collision_group != 1) | (self.collision_mask != ALL_BITS)
+        if np.any(filtered):
+            world.set_collision_filter(ids[filtered], self.collision_group[filtered], self.collision_mask[filtered])
         if len(self.pairs):
             rest = self.rest_length.copy()
             current = np.linalg.norm(self.positions[self.pairs[:, 0]] - self.positions[self.pairs[:, 1]], axis=1)
@@ -353,6 +363,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     kinematic = np.zeros(n, bool)
     group, material = np.empty(n, object), np.empty(n, object)
     velocity = np.zeros((n, dim))
+    collision_group, collision_mask = np.ones(n, np.int64), np.full(n, ALL_BITS, np.int64)
     for i, p in enumerate(particles):
         where = f"particles[{i}]"
         positions[i] = r.vector(r.get(p, "position", where), f"{where}.position", dim)
@@ -373,6 +384,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         material[i] = mat
         if "velocity" in p:
             velocity[i] = r.vector(p["velocity"], f"{where}.velocity", dim)
+        collision_group[i] = p.get("collision_group", 1)
+        collision_mask[i] = p.get("collision_mask", ALL_BITS)
 
     constraints = r.get(data, "distance_constraints", "", [])
     if not isinstance(constraints, list):
@@ -452,7 +465,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  frame_dt=float(frame_dt), frames=int(frames), substeps=int(substeps), iterations=int(iterations),
                  density=float(density), settings=settings, materials=materials, positions=positions, radius=radius,
                  mass=mass, kinematic=kinematic, group=group, material=material,
-                 velocity=velocity if np.any(velocity) else None, pairs=pairs, rest_length=rest,
+                 velocity=velocity if np.any(velocity) else None, collision_group=collision_group,
+                 collision_mask=collision_mask, pairs=pairs, rest_length=rest,
                  compliance=compliance, break_strain=break_strain, break_force=break_force, damping=damping, rope=rope, long_range=long_range,
                  path=path, colliders=colliders,
                  **structures)
@@ -495,7 +509,8 @@ def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
                 r.fail(f"{where}.max_angle", f"must be >= min_angle, got {entry['max_angle']!r}")
         if "min_angle" in entry:
             key = "angle" if "angle" in c else "min_angle/max_angle"
-            if dim == 3 and not 0 <= entry["min_angle"] <= entry["max_angle"] <= math.pi:
+            # float32 pi (a straight joint saved from a world) is just above math.pi
+            if dim == 3 and not 0 <= entry["min_angle"] <= entry["max_angle"] <= float(np.float32(math.pi)):
                 r.fail(f"{where}.{key}", f"must lie in [0, pi] in 3D, got {entry['min_angle']!r}..{entry['max_angle']!r}")
             if dim == 2 and entry["max_angle"] - entry["min_angle"] > 2 * math.pi:
                 r.fail(f"{where}.max_angle", "must lie within 2 pi above min_angle")
@@ -611,6 +626,8 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  mass=np.where(np.isinf(masses), np.nan, masses), kinematic=world.kinematic, group=group,
                  material=np.array([material_names[int(m)] for m in world.particle_materials], object),
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
+                 collision_group=world.collision_groups.astype(np.int64),
+                 collision_mask=world.collision_masks.astype(np.int64),
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
                  break_strain=c["break_strain"].astype(np.float64), break_force=c["break_force"].astype(np.float64),
                  damping=c["damping"].astype(np.float64),
@@ -631,6 +648,8 @@ def scene_to_dict(scene: Scene) -> dict:
         p["material"] = str(scene.material[i])
         if scene.velocity is not None and np.any(scene.velocity[i]):
             p["velocity"] = [f(v) for v in scene.velocity[i]]
+        if scene.collision_group[i] != 1 or scene.collision_mask[i] != ALL_BITS:
+            p["collision_group"], p["collision_mask"] = int(scene.collision_group[i]), int(scene.collision_mask[i])
         particles.append(p)
     constraints = []
     for k in range(len(scene.pairs)):

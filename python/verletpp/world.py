@@ -296,6 +296,16 @@ class World:
         m = int_array(mask, "mask", (len(ids),), dtype=np.uint32)
         self._core.set_collision_filter(ids, g, m)
 
+    @property
+    def collision_groups(self) -> npt.NDArray[np.uint32]:
+        """(N,) read-only uint32 view of each particle's collision group bits (default 1)."""
+        return self._core.collision_groups()
+
+    @property
+    def collision_masks(self) -> npt.NDArray[np.uint32]:
+        """(N,) read-only uint32 view of each particle's collision mask bits (default all)."""
+        return self._core.collision_masks()
+
     # -------------------------------------------------------------- constraints
     def add_distance_constraints(self, pairs: npt.ArrayLike, rest_length: float | npt.ArrayLike | None = None,
                                  compliance: float | npt.ArrayLike = 0.0,
@@ -805,6 +815,20 @@ class World:
         rows = self._core.find_contacts(method)
         return self.ids[rows] if len(rows) else rows
 
+    def __copy__(self) -> World:
+        raise TypeError("copy.copy(world) would give two World objects one engine; copy.deepcopy(world) "
+                        "(or pickle) makes an independent world")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """copy.deepcopy and pickle: the world as a scene document (everything the scene format
+        keeps, so the copy's future is the original's bit for bit) plus the settings a scene
+        does not carry. Callbacks are not copied. Cost: like save_scene (seconds for 1M particles)."""
+        from .scenes import scene_from_world, scene_to_dict
+
+        s = self.settings
+        engine = {k: s[k] for k in ("threads", "parallel_min_items", "broadphase", "contact_events")}
+        return (_world_from_scene, (scene_to_dict(scene_from_world(self)), engine))
+
     def __repr__(self) -> str:
         return (f"World(dim={self._dim}, particles={len(self)}, constraints={sum(self.constraint_counts.values())}, "
                 f"colliders={len(self.colliders)})")
@@ -823,3 +847,13 @@ def _touching_pairs(x: np.ndarray, r: np.ndarray, ids: np.ndarray) -> tuple[np.n
         firsts.append(ids[rows[i]])
         seconds.append(ids[j])
     return np.concatenate(firsts), np.concatenate(seconds)
+
+
+def _world_from_scene(document: dict[str, Any], engine: dict[str, Any]) -> World:
+    """The other half of World.__reduce__."""
+    from .scenes import scene_from_dict
+
+    threads = engine.pop("threads")
+    world = scene_from_dict(document, "<copied world>").build(threads=threads, **engine)
+    world._first_unchecked_id = None      # the original was checked (or warned) already
+    return world
