@@ -167,7 +167,12 @@ def _cmd_run(args) -> int:
         record = str(_writable(args.record, "--record"))
         if not available("rerun", "running without a recording"):
             record = None
-    world = scene.build(threads=args.threads)
+    from .scenes import SceneError
+
+    try:
+        world = scene.build(threads=args.threads)
+    except SceneError as error:
+        raise UsageError(str(error)) from None
     frames = scene.frames if args.frames is None else args.frames
     result = _simulate(world, frames, scene.frame_dt, record)
     print(_summary(f"{scene.name}: {frames} frames at {1 / scene.frame_dt:.0f} Hz", world, result))

@@ -32,6 +32,7 @@ _COLLIDER_FIELDS = {
 }
 _SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed")
 ALL_BITS = 0xFFFFFFFF
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 class SceneError(ValueError):
@@ -117,7 +118,17 @@ class Scene:
                 + len(self.pins))
 
     def build(self, threads: int = 0, **settings) -> World:
-        """A new World holding this scene. ``settings`` override the scene's (e.g. substeps=16)."""
+        """A new World holding this scene. ``settings`` override the scene's (e.g. substeps=16).
+        What the engine refuses (a non-orthonormal rotation, a mass that float32 cannot hold,
+        ...) raises a SceneError naming the scene."""
+        try:
+            return self._build(threads, **settings)
+        except SceneError:
+            raise
+        except (ValueError, IndexError, TypeError) as error:
+            raise SceneError(f"{self.name}: {error}") from None
+
+    def _build(self, threads: int, **settings) -> World:
         options = dict(gravity=self.gravity, substeps=self.substeps, iterations=self.iterations, threads=threads)
         options.update(self.settings)
         options.update(settings)
@@ -238,8 +249,11 @@ class _Reader:
     def number(self, value: Any, field: str, low: float | None = None, strict: bool = False, integer: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
             self.fail(field, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
-        if not math.isfinite(value):
-            self.fail(field, f"must be finite, got {value!r}")
+        if integer and not -2**31 <= value < 2**31:   # the engine's counts are 32-bit
+            self.fail(field, f"must be a 32-bit integer, got {value!r}")
+        # The engine computes in float32: a finite float64 past its range would become inf.
+        if not integer and not (math.isfinite(value) and abs(value) <= FLOAT32_MAX):
+            self.fail(field, f"must be finite in float32 (|x| <= 3.4e38), got {value!r}")
         if low is not None and (value <= low if strict else value < low):
             self.fail(field, f"must be {'>' if strict else '>='} {low}, got {value!r}")
         return value
@@ -264,7 +278,7 @@ def read_scene(path_or_name: str | os.PathLike) -> Scene:
         return GENERATORS[name]()
     path = _resolve(name)
     try:
-        text = path.read_text()
+        text = path.read_bytes()       # json.loads tells UTF-8, -16 and -32 apart itself
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file (packaged scenes: {', '.join(list_scenes())})") from None
     except OSError as error:
@@ -273,6 +287,10 @@ def read_scene(path_or_name: str | os.PathLike) -> Scene:
         data = json.loads(text)
     except json.JSONDecodeError as error:
         raise SceneError(f"{path}: not valid JSON: {error}") from None
+    except UnicodeDecodeError as error:
+        raise SceneError(f"{path}: not valid JSON text (UTF-8, -16 or -32): {error.reason}") from None
+    except RecursionError:
+        raise SceneError(f"{path}: not a scene: nested too deeply") from None
     return scene_from_dict(data, str(path))
 
 

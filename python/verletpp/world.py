@@ -195,7 +195,11 @@ class World:
         else:
             m = float_array(mass, "mass", (n,), dtype=np.float64)  # float64: a saved 1 / w gives w back
             require(m > 0, "mass", "be > 0 (use kinematic=True for immovable particles)", m)
-        inverse_mass = np.where(kin, 0.0, 1.0 / m).astype(np.float32)
+        with np.errstate(over="ignore", divide="ignore"):
+            inverse_mass = np.where(kin, 0.0, 1.0 / m).astype(np.float32)
+        # The engine keeps 1 / mass in float32: 1e300 kg would round to 0 (kinematic), 1e-300 to inf.
+        held = kin | (np.isfinite(inverse_mass) & (inverse_mass > 0))
+        require(held, "mass", "lie within float32's range (about 3e-39 to 3e38 kg)", np.broadcast_to(m, held.shape))
         mat = self._material_index(material, "material", (n,))
         v = None if velocities is None else float_array(velocities, "velocities", (n, self._dim), dtype=np.float64)
         first = self._core.add_particles(x, r, inverse_mass, mat, v)

@@ -359,3 +359,56 @@ def test_the_bridge_breaks_by_load_the_same_way_at_any_solver_setting():
         assert len({frame for frame, _ in breaks}) >= 3 and len(breaks) >= 5
         firsts.append(breaks[0][1])
     assert len(set(firsts)) == 1, firsts
+
+
+MALFORMED = {
+    "utf16-garbage.json": b"\xff\xfe{\x00\xd8\x00",
+    "latin1.json": b'{"name": "caf\xe9"}',
+    "deep.json": b"[" * 50_000 + b"]" * 50_000,
+    "not-object.json": b"[1, 2]",
+}
+
+
+def _reference_with(**changes):
+    doc = _reference_doc()
+    doc.update(changes)
+    return json.dumps(doc).encode()
+
+
+@pytest.mark.parametrize("name,content", [
+    *MALFORMED.items(),
+    ("frames-huge.json", None), ("gravity-1e39.json", None), ("radius-1e39.json", None),
+    ("density-tiny.json", None), ("substeps-2-31.json", None), ("rotation-skewed.json", None),
+    ("half-plane-tiny-normal.json", None),
+])
+def test_a_malformed_scene_file_is_one_line_and_exit_2_from_the_cli(tmp_path, name, content):
+    """Untrusted input: every malformed file is a SceneError, so the CLI prints one line and
+    exits 2, never a traceback (each of these printed one before)."""
+    import subprocess
+    import sys
+
+    if content is None:
+        doc = _reference_doc()
+        if name == "frames-huge.json":
+            doc["frames"] = 10 ** 400
+        elif name == "gravity-1e39.json":
+            doc["gravity"] = [0.0, -1e39]
+        elif name == "radius-1e39.json":
+            doc["particles"][0]["radius"] = 1e39
+        elif name == "density-tiny.json":
+            doc["density"] = 1e-300
+        elif name == "substeps-2-31.json":
+            doc["substeps"] = 2 ** 31
+        elif name == "rotation-skewed.json":
+            doc["colliders"].append({"type": "oriented_box", "center": [0, 30], "half_extents": [1, 1],
+                                     "rotation": [[1, 0.5], [0, 1]]})
+        else:
+            doc["colliders"].append({"type": "half_plane", "point": [0, -5], "normal": [0, 1e-30]})
+        content = json.dumps(doc).encode()
+    path = tmp_path / name
+    path.write_bytes(content)
+    out = subprocess.run([sys.executable, "-m", "verletpp", "run", str(path), "--frames", "1"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr, out.stderr
+    assert str(path) in out.stderr or "reference" in out.stderr
