@@ -10,10 +10,21 @@
 
 namespace verletpp {
 
-/// "name[index]" for messages about one element of an array argument.
-inline std::string element(const char* name, std::size_t index) {
-  return std::string(name) + "[" + std::to_string(index) + "]";
-}
+/// One element of an array argument, spelled "name[index]" only when a message needs it:
+/// a check that passes builds no text (adding 1M particles spent 2.9 s making messages).
+struct Element {
+  const char* name;
+  std::size_t index;
+  std::string text() const { return std::string(name) + "[" + std::to_string(index) + "]"; }
+  operator std::string() const { return text(); }
+};
+
+inline Element element(const char* name, std::size_t index) { return {name, index}; }
+inline std::string operator+(const Element& e, const std::string& rest) { return e.text() + rest; }
+inline std::string operator+(const Element& e, const char* rest) { return e.text() + rest; }
+inline std::string operator+(const std::string& first, const Element& e) { return first + e.text(); }
+inline std::string describe(const std::string& what) { return what; }
+inline std::string describe(const Element& what) { return what.text(); }
 
 inline std::string number(double value) {
   std::ostringstream out;
@@ -25,12 +36,13 @@ inline void require(bool ok, const std::string& message) {
   if (!ok) throw std::invalid_argument(message);
 }
 
-inline void require_finite(float value, const std::string& what) {
-  require(std::isfinite(value), what + " must be finite, got " + number(value));
+template <typename What> void require_finite(float value, const What& what) {
+  if (!std::isfinite(value)) throw std::invalid_argument(describe(what) + " must be finite, got " + number(value));
 }
 
-inline void require_finite_at_least(float value, float minimum, const std::string& what) {
-  require(std::isfinite(value) && value >= minimum, what + " must be finite and >= " + number(minimum) + ", got " + number(value));
+template <typename What> void require_finite_at_least(float value, float minimum, const What& what) {
+  if (!(std::isfinite(value) && value >= minimum))
+    throw std::invalid_argument(describe(what) + " must be finite and >= " + number(minimum) + ", got " + number(value));
 }
 
 /// keep[row] = false for the row of each listed id; throws std::out_of_range naming
@@ -40,14 +52,16 @@ inline std::vector<bool> keep_all_but(const IdMap& ids, const std::int64_t* remo
   std::vector<bool> keep(ids.size(), true);
   for (std::size_t k = 0; k < count; ++k) {
     const std::int64_t row = ids.index_of(remove[k]);
-    if (row < 0) throw std::out_of_range(element(argument, k) + ": no " + what + " with id " + std::to_string(remove[k]));
+    if (row < 0)
+      throw std::out_of_range(element(argument, k) + ": no " + what + " with id " + std::to_string(remove[k]));
     keep[static_cast<std::size_t>(row)] = false;
   }
   return keep;
 }
 
-inline void require_positive(float value, const std::string& what) {
-  require(std::isfinite(value) && value > 0.0f, what + " must be finite and > 0, got " + number(value));
+template <typename What> void require_positive(float value, const What& what) {
+  if (!(std::isfinite(value) && value > 0.0f))
+    throw std::invalid_argument(describe(what) + " must be finite and > 0, got " + number(value));
 }
 
 }  // namespace verletpp

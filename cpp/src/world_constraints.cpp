@@ -18,15 +18,16 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
   require((path_first == nullptr) == (path_last == nullptr), "path_first and path_last must be given together");
   std::vector<std::int32_t> rows_a(count), rows_b(count);
   for (std::size_t k = 0; k < count; ++k) {
-    rows_a[k] = static_cast<std::int32_t>(particle_row(a[k], element("a", k).c_str()));
-    rows_b[k] = static_cast<std::int32_t>(particle_row(b[k], element("b", k).c_str()));
+    rows_a[k] = static_cast<std::int32_t>(particle_row(a[k], "a", k));
+    rows_b[k] = static_cast<std::int32_t>(particle_row(b[k], "b", k));
     require(rows_a[k] != rows_b[k], "constraint " + std::to_string(k) + " joins particle " + std::to_string(a[k]) + " to itself");
     if (rest_lengths) require_finite_at_least(rest_lengths[k], 0.0f, element("rest_length", k));
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (break_forces) require_finite_at_least(break_forces[k], 0.0f, element("break_force", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
-    if (tethers) require(tethers[k] <= 2, element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
+    if (tethers && tethers[k] > 2)
+      throw std::invalid_argument(element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
     if (path_first && path_first[k] >= 0) {
       require(tethers && tethers[k] == 2, element("path", k) + ": only long-range attachments have a path");
       // Ids of this call's own rows count as existing (a scene adds links and attachments at once).
@@ -94,7 +95,7 @@ template <int D>
 std::int64_t World<D>::add_pins(std::size_t count, const std::int64_t* ids, const float* targets, const float* compliances) {
   std::vector<std::int32_t> rows(count);
   for (std::size_t k = 0; k < count; ++k) {
-    rows[k] = static_cast<std::int32_t>(particle_row(ids[k], element("ids", k).c_str()));
+    rows[k] = static_cast<std::int32_t>(particle_row(ids[k], "ids", k));
     for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
   }
@@ -133,8 +134,8 @@ template <int D> void World<D>::remove_pin_rows(const std::vector<bool>& keep) {
 template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count) {
   std::vector<std::size_t> ra(count), rb(count);
   for (std::size_t k = 0; k < count; ++k) {
-    ra[k] = particle_row(a[k], element("a", k).c_str());
-    rb[k] = particle_row(b[k], element("b", k).c_str());
+    ra[k] = particle_row(a[k], "a", k);
+    rb[k] = particle_row(b[k], "b", k);
   }
   for (std::size_t k = 0; k < count; ++k) {
     const std::uint64_t lo = static_cast<std::uint64_t>(std::min(a[k], b[k]));
@@ -149,8 +150,8 @@ template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const 
 
 template <int D> void World<D>::include_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count) {
   for (std::size_t k = 0; k < count; ++k) {
-    particle_row(a[k], element("a", k).c_str());
-    particle_row(b[k], element("b", k).c_str());
+    particle_row(a[k], "a", k);
+    particle_row(b[k], "b", k);
   }
   std::vector<std::uint64_t> drop(count);
   for (std::size_t k = 0; k < count; ++k) {

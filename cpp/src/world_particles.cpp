@@ -19,9 +19,9 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
     for (int k = 0; k < D; ++k) require_finite(positions[i * D + k], element("positions", i));
     require_positive(radii[i], element("radius", i));
     require_finite_at_least(inverse_masses[i], 0.0f, element("inverse_mass", i));
-    require(materials[i] < materials_.size(), element("material", i) + " must name an existing material (0.." +
-                                                  std::to_string(materials_.size() - 1) + "), got " +
-                                                  std::to_string(materials[i]));
+    if (materials[i] >= materials_.size())
+      throw std::invalid_argument(element("material", i) + " must name an existing material (0.." +
+                                  std::to_string(materials_.size() - 1) + "), got " + std::to_string(materials[i]));
     if (velocities)
       for (int k = 0; k < D; ++k) require_finite(static_cast<float>(velocities[i * D + k]), element("velocities", i));
   }
@@ -48,9 +48,15 @@ template <int D> std::size_t World<D>::particle_row(std::int64_t id, const char*
   return static_cast<std::size_t>(row);
 }
 
+template <int D> std::size_t World<D>::particle_row(std::int64_t id, const char* argument, std::size_t index) const {
+  const std::int64_t row = particles_.ids.index_of(id);
+  if (row < 0) throw std::out_of_range(element(argument, index) + ": no particle with id " + std::to_string(id));
+  return static_cast<std::size_t>(row);
+}
+
 template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::size_t count) {
   std::vector<bool> keep(particles_.size(), true);
-  for (std::size_t k = 0; k < count; ++k) keep[particle_row(ids[k], element("ids", k).c_str())] = false;
+  for (std::size_t k = 0; k < count; ++k) keep[particle_row(ids[k], "ids", k)] = false;
   Particles<D>& p = particles_;
   const std::vector<std::int64_t> remap = p.ids.compact(keep);
   compact_rows(p.position, remap, D);
@@ -73,7 +79,7 @@ template <int D> void World<D>::get_velocities(float* out) const {
 template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::size_t count, const double* velocities) {
   std::vector<std::size_t> rows(count);
   for (std::size_t k = 0; k < count; ++k) {
-    rows[k] = particle_row(ids[k], element("ids", k).c_str());
+    rows[k] = particle_row(ids[k], "ids", k);
     for (int c = 0; c < D; ++c) require_finite(static_cast<float>(velocities[k * D + c]), element("velocities", k));
   }
   for (std::size_t k = 0; k < count; ++k)
@@ -85,7 +91,7 @@ template <int D>
 void World<D>::set_collision_filter(const std::int64_t* ids, std::size_t count, const std::uint32_t* group,
                                     const std::uint32_t* mask) {
   std::vector<std::size_t> rows(count);
-  for (std::size_t k = 0; k < count; ++k) rows[k] = particle_row(ids[k], element("ids", k).c_str());
+  for (std::size_t k = 0; k < count; ++k) rows[k] = particle_row(ids[k], "ids", k);
   for (std::size_t k = 0; k < count; ++k) {
     particles_.collision_group[rows[k]] = group[k];
     particles_.collision_mask[rows[k]] = mask[k];
@@ -125,6 +131,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broad
   template std::int64_t World<D>::add_particles(std::size_t, const float*, const float*, const float*,          \
                                                 const std::uint32_t*, const double*);                            \
   template std::size_t World<D>::particle_row(std::int64_t, const char*) const;                                 \
+  template std::size_t World<D>::particle_row(std::int64_t, const char*, std::size_t) const;                    \
   template void World<D>::remove_particles(const std::int64_t*, std::size_t);                                   \
   template void World<D>::get_velocities(float*) const;                                                         \
   template void World<D>::set_velocities(const std::int64_t*, std::size_t, const double*);                      \

@@ -87,9 +87,9 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
   require((min_angles == nullptr) == (max_angles == nullptr), "min_angle and max_angle must be given together");
   std::vector<std::int32_t> ra(count), rb(count), rc(count);
   for (std::size_t k = 0; k < count; ++k) {
-    ra[k] = static_cast<std::int32_t>(particle_row(a[k], element("a", k).c_str()));
-    rb[k] = static_cast<std::int32_t>(particle_row(b[k], element("b", k).c_str()));
-    rc[k] = static_cast<std::int32_t>(particle_row(c[k], element("c", k).c_str()));
+    ra[k] = static_cast<std::int32_t>(particle_row(a[k], "a", k));
+    rb[k] = static_cast<std::int32_t>(particle_row(b[k], "b", k));
+    rc[k] = static_cast<std::int32_t>(particle_row(c[k], "c", k));
     require(ra[k] != rb[k] && rb[k] != rc[k] && ra[k] != rc[k],
             "angle constraint " + std::to_string(k) + " must join three different particles");
     require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
@@ -137,7 +137,7 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     total += static_cast<std::size_t>(sizes[g]);
   }
   std::vector<std::int32_t> rows(total);
-  for (std::size_t k = 0; k < total; ++k) rows[k] = static_cast<std::int32_t>(particle_row(ids[k], element("ids", k).c_str()));
+  for (std::size_t k = 0; k < total; ++k) rows[k] = static_cast<std::int32_t>(particle_row(ids[k], "ids", k));
   constexpr int width = ShapeGroups<D>::rotation_width;
   require(!rotations || rest_offsets, "rotations restore saved groups and need their rest_offsets");
   for (std::size_t g = 0; rotations && g < group_count; ++g) {
@@ -159,7 +159,7 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     Vec<D> mean = Vec<D>::Zero();
     for (std::size_t m = at; m < at + static_cast<std::size_t>(sizes[g]); ++m) {
       const Vec<D> q = row<D>(rest_offsets, m);
-      require(q.allFinite(), element("rest_offsets", m) + " must be finite");
+      if (!q.allFinite()) throw std::invalid_argument(element("rest_offsets", m) + " must be finite");
       extent = std::max(extent, q.norm());
       const float w = particles_.inverse_mass[rows[m]];
       if (w > 0.0f) total += 1.0f / w, mean += q / w;
@@ -205,7 +205,7 @@ std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::
   std::vector<std::int32_t> members, local(face_count * D);
   std::unordered_map<std::int32_t, std::int32_t> index_of;
   for (std::size_t k = 0; k < face_count * D; ++k) {
-    const std::int32_t r = static_cast<std::int32_t>(particle_row(faces[k], element("faces", k / D).c_str()));
+    const std::int32_t r = static_cast<std::int32_t>(particle_row(faces[k], "faces", k / D));
     auto [it, added] = index_of.emplace(r, static_cast<std::int32_t>(members.size()));
     if (added) members.push_back(r);
     local[k] = it->second;
@@ -213,7 +213,7 @@ std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::
   for (std::size_t f = 0; f < face_count; ++f)
     for (int i = 0; i < D; ++i)
       for (int j = i + 1; j < D; ++j)
-        require(local[f * D + i] != local[f * D + j], element("faces", f) + " repeats a particle");
+        if (local[f * D + i] == local[f * D + j]) throw std::invalid_argument(element("faces", f) + " repeats a particle");
   require(is_closed<D>(local, face_count, members.size()),
           std::string("faces must form a closed, consistently oriented boundary (") +
               (D == 2 ? "every particle starts one edge and ends one" : "every edge i->j has exactly one j->i") +

@@ -48,6 +48,8 @@ template <int D> class World {
   void remove_particles(const std::int64_t* ids, std::size_t count);
   /// Row of a particle id; throws std::out_of_range naming `argument` for an unknown id.
   std::size_t particle_row(std::int64_t id, const char* argument = "id") const;
+  /// The same for element `index` of an id array (the message says "argument[index]").
+  std::size_t particle_row(std::int64_t id, const char* argument, std::size_t index) const;
 
   /// Velocities in m/s, count x D (derived from the per-substep displacement).
   void get_velocities(float* out) const;
