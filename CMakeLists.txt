@@ -1,5 +1,12 @@
 cmake_minimum_required(VERSION 3.18)
-project(verletpp VERSION 0.1.0 LANGUAGES CXX)
+# The version lives in pyproject.toml alone: scikit-build-core passes it, a plain CMake build reads it.
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(_verletpp_version "${SKBUILD_PROJECT_VERSION}")
+else()
+  file(STRINGS "${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml" _verletpp_version_line REGEX "^version = \"[0-9.]+\"")
+  string(REGEX MATCH "[0-9]+(\\.[0-9]+)*" _verletpp_version "${_verletpp_version_line}")
+endif()
+project(verletpp VERSION ${_verletpp_version} LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -6,11 +6,13 @@
 >>> world.step(1 / 60, frames=60)
 """
 
+from importlib import metadata as _metadata
+
 from .scenes import Scene, SceneError, list_scenes, load_scene, pile, read_scene, reference_3d, save_scene
 from . import builders
 from .recording import Recorder, read_recording  # rerun itself is imported only when a Recorder starts
 from .world import OverlapWarning, World
 
-__version__ = "0.1.0"
+__version__ = _metadata.version("verletpp")    # the one place is pyproject.toml
 __all__ = ["World", "OverlapWarning", "Scene", "SceneError", "load_scene", "read_scene", "save_scene",
            "list_scenes", "pile", "reference_3d", "builders", "Recorder", "read_recording", "__version__"]

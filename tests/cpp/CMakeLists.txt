@@ -1,4 +1,12 @@
 add_executable(verletpp_tests test_main.cpp test_integrate.cpp test_collisions.cpp test_colliders.cpp test_constraints.cpp test_structures.cpp test_world.cpp)
 target_link_libraries(verletpp_tests PRIVATE verletpp)
 target_include_directories(verletpp_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-add_test(NAME verletpp_tests COMMAND verletpp_tests)
+# One ctest test per TEST(name) case, found in the sources, so ctest lists and reruns each.
+file(GLOB _verletpp_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(_source ${_verletpp_test_sources})
+  file(STRINGS ${_source} _cases REGEX "^TEST\\([a-z0-9_]+\\)")
+  foreach(_case ${_cases})
+    string(REGEX REPLACE "^TEST\\(([a-z0-9_]+)\\).*" "\\1" _name "${_case}")
+    add_test(NAME ${_name} COMMAND verletpp_tests ${_name})
+  endforeach()
+endforeach()

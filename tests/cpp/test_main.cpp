@@ -8,9 +8,12 @@ std::vector<Case>& registry() {
 int failures_in_case = 0;
 }  // namespace test
 
-int main() {
+// verletpp_tests [NAME]: every case, or the one named (ctest runs each case on its own).
+int main(int argc, char** argv) {
+  const std::string only = argc > 1 ? argv[1] : "";
   int passed = 0, failed = 0;
   for (const test::Case& c : test::registry()) {
+    if (!only.empty() && only != c.name) continue;
     test::failures_in_case = 0;
     c.body();
     if (test::failures_in_case == 0) {

@@ -268,3 +268,11 @@ def test_a_new_particle_deep_in_an_old_one_warns_but_pairs_that_cannot_collide_d
     with warnings.catch_warnings():
         warnings.simplefilter("error", vp.OverlapWarning)
         quiet.step()
+
+
+def test_the_version_has_one_home_pyproject_toml():
+    import re
+    from pathlib import Path
+
+    pyproject = (Path(__file__).resolve().parents[2] / "pyproject.toml").read_text()
+    assert vp.__version__ == re.search(r'^version = "([0-9.]+)"', pyproject, re.M).group(1)
