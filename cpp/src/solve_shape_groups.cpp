@@ -101,10 +101,13 @@ template <int D> void recentre_rest_offsets(const Particles<D>& p, ShapeGroups<D
 namespace {
 
 // Angular momentum (per substep: sum m r x d) of a group's dynamic members about their
-// centre of mass, with their inertia about it. 2D keeps the z component in [0].
+// centre of mass, with their inertia about it. 2D keeps the z component in [2]. The centre
+// is kept relative to the first member (`origin`), so far from the origin it keeps its precision.
 template <int D> struct Spin {
   Vec<3> momentum = Vec<3>::Zero();
   Mat<3> inertia = Mat<3>::Zero();
+  Vec<D> origin = Vec<D>::Zero(), centre = Vec<D>::Zero();
+  bool valid = false;
 };
 
 template <int D> Vec<3> lift(const Vec<D>& v) {
@@ -113,25 +116,26 @@ template <int D> Vec<3> lift(const Vec<D>& v) {
   return out;
 }
 
-// Positions relative to the first member keep their precision far from the origin.
 template <int D>
 Spin<D> spin_of(const Particles<D>& p, const ShapeGroups<D>& groups, std::size_t g, bool with_inertia) {
   const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
-  const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
+  Spin<D> spin;
+  spin.origin = row<D>(p.position.data(), groups.members[begin]);
   float total = 0.0f;
   Vec<D> moment = Vec<D>::Zero();
   for (std::int32_t m = begin; m < end; ++m) {
     const std::size_t i = groups.members[m];
-    if (p.inverse_mass[i] > 0.0f) total += 1.0f / p.inverse_mass[i], moment += (row<D>(p.position.data(), i) - origin) / p.inverse_mass[i];
+    const float w = p.inverse_mass[i];
+    if (w > 0.0f) total += 1.0f / w, moment += (row<D>(p.position.data(), i) - spin.origin) / w;
   }
-  Spin<D> spin;
   if (total <= 0.0f) return spin;
-  const Vec<D> centre = moment / total;
+  spin.centre = moment / total;
+  spin.valid = true;
   for (std::int32_t m = begin; m < end; ++m) {
     const std::size_t i = groups.members[m];
     const float w = p.inverse_mass[i];
     if (w <= 0.0f) continue;
-    const Vec<3> r = lift<D>(Vec<D>(row<D>(p.position.data(), i) - origin - centre));
+    const Vec<3> r = lift<D>(Vec<D>(row<D>(p.position.data(), i) - spin.origin - spin.centre));
     spin.momentum += r.cross(lift<D>(Vec<D>(row<D>(p.displacement.data(), i)))) / w;
     if (with_inertia) spin.inertia += (r.squaredNorm() * Mat<3>::Identity() - r * r.transpose()) / w;
   }
@@ -147,22 +151,13 @@ template <int D>
 void restore_spin(Particles<D>& p, const ShapeGroups<D>& groups, std::size_t g, const Vec<3>& before) {
   const Spin<D> after = spin_of<D>(p, groups, g, true);
   const float scale = after.inertia.trace();
-  if (!(scale > 0.0f)) return;
+  if (!after.valid || !(scale > 0.0f)) return;
   // Regularised: a collinear (3D) or single-member group has no inertia about some axis.
   const Vec<3> turn = (after.inertia + 1e-6f * scale * Mat<3>::Identity()).ldlt().solve(Vec<3>(before - after.momentum));
-  const std::int32_t begin = groups.member_begin[g], end = groups.member_begin[g + 1];
-  const Vec<D> origin = row<D>(p.position.data(), groups.members[begin]);
-  float total = 0.0f;
-  Vec<D> moment = Vec<D>::Zero();
-  for (std::int32_t m = begin; m < end; ++m) {
-    const std::size_t i = groups.members[m];
-    if (p.inverse_mass[i] > 0.0f) total += 1.0f / p.inverse_mass[i], moment += (row<D>(p.position.data(), i) - origin) / p.inverse_mass[i];
-  }
-  const Vec<D> centre = moment / total;
-  for (std::int32_t m = begin; m < end; ++m) {
+  for (std::int32_t m = groups.member_begin[g]; m < groups.member_begin[g + 1]; ++m) {
     const std::size_t i = groups.members[m];
     if (p.inverse_mass[i] <= 0.0f) continue;
-    const Vec<3> spin = turn.cross(lift<D>(Vec<D>(row<D>(p.position.data(), i) - origin - centre)));
+    const Vec<3> spin = turn.cross(lift<D>(Vec<D>(row<D>(p.position.data(), i) - after.origin - after.centre)));
     auto d = row<D>(p.displacement.data(), i);
     for (int k = 0; k < D; ++k) d[k] += spin[k];
   }
