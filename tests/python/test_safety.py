@@ -85,24 +85,28 @@ def test_calls_from_another_thread_while_stepping_raise_and_change_nothing(call)
 
     alone = build()
     alone.step(1 / 60, 40)
-    world = build()
-    runner = threading.Thread(target=world.step, args=(1 / 60, 40))
-    runner.start()
-    while runner.is_alive():    # wait until the step holds the world
-        try:
-            world.state_hash()
-        except RuntimeError:
+    for attempt in range(5):        # a busy machine may run the whole step before this thread looks
+        world = build()
+        runner = threading.Thread(target=world.step, args=(1 / 60, 40))
+        runner.start()
+        while runner.is_alive():    # wait until the step holds the world
+            try:
+                world.state_hash()
+            except RuntimeError:
+                break
+        tries = refused = 0
+        while runner.is_alive() and tries < 20:
+            tries += 1
+            try:
+                CALLS[call](world)
+            except RuntimeError as error:
+                assert "stepping in another thread" in str(error)
+                refused += 1
+        runner.join()
+        assert refused == tries
+        if tries:
             break
-    tries = refused = 0
-    while runner.is_alive() and tries < 20:
-        tries += 1
-        try:
-            CALLS[call](world)
-        except RuntimeError as error:
-            assert "stepping in another thread" in str(error)
-            refused += 1
-    runner.join()
-    assert tries > 0 and refused == tries
+    assert tries > 0
     assert world.state_hash() == alone.state_hash()
 
 
