@@ -86,7 +86,7 @@ template <int D> void damp(Particles<D>& p, const DistanceConstraints& c, float 
 // stage 4, after the fit, a body landing on the floor stayed compressed: each substep the
 // fit pulled its lowest spheres back into the floor and stage 4 pushed them out, so the
 // squeeze grew and sprang back as a bounce (a box of spheres dropped 4.4 m at restitution 0
-// rebounded 0.56 m, 13%; now 0.4%). Solving both in the same Gauss-Seidel passes leaves
+// rebounded 0.56 m, 13%; now under 1%). Solving both in the same Gauss-Seidel passes leaves
 // the body rigid and out of the floor together.
 template <int D>
 void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, const std::vector<Collider<D>>& colliders,
@@ -113,8 +113,8 @@ void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, con
   damp<D>(particles, distance, h);
   // The force a link transmits is its multiplier over h^2 (lambda < 0 pulls the ends
   // together). One substep's value rings after a load changes, because a few Gauss-Seidel
-  // passes have not carried it along the structure yet (a chain released at rest shows +45%
-  // at 8 substeps, +50% at 16); averaged over the last ~frame (time constant
+  // passes have not carried it along the structure yet (a chain released at rest shows about
+  // +50% on its top link, at 8 and at 16 substeps); averaged over the last ~frame (time constant
   // kTensionTimeConstant) it is the load, and breaks happen at the same load for any substep count.
   const float blend = 1.0f - std::exp(-h / kTensionTimeConstant);
   for (std::size_t s = 0; s < distance.packed.size(); ++s) {
