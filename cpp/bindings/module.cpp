@@ -64,6 +64,7 @@ py::array view(std::vector<T>& data, std::size_t rows, std::size_t width, py::ob
     strides.push_back(sizeof(T));
   }
   PyWorld<D>& w = owner.cast<PyWorld<D>&>();
+  require_idle(w);
   py::capsule lease(new ViewLease<D>{owner.inc_ref().ptr(), &w}, [](void* p) {
     auto* l = static_cast<ViewLease<D>*>(p);
     --l->world->views;
@@ -258,36 +259,37 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       })
       .def("ids", [](const W& w) { require_idle(w); return ids_of(w.particles().ids); })
       .def("count", [](const W& w) { require_idle(w); return w.particles().size(); })
-      .def("positions", [](py::object self) { require_idle(self.cast<W&>());
+      .def("positions", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().position, w.particles().size(), D, self, true);
       })
-      .def("previous_positions", [](py::object self) { require_idle(self.cast<W&>());
+      .def("previous_positions", [](py::object self) {
         W& w = self.cast<W&>();
+        require_idle(w);                  // the refresh reads what a step writes
         w.refresh_previous_positions();
         return view<D>(w.particles().previous_position, w.particles().size(), D, self, false);
       })
-      .def("displacements", [](py::object self) { require_idle(self.cast<W&>());
+      .def("displacements", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().displacement, w.particles().size(), D, self, false);
       })
-      .def("radii", [](py::object self) { require_idle(self.cast<W&>());
+      .def("radii", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().radius, w.particles().size(), 1, self, false);
       })
-      .def("inverse_masses", [](py::object self) { require_idle(self.cast<W&>());
+      .def("inverse_masses", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().inverse_mass, w.particles().size(), 1, self, false);
       })
-      .def("particle_materials", [](py::object self) { require_idle(self.cast<W&>());
+      .def("particle_materials", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().material, w.particles().size(), 1, self, false);
       })
-      .def("collision_groups", [](py::object self) { require_idle(self.cast<W&>());
+      .def("collision_groups", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().collision_group, w.particles().size(), 1, self, false);
       })
-      .def("collision_masks", [](py::object self) { require_idle(self.cast<W&>());
+      .def("collision_masks", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().collision_mask, w.particles().size(), 1, self, false);
       })
@@ -386,17 +388,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether, path);
       })
       .def("constraint_tensions", [](const W& w) { require_idle(w);
-        // Tension (N) of every distance constraint row in the last substep.
-        const std::vector<float>& t = w.distance_constraints().tension;
-        Array<float> out(static_cast<py::ssize_t>(t.size()));
-        std::copy(t.begin(), t.end(), out.mutable_data());
-        return out;
+        return copy_of(w.distance_constraints().tension);   // N, by row, averaged over ~1/60 s
       })
       .def("distance_break_forces", [](const W& w) { require_idle(w);
-        const std::vector<float>& f = w.distance_constraints().break_force;
-        Array<float> out(static_cast<py::ssize_t>(f.size()));
-        std::copy(f.begin(), f.end(), out.mutable_data());
-        return out;
+        return copy_of(w.distance_constraints().break_force);
       })
       .def("constraint_strains", [](const W& w) { require_idle(w);
         // (length - rest) / rest per distance constraint row (0 for rest 0), without copying the store.

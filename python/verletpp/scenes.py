@@ -321,18 +321,16 @@ def _check_schema(r: _Reader, data: Any) -> None:
     error = jsonschema.exceptions.best_match(_schema_validator().iter_errors(data))
     if error is None:
         return
-    where = _json_path(error.absolute_path)
-    key = None
+    parts = list(error.absolute_path)
     if error.validator == "additionalProperties":
         key = next(k for k in error.instance if k not in error.schema.get("properties", {}))
-    elif "propertyNames" in error.absolute_schema_path:   # a collider field its type does not have
-        key = error.instance
-    if key is not None:
-        r.fail(f"{where}.{key}" if where != "(top level)" else key, "unknown key")
+        r.fail(_json_path(parts + [key]), "unknown key")
+    if "propertyNames" in error.absolute_schema_path:   # a collider field its type does not have
+        r.fail(_json_path(parts + [error.instance]), "unknown key")
     if error.validator == "required":
         key = next(k for k in error.validator_value if k not in error.instance)
-        r.fail(f"{where}.{key}" if where != "(top level)" else key, "is missing")
-    r.fail(where, error.message)
+        r.fail(_json_path(parts + [key]), "is missing")
+    r.fail(_json_path(parts), error.message)
 
 
 def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:

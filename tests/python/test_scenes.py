@@ -139,6 +139,13 @@ def _reference_doc():
     return json.loads((scenes._PACKAGE_DIR / "reference.json").read_text())
 
 
+def _spoiled(spoil) -> bytes:
+    """The reference scene's document, changed by `spoil(doc)`, as file bytes."""
+    doc = _reference_doc()
+    spoil(doc)
+    return json.dumps(doc).encode()
+
+
 BAD_FIELDS = [
     ("format", lambda d: d.update(format="other")),
     ("version", lambda d: d.update(version=2)),
@@ -205,10 +212,8 @@ def test_structures_the_reader_cannot_check_fail_at_build_naming_the_entry(tmp_p
 
 @pytest.mark.parametrize("field,spoil", BAD_FIELDS, ids=[f for f, _ in BAD_FIELDS])
 def test_malformed_scene_names_the_file_and_the_field(tmp_path, field, spoil):
-    doc = _reference_doc()
-    spoil(doc)
     path = tmp_path / "bad.json"
-    path.write_text(json.dumps(doc))
+    path.write_bytes(_spoiled(spoil))
     with pytest.raises(vp.SceneError) as error:
         vp.load_scene(path)
     message = str(error.value)
@@ -320,10 +325,8 @@ UNKNOWN_KEYS = [
 
 @pytest.mark.parametrize("path,spoil", UNKNOWN_KEYS, ids=[p for p, _ in UNKNOWN_KEYS])
 def test_an_unknown_key_is_an_error_naming_the_key_and_its_path(tmp_path, path, spoil):
-    doc = _reference_doc()
-    spoil(doc)
     file = tmp_path / "typo.json"
-    file.write_text(json.dumps(doc))
+    file.write_bytes(_spoiled(spoil))
     with pytest.raises(vp.SceneError) as error:
         vp.read_scene(file)
     assert str(error.value) == f"{file}: {path}: unknown key"
@@ -366,45 +369,26 @@ MALFORMED = {
     "latin1.json": b'{"name": "caf\xe9"}',
     "deep.json": b"[" * 50_000 + b"]" * 50_000,
     "not-object.json": b"[1, 2]",
+    "frames-huge.json": _spoiled(lambda d: d.update(frames=10 ** 400)),
+    "gravity-1e39.json": _spoiled(lambda d: d.update(gravity=[0.0, -1e39])),
+    "radius-1e39.json": _spoiled(lambda d: d["particles"][0].update(radius=1e39)),
+    "density-tiny.json": _spoiled(lambda d: d.update(density=1e-300)),
+    "substeps-2-31.json": _spoiled(lambda d: d.update(substeps=2 ** 31)),
+    "rotation-skewed.json": _spoiled(lambda d: d["colliders"].append(
+        {"type": "oriented_box", "center": [0, 30], "half_extents": [1, 1], "rotation": [[1, 0.5], [0, 1]]})),
+    "half-plane-tiny-normal.json": _spoiled(lambda d: d["colliders"].append(
+        {"type": "half_plane", "point": [0, -5], "normal": [0, 1e-30]})),
 }
 
 
-def _reference_with(**changes):
-    doc = _reference_doc()
-    doc.update(changes)
-    return json.dumps(doc).encode()
-
-
-@pytest.mark.parametrize("name,content", [
-    *MALFORMED.items(),
-    ("frames-huge.json", None), ("gravity-1e39.json", None), ("radius-1e39.json", None),
-    ("density-tiny.json", None), ("substeps-2-31.json", None), ("rotation-skewed.json", None),
-    ("half-plane-tiny-normal.json", None),
-])
-def test_a_malformed_scene_file_is_one_line_and_exit_2_from_the_cli(tmp_path, name, content):
+@pytest.mark.parametrize("name", sorted(MALFORMED))
+def test_a_malformed_scene_file_is_one_line_and_exit_2_from_the_cli(tmp_path, name):
     """Untrusted input: every malformed file is a SceneError, so the CLI prints one line and
     exits 2, never a traceback (each of these printed one before)."""
     import subprocess
     import sys
 
-    if content is None:
-        doc = _reference_doc()
-        if name == "frames-huge.json":
-            doc["frames"] = 10 ** 400
-        elif name == "gravity-1e39.json":
-            doc["gravity"] = [0.0, -1e39]
-        elif name == "radius-1e39.json":
-            doc["particles"][0]["radius"] = 1e39
-        elif name == "density-tiny.json":
-            doc["density"] = 1e-300
-        elif name == "substeps-2-31.json":
-            doc["substeps"] = 2 ** 31
-        elif name == "rotation-skewed.json":
-            doc["colliders"].append({"type": "oriented_box", "center": [0, 30], "half_extents": [1, 1],
-                                     "rotation": [[1, 0.5], [0, 1]]})
-        else:
-            doc["colliders"].append({"type": "half_plane", "point": [0, -5], "normal": [0, 1e-30]})
-        content = json.dumps(doc).encode()
+    content = MALFORMED[name]
     path = tmp_path / name
     path.write_bytes(content)
     out = subprocess.run([sys.executable, "-m", "verletpp", "run", str(path), "--frames", "1"],
