@@ -53,18 +53,20 @@ include(GNUInstallDirs)
 add_library(verletpp STATIC
   cpp/src/broadphase_grid.cpp
   cpp/src/collide_colliders.cpp
-  cpp/src/collide_particles.cpp
+  cpp/src/contact_list.cpp
   cpp/src/colliders.cpp
   cpp/src/contact_events.cpp
   cpp/src/integrate.cpp
   cpp/src/settings.cpp
   cpp/src/solve_angles.cpp
+  cpp/src/solve_contacts.cpp
   cpp/src/solve_constraints.cpp
   cpp/src/solve_shape_groups.cpp
   cpp/src/solve_volumes.cpp
   cpp/src/state_hash.cpp
   cpp/src/world.cpp
   cpp/src/world_constraints.cpp
+  cpp/src/world_contacts.cpp
   cpp/src/world_particles.cpp
   cpp/src/world_setup.cpp
   cpp/src/world_structures.cpp

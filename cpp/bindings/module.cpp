@@ -93,6 +93,8 @@ WorldSettings settings_from(py::dict d) {
   if (d.contains("cell_size")) s.cell_size = d["cell_size"].cast<float>();
   if (d.contains("restitution_threshold")) s.restitution_threshold = d["restitution_threshold"].cast<float>();
   if (d.contains("max_push_speed")) s.max_push_speed = d["max_push_speed"].cast<float>();
+  if (d.contains("contact_hertz")) s.contact_hertz = d["contact_hertz"].cast<float>();
+  if (d.contains("contact_damping_ratio")) s.contact_damping_ratio = d["contact_damping_ratio"].cast<float>();
   if (d.contains("contact_events")) s.contact_events = d["contact_events"].cast<bool>();
   if (d.contains("broadphase")) {
     const std::string b = d["broadphase"].cast<std::string>();
@@ -115,6 +117,8 @@ template <int D> py::dict settings_dict(const WorldSettings& s) {
   d["cell_size"] = s.cell_size;
   d["restitution_threshold"] = s.restitution_threshold;
   d["max_push_speed"] = s.max_push_speed;
+  d["contact_hertz"] = s.contact_hertz;
+  d["contact_damping_ratio"] = s.contact_damping_ratio;
   d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
   d["contact_events"] = s.contact_events;
   return d;
@@ -556,6 +560,25 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         Array<std::int64_t> out({static_cast<py::ssize_t>(pairs.size()), py::ssize_t{2}});
         for (std::size_t k = 0; k < pairs.size(); ++k) out.mutable_data()[2 * k] = pairs[k].first, out.mutable_data()[2 * k + 1] = pairs[k].second;
         return out;
+      })
+      .def("contact_impulses", [](const W& w) { require_idle(w);
+        const auto c = w.contact_impulses();
+        const py::ssize_t n = static_cast<py::ssize_t>(c.a.size());
+        Array<std::int64_t> ids({n, py::ssize_t{2}});
+        for (py::ssize_t k = 0; k < n; ++k) ids.mutable_data()[2 * k] = c.a[k], ids.mutable_data()[2 * k + 1] = c.b[k];
+        Array<double> normal({n}), tangent({n, py::ssize_t{D}});
+        std::copy(c.normal.begin(), c.normal.end(), normal.mutable_data());
+        std::copy(c.tangent.begin(), c.tangent.end(), tangent.mutable_data());
+        py::dict out;
+        out["ids"] = ids, out["normal"] = normal, out["tangent"] = tangent;
+        return out;
+      })
+      .def("set_contact_impulses", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, Array<double> normal,
+                                      Array<double> tangent) { require_idle(w);
+        require_length(b, a.size(), "b");
+        require_length(normal, a.size(), "normal");
+        require_length(tangent, a.size() * D, "tangent");
+        w.set_contact_impulses(a.size(), a.data(), b.data(), normal.data(), tangent.data());
       })
       .def("stats", [](const W& w) { require_idle(w); return stats_dict(w.stats()); });
 }

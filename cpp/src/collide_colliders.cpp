@@ -1,4 +1,7 @@
-// Stage 4: static collisions against signed distance fields.
+// Shape-group members against the colliders, inside the constraint passes (stage 3): a
+// rigid body's members must meet the floor while shape matching moves them, or the body
+// springs back from the squeeze its landing left. Every other particle meets the colliders
+// in the contact solve (solve_contacts.cpp).
 #include "contact.h"
 #include "parallel.h"
 #include "stages.h"
@@ -37,26 +40,12 @@ std::int64_t collide_particle(Particles<D>& particles, std::size_t i, const std:
 
 }  // namespace
 
-// Each particle is handled on its own (colliders are static), so the loop is
-// element-wise and thread-count independent.
-template <int D>
-std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collider<D>>& colliders,
-                               const ContactContext& context, int threads) {
-  if (colliders.empty()) return 0;
-  const std::int64_t n = static_cast<std::int64_t>(particles.size());
-  return parallel_count(n, threads, [&](std::int64_t i) {
-    return collide_particle<D>(particles, static_cast<std::size_t>(i), colliders, context);
-  });
-}
-
 template <int D>
 void collide_rows_with_colliders(Particles<D>& particles, const std::vector<std::int32_t>& rows,
                                  const std::vector<Collider<D>>& colliders, const ContactContext& context) {
   for (const std::int32_t i : rows) collide_particle<D>(particles, static_cast<std::size_t>(i), colliders, context);
 }
 
-template std::int64_t collide_colliders<2>(Particles<2>&, const std::vector<Collider<2>>&, const ContactContext&, int);
-template std::int64_t collide_colliders<3>(Particles<3>&, const std::vector<Collider<3>>&, const ContactContext&, int);
 template void collide_rows_with_colliders<2>(Particles<2>&, const std::vector<std::int32_t>&,
                                              const std::vector<Collider<2>>&, const ContactContext&);
 template void collide_rows_with_colliders<3>(Particles<3>&, const std::vector<std::int32_t>&,

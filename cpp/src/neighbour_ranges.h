@@ -62,4 +62,17 @@ inline void for_each_cell_in_column(const Grid<D>& grid, std::int64_t column, Vi
   }
 }
 
+/// Visits every forward pair (i, j) of one x column of cells, i before j in slot order.
+template <int D, typename Visit>
+inline void for_each_pair_in_column(const Grid<D>& grid, std::int64_t column, Visit&& visit) {
+  for_each_cell_in_column<D>(grid, column, [&](std::int64_t cell, const ForwardNeighbours<D>& ranges) {
+    const std::uint32_t end = grid.cell_begin[cell + 1];
+    for (std::uint32_t i = grid.cell_begin[cell]; i < end; ++i) {
+      for (std::uint32_t j = i + 1; j < ranges.range[0].end; ++j) visit(i, j);
+      for (int r = 1; r < ranges.count; ++r)
+        for (std::uint32_t j = ranges.range[r].begin; j < ranges.range[r].end; ++j) visit(i, j);
+    }
+  });
+}
+
 }  // namespace verletpp

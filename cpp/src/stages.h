@@ -41,15 +41,7 @@ struct ContactContext {
 template <int D>
 void integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_factor, int threads);
 
-/// Stage 2 with the grid: returns the number of contacts resolved.
-template <int D>
-std::int64_t collide_particles_grid(Particles<D>& particles, const Grid<D>& grid,
-                                    SortedParticles<D>& sorted, const ContactContext& context,
-                                    int threads);
-
-/// Stage 2 by brute force over all pairs (a < b): the O(n^2) reference.
-template <int D>
-std::int64_t collide_particles_brute_force(Particles<D>& particles, const ContactContext& context);
+/// Stage 2 (particle pairs) is declared in contact_solver.h.
 
 /// Overlapping pairs (rows, a < b) without solving.
 template <int D>
@@ -71,12 +63,8 @@ template <int D>
 std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles<D>& particles,
                                                                  const DistanceConstraints& constraints);
 
-/// Stage 4: pushes particles out of every collider; returns the number of contacts.
-template <int D>
-std::int64_t collide_colliders(Particles<D>& particles, const std::vector<Collider<D>>& colliders,
-                               const ContactContext& context, int threads);
-
-/// The same for the given rows only, serially (stage 3 uses it for shape-group members).
+/// Pushes the given rows out of every collider they touch, serially (stage 3 uses it for
+/// shape-group members; everything else meets the colliders in the contact solve).
 template <int D>
 void collide_rows_with_colliders(Particles<D>& particles, const std::vector<std::int32_t>& rows,
                                  const std::vector<Collider<D>>& colliders, const ContactContext& context);

@@ -1,9 +1,11 @@
 // The frame: `substeps` repetitions of the four stages. Nothing else lives here.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
+#include "contact_solver.h"
 #include "parallel.h"
 #include "stages.h"
 #include "verletpp/world.h"
@@ -31,6 +33,11 @@ template <int D> void World<D>::step(float dt, int frames) {
   if (h != substep_dt_) {
     const float scale = h / substep_dt_;
     for (float& v : particles_.displacement) v *= scale;
+    // Contact impulses are force * h^2.
+    for (PairContact<D>& c : contacts_.pairs) {
+      c.normal_impulse *= scale * scale;
+      c.tangent_impulse *= scale * scale;
+    }
     substep_dt_ = h;
   }
   const ParallelMinItemsScope parallel(settings_.parallel_min_items);
@@ -38,7 +45,11 @@ template <int D> void World<D>::step(float dt, int frames) {
     const Clock::time_point start = Clock::now();
     stats_ = FrameStats{};
     broken_.clear();
-    for (int s = 0; s < settings_.substeps; ++s) substep(h);
+    build_contact_list(h, settings_.substeps, false);
+    for (int s = 0; s < settings_.substeps; ++s) {
+      if (s > 0 && contacts_.rebuild_each_substep) build_contact_list(h, 1, true);
+      substep(h, s + 1 == settings_.substeps);
+    }
     stats_.particles = static_cast<std::int64_t>(particles_.size());
     stats_.constraints = static_cast<std::int64_t>(constraints_.size());
     stats_.colliders = static_cast<std::int64_t>(colliders_.size());
@@ -51,7 +62,20 @@ template <int D> void World<D>::step(float dt, int frames) {
   }
 }
 
-template <int D> void World<D>::substep(float h) {
+template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame) {
+  Clock::time_point t = Clock::now();
+  const ContactContext context = contact_context(h);
+  const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
+  const ListReach reach{static_cast<float>(substeps), g.norm() * h * h, max_radius_, same_frame};
+  if (settings_.broadphase == Broadphase::Grid)
+    build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, context, reach,
+                               settings_.cell_size, thread_count());
+  else
+    build_contact_list_brute_force<D>(contacts_, particles_, colliders_, context, reach);
+  stats_.time.broadphase_ms += elapsed_ms(t);
+}
+
+template <int D> void World<D>::substep(float h, bool last) {
   const int threads = thread_count();
   const ContactContext context = contact_context(h);
   Vec<D> gravity;
@@ -61,25 +85,29 @@ template <int D> void World<D>::substep(float h) {
   integrate<D>(particles_, gravity * (h * h), std::exp(-settings_.damping * h), threads);
   stats_.time.integrate_ms += elapsed_ms(t);
 
-  std::int64_t contacts = 0;
-  if (settings_.broadphase == Broadphase::Grid) {
-    build_grid<D>(grid_, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,
-                  threads);
-    stats_.time.broadphase_ms += elapsed_ms(t);
-    contacts = collide_particles_grid<D>(particles_, grid_, sorted_, context, threads);
-  } else {
-    contacts = collide_particles_brute_force<D>(particles_, context);
+  const float hertz = std::min(settings_.contact_hertz, 0.25f / h);
+  SoftContact soft = SoftContact::make(hertz, settings_.contact_damping_ratio, h);
+  soft.push_limit = context.push_limit;
+  soft.restitution_threshold = context.restitution_threshold;
+  // Relax after the constraints, so that it sees the positions the substep ends with.
+  const bool constrained = constraints_.size() > 0;
+  const ContactCounts counts = solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft,
+                                                 constrained ? ContactPhase::Solve : ContactPhase::Whole, last, threads);
+  stats_.contacts = counts.pairs;
+  stats_.contacts_all_substeps += counts.pairs;
+  stats_.collider_contacts = counts.colliders;
+  stats_.time.collide_colliders_ms += counts.collider_ms;
+  stats_.time.collide_particles_ms += elapsed_ms(t) - counts.collider_ms;
+
+  if (constrained) {
+    solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
+    remove_broken_constraints();
+    stats_.time.solve_constraints_ms += elapsed_ms(t);
+    const ContactCounts relaxed =
+        solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft, ContactPhase::Relax, last, threads);
+    stats_.time.collide_colliders_ms += relaxed.collider_ms;
+    stats_.time.collide_particles_ms += elapsed_ms(t) - relaxed.collider_ms;
   }
-  stats_.contacts = contacts;
-  stats_.contacts_all_substeps += contacts;
-  stats_.time.collide_particles_ms += elapsed_ms(t);
-
-  solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
-  remove_broken_constraints();
-  stats_.time.solve_constraints_ms += elapsed_ms(t);
-
-  stats_.collider_contacts = collide_colliders<D>(particles_, colliders_, context, threads);
-  stats_.time.collide_colliders_ms += elapsed_ms(t);
 }
 
 // Speeds become displacements per substep of length h.
@@ -93,7 +121,9 @@ template ContactContext World<2>::contact_context(float) const;
 template ContactContext World<3>::contact_context(float) const;
 template void World<2>::step(float, int);
 template void World<3>::step(float, int);
-template void World<2>::substep(float);
-template void World<3>::substep(float);
+template void World<2>::substep(float, bool);
+template void World<3>::substep(float, bool);
+template void World<2>::build_contact_list(float, int, bool);
+template void World<3>::build_contact_list(float, int, bool);
 
 }  // namespace verletpp

@@ -59,6 +59,7 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   for (std::size_t k = 0; k < count; ++k) keep[particle_row(ids[k], "ids", k)] = false;
   Particles<D>& p = particles_;
   const std::vector<std::int64_t> remap = p.ids.compact(keep);
+  contacts_.clear();  // its impulses are keyed by row
   compact_rows(p.position, remap, D);
   compact_rows(p.displacement, remap, D);
   compact_rows(p.radius, remap);

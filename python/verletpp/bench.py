@@ -470,7 +470,7 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   f"{_cell(r['peak_strain_pct'], '.2f', '%')} | {_cell(r['worst_volume_error_pct'], '.2f', '%')} | "
                   f"{r['max_speed_end']:.3f} m/s |" for r in structures]
     if bridge:
-        lines += ["", "## Bridge scene side by side (a truss breaking past 3 kN, a 5 kg and a 400 kg ball)", "",
+        lines += ["", "## Bridge scene side by side (a truss breaking past 1.8 kN, a 5 kg and a 400 kg ball)", "",
                   f"{next(iter(bridge.values()))['frames']} frames; verletpp at the scene's settings (16 substeps, "
                   "12 iterations); in pymunk the same joints break when their impulse over the step passes "
                   "the same force (checked after every step).", ""]

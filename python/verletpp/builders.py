@@ -298,15 +298,16 @@ def bridge(world: World, anchor_a: npt.ArrayLike, anchor_b: npt.ArrayLike, plank
 
     Consecutive deck particles and the anchors are joined by rigid distance constraints; a
     second row of diagonal braces underneath (one particle per plank, half a spacing lower)
-    makes it a truss. Its members break by load, past `break_force` newtons (default 3000 N:
+    makes it a truss. Its members break by load, past `break_force` newtons (default 1800 N:
     with the default spheres a 24-plank bridge holds a 5 kg ball, whose largest member
-    tension stays under 1.9 kN, and gives way under 400 kg), so it fails at its most loaded
-    member first, and the same way at 8 and 16 substeps. ``break_strain`` instead (or as
+    tension peaks at 0.7 / 1.1 / 1.7 kN at 8 x 4 / 16 x 4 / 16 x 12 substeps x iterations,
+    and gives way under 400 kg, 2.2-3.0 kN), so it fails at its most loaded member first,
+    and the same way at 8 and 16 substeps. ``break_strain`` instead (or as
     well, when both are given) breaks members by stretch, which for rigid members is the
     solver's residual: it depends on the substeps and iterations.
     """
     if break_force is None and break_strain is None:
-        break_force = 3000.0
+        break_force = 1800.0
     if planks < 1:
         raise ValueError(f"planks must be >= 1, got {planks}")
     a, b = np.asarray(anchor_a, np.float64), np.asarray(anchor_b, np.float64)

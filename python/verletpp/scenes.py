@@ -21,7 +21,9 @@ import numpy as np
 from .world import World
 
 FORMAT = "verletpp-scene"
-VERSION = 1
+VERSION = 2
+#: Version 1 is version 2 without contact_hertz, contact_damping_ratio and contact_impulses.
+READABLE_VERSIONS = (1, 2)
 _PACKAGE_DIR = Path(__file__).parent / "scenes"
 _COLLIDER_FIELDS = {
     "box": ("center", "half_extents"),
@@ -30,7 +32,7 @@ _COLLIDER_FIELDS = {
     "capsule": ("start", "end", "radius"),
     "half_plane": ("point", "normal"),
 }
-_SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed")
+_SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio")
 ALL_BITS = 0xFFFFFFFF
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -79,6 +81,9 @@ class Scene:
     volume_constraints: list = dataclasses.field(default_factory=list)
     pins: list = dataclasses.field(default_factory=list)
     collision_exclusions: np.ndarray = None   # (K, 2) particle indices
+    #: The contact solver's warm start (World.contact_impulses, with particle indices of this
+    #: scene): {"pairs": (K, 2), "normal": (K,), "tangent": (K, dim)}, or None.
+    contact_impulses: dict | None = None
 
     def __post_init__(self) -> None:
         d = self.dim
@@ -161,6 +166,9 @@ class Scene:
         _add_structures(world, self, ids)
         for c in self.colliders:
             _add_collider(world, c, index[c.get("material", next(iter(self.materials)))])
+        if self.contact_impulses is not None and len(self.contact_impulses["pairs"]):
+            c = self.contact_impulses
+            world.set_contact_impulses(ids[c["pairs"]], c["normal"], c["tangent"])
         # What save_scene needs back (names, timing, text), not a second copy of every array.
         world.scene = Scene(name=self.name, dim=self.dim, gravity=self.gravity, frame_dt=self.frame_dt,
                             frames=self.frames, substeps=self.substeps, iterations=self.iterations,
@@ -342,8 +350,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     if r.get(data, "format", "") != FORMAT:
         r.fail("format", f"must be {FORMAT!r}, got {data.get('format')!r}")
     version = r.get(data, "version", "")
-    if version != VERSION:
-        r.fail("version", f"must be {VERSION}, got {version!r}")
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
+        r.fail("version", f"must be one of {list(READABLE_VERSIONS)}, got {version!r}")
     dim = r.get(data, "dim", "")
     if not isinstance(dim, int) or isinstance(dim, bool) or dim not in (2, 3):   # 2.0 is no dimension
         r.fail("dim", f"must be 2 or 3, got {dim!r}")
@@ -574,8 +582,22 @@ def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
         entry.update(optional_number(p, "compliance", where, 0))
         pins.append(entry)
     exclusions = [indices(e, f"collision_exclusions[{k}]", 2) for k, e in enumerate(section("collision_exclusions"))]
+    impulses = None
+    if data.get("contact_impulses") is not None:
+        raw = data["contact_impulses"]
+        pairs = r.get(raw, "pairs", "contact_impulses")
+        normal = r.get(raw, "normal", "contact_impulses")
+        tangent = r.get(raw, "tangent", "contact_impulses")
+        if not all(isinstance(v, list) for v in (pairs, normal, tangent)) or not len(pairs) == len(normal) == len(tangent):
+            r.fail("contact_impulses", "must hold lists pairs, normal and tangent of one length")
+        impulses = {"pairs": np.array([indices(p, f"contact_impulses.pairs[{k}]", 2) for k, p in enumerate(pairs)],
+                                      np.int64).reshape(-1, 2),
+                    "normal": np.array([r.number(v, f"contact_impulses.normal[{k}]", 0) for k, v in enumerate(normal)],
+                                       np.float64),
+                    "tangent": np.array([r.vector(v, f"contact_impulses.tangent[{k}]", dim) for k, v in enumerate(tangent)],
+                                        np.float64).reshape(-1, dim)}
     return {"angle_constraints": angles, "shape_groups": shapes, "volume_constraints": volumes, "pins": pins,
-            "collision_exclusions": np.array(exclusions, np.int64).reshape(-1, 2)}
+            "collision_exclusions": np.array(exclusions, np.int64).reshape(-1, 2), "contact_impulses": impulses}
 
 
 def load_scene(path_or_name: str | os.PathLike, threads: int = 0, **settings) -> World:
@@ -633,6 +655,10 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
               for i, t, c in zip(pins["particles"], pins["targets"], pins["compliance"])],
         collision_exclusions=np.array([index(e) for e in world.excluded_pairs if all(int(v) in row_of for v in e)],
                                       np.int64).reshape(-1, 2))
+    impulses = world.contact_impulses()
+    if len(impulses["ids"]):
+        structures["contact_impulses"] = {"pairs": np.array([index(p) for p in impulses["ids"]], np.int64),
+                                          "normal": impulses["normal"], "tangent": impulses["tangent"]}
     return Scene(name=name, dim=world.dim, gravity=tuple(settings["gravity"]),
                  frame_dt=base.frame_dt if frame_dt is None and base else (frame_dt or 1 / 60),
                  frames=base.frames if frames is None and base else (frames or 600),
@@ -700,6 +726,10 @@ def scene_to_dict(scene: Scene) -> dict:
             out[key] = getattr(scene, key)
     if len(scene.collision_exclusions):
         out["collision_exclusions"] = scene.collision_exclusions.tolist()
+    if scene.contact_impulses is not None and len(scene.contact_impulses["pairs"]):
+        c = scene.contact_impulses
+        out["contact_impulses"] = {"pairs": np.asarray(c["pairs"]).tolist(), "normal": [f(v) for v in c["normal"]],
+                                   "tangent": [[f(v) for v in t] for t in c["tangent"]]}
     return out
 
 
@@ -808,11 +838,8 @@ def bridge_scene() -> Scene:
                                             material=m["default"])
         world.groups["load"] = load
 
-    # 16 x 12: at the defaults the truss holds the light ball and breaks the same way, but
-    # the remnants trapped under the 400 kg ball (5,700 times a sphere's mass) can gain energy
-    # (the contact solver's mass-ratio limit, measured in docs/structures.md).
-    return _structure_scene("bridge", "A truss bridge whose members break past 3 kN: it holds a 5 kg ball, "
-                            "a 400 kg one breaks it.", 2, build, substeps=16, iterations=12)
+    return _structure_scene("bridge", "A truss bridge whose members break past 1.8 kN: it holds a 5 kg ball, "
+                            "a 400 kg one breaks it.", 2, build)
 
 
 def cloth_scene() -> Scene:

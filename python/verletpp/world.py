@@ -20,7 +20,8 @@ Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events
 
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
-                  "restitution_threshold", "max_push_speed", "broadphase", "contact_events")
+                  "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio", "broadphase",
+                  "contact_events")
 
 
 class OverlapWarning(UserWarning):
@@ -48,7 +49,11 @@ class World:
         cell_size: broadphase cell edge, 0 for automatic (largest diameter).
         restitution_threshold: normal speed (m/s) below which contacts do not bounce.
         max_push_speed: fastest separating speed (m/s) that removing an overlap may cause, so
-            spawned or squeezed overlaps do not launch particles; ``math.inf`` is plain Verlet.
+            spawned or squeezed overlaps do not launch particles.
+        contact_hertz: stiffness of particle-particle contacts (Hz), capped at a quarter of
+            the substep rate. A resting contact gives way by about g / (2 pi hertz)^2 per layer
+            of particles it carries (17 um at 120 Hz).
+        contact_damping_ratio: damping ratio of that contact spring (> 1: no overshoot).
         broadphase: ``"grid"`` or ``"brute_force"`` (the O(n^2) reference).
         contact_events: record :meth:`contact_events` after every frame (in C++; off costs nothing).
         parallel_min_items: loops of at least this many items may use several threads; 0
@@ -60,8 +65,9 @@ class World:
 
     def __init__(self, dim: int = 2, gravity: npt.ArrayLike | None = None, substeps: int = 8,
                  iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
-                 restitution_threshold: float = 0.5, max_push_speed: float = 3.0,
-                 broadphase: str = "grid", contact_events: bool = False, parallel_min_items: int = 0) -> None:
+                 restitution_threshold: float = 0.5, max_push_speed: float = 3.0, contact_hertz: float = 120.0,
+                 contact_damping_ratio: float = 10.0, broadphase: str = "grid", contact_events: bool = False,
+                 parallel_min_items: int = 0) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim
@@ -70,6 +76,7 @@ class World:
             iterations=iterations, threads=threads, parallel_min_items=parallel_min_items, damping=damping,
             cell_size=cell_size,
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
+            contact_hertz=contact_hertz, contact_damping_ratio=contact_damping_ratio,
             broadphase=broadphase, contact_events=contact_events))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
         # (what was registered, what step calls): on_events wraps its callback.
@@ -127,6 +134,7 @@ class World:
         if math.isnan(push) or push < 0:
             raise ValueError(f"max_push_speed must be >= 0 (inf = unlimited), got {s['max_push_speed']!r}")
         s["max_push_speed"] = push
+        s["contact_hertz"], s["contact_damping_ratio"] = float(s["contact_hertz"]), float(s["contact_damping_ratio"])
         if s["broadphase"] not in ("grid", "brute_force"):
             raise ValueError(f"broadphase must be 'grid' or 'brute_force', got {s['broadphase']!r}")
         if not isinstance(s["contact_events"], (bool, np.bool_)):
@@ -818,6 +826,21 @@ class World:
             raise ValueError(f"method must be 'grid' or 'brute_force', got {method!r}")
         rows = self._core.find_contacts(method)
         return self.ids[rows] if len(rows) else rows
+
+    def contact_impulses(self) -> dict[str, np.ndarray]:
+        """The impulses the contact solver carries into the next frame (its warm start): ``ids``
+        (K, 2) touching pairs, ``normal`` (K,) and ``tangent`` (K, dim) as forces in N (side a's
+        share; b gets the opposite). Saved scenes, copies and pickles carry them, so that a
+        restored pile goes on resting instead of settling again."""
+        out = self._core.contact_impulses()
+        return {"ids": out["ids"], "normal": out["normal"], "tangent": out["tangent"]}
+
+    def set_contact_impulses(self, ids: npt.ArrayLike, normal: npt.ArrayLike, tangent: npt.ArrayLike) -> None:
+        """Replaces the carried contact impulses (as contact_impulses() gives them)."""
+        pairs = int_array(ids, "ids", (None, 2))
+        n = float_array(normal, "normal", (len(pairs),), dtype=np.float64)
+        t = float_array(tangent, "tangent", (len(pairs), self._dim), dtype=np.float64)
+        self._core.set_contact_impulses(np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]), n, t)
 
     def __copy__(self) -> World:
         raise TypeError("copy.copy(world) would give two World objects one engine; copy.deepcopy(world) "

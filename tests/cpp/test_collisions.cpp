@@ -17,9 +17,22 @@ WorldSettings no_gravity() {
   return s;
 }
 
+/// The overlap an isolated pair at rest keeps after `substeps` substeps of length h at the
+/// default contact settings. The soft step pushes it out by mass_scale * min(bias_rate *
+/// depth, max_push_speed * h) per substep, and the relax leaves it no speed, so nothing
+/// else carries over: with omega = 2 pi (0.25 / h), zeta = 10, a1 = 2 zeta + h omega,
+/// bias_rate = h omega / a1 and mass_scale = a2 / (1 + a2), a2 = h omega a1 (Box2D's soft
+/// constraint coefficients).
+double soft_overlap_after(double depth, double h, int substeps) {
+  const double omega = 2.0 * 3.14159265358979 * 0.25 / h, a1 = 20.0 + h * omega, a2 = h * omega * a1;
+  const double rate = h * omega / a1, mass_scale = a2 / (1.0 + a2);
+  for (int k = 0; k < substeps; ++k) depth -= mass_scale * std::min(rate * depth, 3.0 * h);
+  return depth;
+}
+
 }  // namespace
 
-TEST(overlapping_pair_ends_touching_with_centre_of_mass_fixed) {
+TEST(overlapping_pair_is_pushed_apart_softly_with_centre_of_mass_fixed) {
   for (float wb : {1.0f, 0.25f, 0.0f}) {
     World<2> world(no_gravity());
     const std::vector<float> xa{0.0f, 0.0f}, xb{0.3f, 0.1f};
@@ -27,10 +40,10 @@ TEST(overlapping_pair_ends_touching_with_centre_of_mass_fixed) {
     test::add<2>(world, xb, 0.5f, wb);
     const float ma = 1.0f;
     const double com0 = wb > 0 ? (ma * 0.0 + 0.3 / wb) / (ma + 1 / wb) : 0.3;
-    world.step(1.0f / 60.0f);
+    world.step(1.0f / 60.0f, 30);
     const float* p = world.particles().position.data();
     const double dist = std::hypot(p[2] - p[0], p[3] - p[1]);
-    CHECK_NEAR(dist, 1.0, 1e-6);
+    CHECK_NEAR(1.0 - dist, soft_overlap_after(1.0 - std::hypot(0.3, 0.1), 1.0 / 60.0, 30), 1e-5);
     const double com = wb > 0 ? (ma * p[0] + p[2] / wb) / (ma + 1 / wb) : p[2];
     CHECK_NEAR(com, com0, 1e-6);
     if (wb == 0.0f) {
@@ -53,7 +66,7 @@ TEST(coincident_particles_separate_deterministically) {
       CHECK(std::isfinite(p[k]) && std::isfinite(p[3 + k]));
       d2 += (p[k] - p[3 + k]) * (p[k] - p[3 + k]);
     }
-    CHECK_NEAR(std::sqrt(d2), 1.0, 1e-6);
+    CHECK_NEAR(1.0 - std::sqrt(d2), soft_overlap_after(1.0, 1.0 / 60.0, 1), 1e-6);
     if (run == 0) first_hash = world.state_hash();
     else CHECK(world.state_hash() == first_hash);
   }

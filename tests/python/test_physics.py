@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
-from conftest import random_world
+from conftest import random_world, soft_overlap_after
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -38,13 +38,14 @@ def _pair(dim, mass_b, kinematic_b=False):
 
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("mass_b", [1.0, 4.0])
-def test_overlapping_pair_ends_touching_with_centre_of_mass_fixed(dim, mass_b):
+def test_overlapping_pair_is_pushed_apart_softly_with_centre_of_mass_fixed(dim, mass_b):
     world = _pair(dim, mass_b)
     x0 = world.positions.astype(np.float64).copy()
     com0 = (x0[0] * 1.0 + x0[1] * mass_b) / (1.0 + mass_b)
-    world.step(1 / 60)
+    world.step(1 / 60, 20)
     x = world.positions.astype(np.float64)
-    assert np.linalg.norm(x[0] - x[1]) == pytest.approx(1.0, abs=1e-6)
+    overlap = 1.0 - np.linalg.norm(x[0] - x[1])
+    assert overlap == pytest.approx(soft_overlap_after(1.0 - math.hypot(0.3, 0.1), 1 / 60, 20), abs=1e-5)
     np.testing.assert_allclose((x[0] + x[1] * mass_b) / (1 + mass_b), com0, atol=1e-6)
     # The heavier one moves less, in proportion to the inverse masses.
     moved = np.linalg.norm(x - x0, axis=1)
@@ -54,9 +55,10 @@ def test_overlapping_pair_ends_touching_with_centre_of_mass_fixed(dim, mass_b):
 def test_kinematic_particle_is_not_pushed():
     world = _pair(2, 1.0, kinematic_b=True)
     before = world.positions[1].copy()
-    world.step(1 / 60)
+    world.step(1 / 60, 20)
     np.testing.assert_array_equal(world.positions[1], before)
-    assert np.linalg.norm(world.positions[0] - world.positions[1]) == pytest.approx(1.0, abs=1e-6)
+    overlap = 1.0 - np.linalg.norm(world.positions[0] - world.positions[1])
+    assert overlap == pytest.approx(soft_overlap_after(1.0 - math.hypot(0.3, 0.1), 1 / 60, 20), abs=1e-5)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -68,7 +70,7 @@ def test_coincident_particles_separate_without_nan_and_repeatably(dim):
         world.step(1 / 60)
         x = world.positions
         assert np.all(np.isfinite(x))
-        assert np.linalg.norm(x[0] - x[1]) == pytest.approx(1.0, abs=1e-6)
+        assert 1.0 - np.linalg.norm(x[0] - x[1]) == pytest.approx(soft_overlap_after(1.0, 1 / 60, 1), abs=1e-6)
         hashes.append(world.state_hash())
     assert hashes[0] == hashes[1]
 

@@ -8,6 +8,7 @@ import pytest
 
 import verletpp as vp
 from verletpp import builders
+from conftest import soft_overlap_after
 
 
 def test_rope_never_exceeds_its_length_and_goes_slack():
@@ -101,7 +102,7 @@ def test_collision_filter_and_constraint_exclusion():
     world.step(1 / 60)
     x = world.positions
     assert np.linalg.norm(x[1] - x[0]) == pytest.approx(0.1, abs=1e-6)   # never pushed apart
-    assert np.linalg.norm(x[5] - x[4]) == pytest.approx(0.4, abs=1e-6)   # the free pair is
+    assert 0.4 - np.linalg.norm(x[5] - x[4]) == pytest.approx(soft_overlap_after(0.3, 1 / 60, 1), abs=1e-6)  # the free pair is
 
 
 def test_pins_follow_moving_targets():

@@ -1,5 +1,5 @@
 #pragma once
-/// Uniform grid broadphase, rebuilt every substep with a counting sort.
+/// Uniform grid broadphase, rebuilt with a counting sort when the contact list is.
 #include <cstdint>
 #include <vector>
 
@@ -28,11 +28,11 @@ template <int D> struct Grid {
   std::int64_t cells_per_column() const { return cell_count / dims[0]; }
 };
 
-/// What every candidate pair reads, copied into grid order so the pair loops read
-/// contiguous memory; position and displacement are written back after the stage.
-/// (Materials and filters are read by row, only for overlapping pairs.)
+/// What the contact passes read, copied into grid order so that they read contiguous
+/// memory: radius, inverse mass and skin once per frame, position and displacement every
+/// substep (and written back after it). Materials and filters are read by row, at the build.
 template <int D> struct SortedParticles {
-  std::vector<float> position, displacement, radius, inverse_mass;
+  std::vector<float> position, displacement, radius, inverse_mass, skin;
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

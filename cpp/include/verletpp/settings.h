@@ -28,6 +28,14 @@ struct WorldSettings {
   /// Fastest separating speed (m/s) a contact's push-out may give: an overlap is removed at
   /// once, but does not launch the pair. Infinity gives plain Verlet (push = velocity).
   float max_push_speed = 3.0f;
+  /// Stiffness of particle-particle contacts in Hz, capped at a quarter of the substep rate
+  /// (the stiffest the soft step keeps stable; 120 Hz is the cap at 60 Hz x 8 substeps, and
+  /// 180 Hz there already boils a 10k pile). Under a load a contact gives way by about
+  /// g / (2 pi hertz)^2 per layer it carries (17 um at 120 Hz), the same at any substep
+  /// count above the cap's.
+  float contact_hertz = 120.0f;
+  /// Damping ratio of that spring; well above 1 so that pushing an overlap out never overshoots.
+  float contact_damping_ratio = 10.0f;
   Broadphase broadphase = Broadphase::Grid;
   /// Fill World::contact_events() after every frame (off: events cost nothing).
   bool contact_events = false;

@@ -6,7 +6,10 @@ namespace verletpp {
 
 struct StageTimes {
   double integrate_ms = 0.0;
+  /// Finding the frame's contact list (grid, candidate pairs, collider contacts).
   double broadphase_ms = 0.0;
+  /// The contact solve's particle pairs, gathers included; its collider passes are
+  /// collide_colliders_ms.
   double collide_particles_ms = 0.0;
   double solve_constraints_ms = 0.0;
   double collide_colliders_ms = 0.0;
@@ -17,9 +20,9 @@ struct FrameStats {
   std::int64_t particles = 0;
   std::int64_t constraints = 0;
   std::int64_t colliders = 0;
-  /// Particle-particle contacts resolved in the last substep of the frame.
+  /// Overlapping particle pairs the last substep's contact solve met.
   std::int64_t contacts = 0;
-  /// Particle-collider contacts resolved in the last substep of the frame.
+  /// Overlapping particle-collider contacts the last substep's contact solve met.
   std::int64_t collider_contacts = 0;
   /// Particle-particle contacts summed over all substeps of the frame.
   std::int64_t contacts_all_substeps = 0;

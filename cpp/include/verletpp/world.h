@@ -8,6 +8,7 @@
 #include "verletpp/colliders.h"
 #include "verletpp/constraints.h"
 #include "verletpp/contact_events.h"
+#include "verletpp/contact_list.h"
 #include "verletpp/material.h"
 #include "verletpp/particles.h"
 #include "verletpp/settings.h"
@@ -130,6 +131,20 @@ template <int D> class World {
   const ContactEvents<D>& contact_events() const { return events_; }
   void update_contact_events();
 
+  /// The impulses the contact solver carries into the next frame (warm starting): one entry
+  /// per touching particle pair, ids lower row first, as forces in N (impulse / h^2, so they
+  /// survive a change of substep). Saved worlds carry them so that their future is the
+  /// original's bit for bit.
+  struct ContactImpulses {
+    std::vector<std::int64_t> a, b;
+    std::vector<double> normal;   // N, >= 0
+    std::vector<double> tangent;  // N, D per pair (friction, side a's share)
+  };
+  ContactImpulses contact_impulses() const;
+  /// Replaces the carried impulses (checked first: known ids, distinct, finite, normal >= 0).
+  void set_contact_impulses(std::size_t count, const std::int64_t* a, const std::int64_t* b, const double* normal,
+                            const double* tangent);
+
   /// 64-bit FNV-1a over the bits of every position and displacement (which together give
   /// the previous position too).
   std::uint64_t state_hash() const;
@@ -151,7 +166,9 @@ template <int D> class World {
   void refresh_previous_positions();
 
  private:
-  void substep(float h);
+  void substep(float h, bool last);
+  /// Finds the candidate pairs for the coming frame (or substep: `substeps` = 1).
+  void build_contact_list(float h, int substeps, bool same_frame);
   void rebuild_contact_materials();
   void remove_broken_constraints();
   /// Throws std::invalid_argument naming the first particle whose position or velocity is not finite.
@@ -174,6 +191,7 @@ template <int D> class World {
   std::vector<ContactMaterial> contact_materials_;  // materials_.size()^2, row-major
   Grid<D> grid_;
   SortedParticles<D> sorted_;
+  ContactList<D> contacts_;
   FrameStats stats_;
   std::vector<BrokenConstraint> broken_;
   ContactEvents<D> events_;

@@ -1,0 +1,67 @@
+#pragma once
+/// The particle-particle contacts of a frame: candidate pairs found once per frame and the
+/// impulses that persist across substeps and frames (warm starting).
+#include <cstdint>
+#include <vector>
+
+#include "verletpp/math.h"
+
+namespace verletpp {
+
+/// One candidate pair: slots a, b in the frame's particle order (ContactList::rows), the
+/// lower row first, so that the arithmetic is the same whichever broadphase found it.
+/// Impulses are in displacement units times mass (impulse * h, kg m): applying one moves
+/// side a's displacement by inverse_mass_a * impulse and side b's by the opposite.
+template <int D> struct PairContact {
+  std::uint32_t a, b;
+  float normal_impulse;     // accumulated, >= 0, warm-started
+  float max_normal_impulse; // this frame: did the pair touch (restitution applies only then)
+  Vec<D> tangent_impulse;   // accumulated friction, |.| <= friction * normal_impulse
+  float approach;           // relative normal displacement (a - b) when the pair first touched this frame
+  float friction, restitution;
+};
+
+/// A particle near a static collider: slot, collider index and this substep's impulses
+/// (a static collider is solved exactly for its one particle, so it needs no warm start;
+/// the accumulated impulse lets the relax pass take back what the push gave).
+template <int D> struct ColliderContact {
+  std::uint32_t collider;
+  float normal_impulse;
+  float max_normal_impulse;
+  Vec<D> tangent_impulse;
+  float approach;
+  float friction, restitution;
+};
+
+/// The list is built at the start of each frame from pairs whose gap is within the reach
+/// of their motion this frame (skin), grouped by x column of grid cells: columns of one
+/// parity share no particle, which is what lets two threads solve them at once and still
+/// give the same bits (see solve_contacts.cpp).
+template <int D> struct ContactList {
+  std::vector<PairContact<D>> pairs;
+  /// pairs of colour group g are [group_begin[g], group_begin[g + 1]); groups 0, 2, 4, ...
+  /// are one parity, 1, 3, ... the other. Brute force has a single group.
+  std::vector<std::uint32_t> group_begin;
+  /// Collider contacts of slot k: collider_contacts[collider_begin[k] .. collider_begin[k + 1]).
+  std::vector<ColliderContact<D>> collider_contacts;
+  std::vector<std::uint32_t> collider_begin;
+  /// slot -> particle row for this frame (the grid's order; identity for brute force).
+  std::vector<std::uint32_t> rows;
+  bool identity_order = false;
+  /// Set when some particle may move further than the skin covers this frame: the list is
+  /// then rebuilt every substep (the impulses carry over as across frames).
+  bool rebuild_each_substep = false;
+  /// Per-column scratch of the build, kept for its capacity.
+  std::vector<std::vector<PairContact<D>>> scratch;
+  std::vector<float> row_skin;
+
+  void clear() {
+    pairs.clear();
+    group_begin.assign(1, 0);
+    collider_contacts.clear();
+    collider_begin.clear();
+    rows.clear();
+  }
+};
+
+}  // namespace verletpp

@@ -1,0 +1,317 @@
+// Stage 2a: the frame's candidate pairs, from the grid (or by brute force, the reference),
+// with the impulses of the pairs that were already in contact carried over.
+//
+// A pair enters the list when its gap is smaller than the distance both particles can
+// travel this frame (their skins), so the list stays right for every substep without a
+// new search: the search runs once per frame instead of once per substep.
+#include <algorithm>
+#include <cmath>
+
+#include "contact.h"
+#include "contact_solver.h"
+#include "neighbour_ranges.h"
+#include "parallel.h"
+#include "stages.h"
+
+namespace verletpp {
+namespace {
+
+/// Extra reach on top of the predicted motion, as a fraction of the radius: contacts
+/// change speeds during the frame, and a pair just outside the list would overlap unseen.
+constexpr float kSkinMargin = 0.1f;
+
+/// True when rows ra, rb may collide: filter bits, not an excluded pair, at least one dynamic.
+template <int D>
+inline bool may_collide(const Particles<D>& p, std::uint64_t ra, std::uint64_t rb, const ContactContext& context) {
+  if (!((p.collision_group[ra] & p.collision_mask[rb]) && (p.collision_group[rb] & p.collision_mask[ra]) &&
+        p.inverse_mass[ra] + p.inverse_mass[rb] > 0.0f))
+    return false;
+  return !(p.has_exclusions[ra] && p.has_exclusions[rb] && context.is_excluded(ra, rb));
+}
+
+template <int D> inline Vec<D> pair_normal(const Vec<D>& delta, std::uint64_t ra, std::uint64_t rb) {
+  const float distance = delta.norm();
+  return distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(ra, rb);
+}
+
+/// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
+template <int D>
+inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i, std::uint32_t j, std::uint64_t ri,
+                                std::uint64_t rj, const Particles<D>& p, const ContactContext& context) {
+  if (ri > rj) {
+    std::swap(i, j);
+    std::swap(ri, rj);
+  }
+  PairContact<D> c;
+  c.a = i;
+  c.b = j;
+  c.normal_impulse = 0.0f;
+  c.max_normal_impulse = 0.0f;
+  c.tangent_impulse.setZero();
+  const Vec<D> n = pair_normal<D>(Vec<D>(row<D>(x, i) - row<D>(x, j)), ri, rj);
+  c.approach = (row<D>(d, i) - row<D>(d, j)).dot(n);
+  const ContactMaterial& m = context.pair(p.material[ri], p.material[rj]);
+  c.friction = m.friction;
+  c.restitution = m.restitution;
+  return c;
+}
+
+/// The old list's impulses by lower row: for each row, (higher row, entry) of every pair
+/// that carried an impulse. Rows are stable between frames (removing particles clears the list).
+template <int D> struct CarriedImpulses {
+  std::vector<std::uint32_t> begin;                       // row -> first entry (rows + 1)
+  std::vector<std::pair<std::uint32_t, PairContact<D>>> entries;
+  /// Inside a frame, collider contacts by row too: (row, contact) sorted by row.
+  std::vector<std::pair<std::uint32_t, ColliderContact<D>>> collider_entries;
+
+  void collect(const ContactList<D>& old, std::size_t row_count, bool same_frame) {
+    begin.assign(row_count + 1, 0);
+    entries.clear();
+    collider_entries.clear();
+    if (same_frame && !old.collider_contacts.empty()) {
+      for (std::size_t k = 0; k + 1 < old.collider_begin.size(); ++k)
+        for (std::uint32_t e = old.collider_begin[k]; e < old.collider_begin[k + 1]; ++e)
+          collider_entries.emplace_back(old.rows[k], old.collider_contacts[e]);
+      std::stable_sort(collider_entries.begin(), collider_entries.end(),
+                       [](const auto& a, const auto& b) { return a.first < b.first; });
+    }
+    if (old.pairs.empty() || old.rows.empty()) return;
+    auto carries = [](const PairContact<D>& c) { return c.normal_impulse > 0.0f; };
+    for (const PairContact<D>& c : old.pairs)
+      if (carries(c)) ++begin[old.rows[c.a] + 1];
+    for (std::size_t r = 0; r < row_count; ++r) begin[r + 1] += begin[r];
+    entries.resize(begin[row_count]);
+    std::vector<std::uint32_t> fill(begin.begin(), begin.end() - 1);
+    for (const PairContact<D>& c : old.pairs)
+      if (carries(c)) entries[fill[old.rows[c.a]]++] = {old.rows[c.b], c};
+  }
+
+  /// Copies the impulses of (ra, rb) into c when the old list had the pair.
+  void apply(std::uint32_t ra, std::uint32_t rb, PairContact<D>& c, bool same_frame) const {
+    if (ra + 1 >= begin.size()) return;
+    for (std::uint32_t k = begin[ra]; k < begin[ra + 1]; ++k) {
+      if (entries[k].first != rb) continue;
+      const PairContact<D>& old = entries[k].second;
+      c.normal_impulse = old.normal_impulse;
+      c.tangent_impulse = old.tangent_impulse;
+      if (same_frame) {
+        // A rebuild inside a frame keeps what restitution needs from the frame's start.
+        c.approach = old.approach;
+        c.max_normal_impulse = old.max_normal_impulse;
+      }
+      return;
+    }
+  }
+
+  /// Restitution's data for collider contact c of row `row`, from earlier in the frame.
+  void apply(std::uint32_t row, ColliderContact<D>& c) const {
+    auto at = std::lower_bound(collider_entries.begin(), collider_entries.end(), row,
+                               [](const auto& entry, std::uint32_t r) { return entry.first < r; });
+    for (; at != collider_entries.end() && at->first == row; ++at)
+      if (at->second.collider == c.collider) {
+        c.approach = at->second.approach;
+        c.max_normal_impulse = at->second.max_normal_impulse;
+        return;
+      }
+  }
+};
+
+/// Per-particle skin: the distance it may travel in `substeps` substeps (its speed, plus
+/// a free fall from rest) and a margin. Returns the largest skin; `too_fast` is set when a
+/// particle's predicted motion exceeds `cap` (its skin is then capped).
+template <int D>
+float compute_skins(const Particles<D>& p, std::size_t n, float substeps,
+                    float gravity_h2, float cap, std::vector<float>& skin, bool& too_fast) {
+  skin.resize(n);
+  float largest = 0.0f;
+  bool fast = false;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float travel = substeps * row<D>(p.displacement.data(), i).norm() + 0.5f * substeps * substeps * gravity_h2;
+    float s = travel + kSkinMargin * p.radius[i];
+    if (p.inverse_mass[i] <= 0.0f && row<D>(p.displacement.data(), i).squaredNorm() == 0.0f) s = kSkinMargin * p.radius[i];
+    if (!(s <= cap)) {
+      fast = true;
+      s = cap;
+    }
+    skin[i] = s;
+    largest = std::max(largest, s);
+  }
+  too_fast = fast;
+  return largest;
+}
+
+/// Lays the per-group scratch lists out one after the other.
+template <int D> void concatenate(ContactList<D>& list, std::size_t groups) {
+  list.group_begin.assign(groups + 1, 0);
+  for (std::size_t g = 0; g < groups; ++g)
+    list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
+  list.pairs.resize(list.group_begin[groups]);
+  for (std::size_t g = 0; g < groups; ++g)
+    std::copy(list.scratch[g].begin(), list.scratch[g].end(), list.pairs.begin() + list.group_begin[g]);
+}
+
+/// Collider contacts of every slot within reach of its skin, as CSR by slot (colliders in
+/// the order they were added). Kinematic particles ignore colliders.
+template <int D>
+void build_collider_contacts(ContactList<D>& list, const float* x, const float* r, const float* s, const float* w,
+                             const std::size_t n, const std::vector<Collider<D>>& colliders, const Particles<D>& p,
+                             const ContactContext& context, const CarriedImpulses<D>& carried, int threads) {
+  list.collider_begin.assign(n + 1, 0);
+  list.collider_contacts.clear();
+  if (colliders.empty()) return;
+  auto near = [&](std::size_t k, const Collider<D>& c) {
+    const float reach = r[k] + s[k];
+    const Vec<D> at = row<D>(x, k);
+    return may_touch<D>(c, at, reach) && distance<D>(c, at) < reach;
+  };
+  std::uint32_t* begin = list.collider_begin.data();
+  parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
+    if (w[k] <= 0.0f) return;
+    std::uint32_t found = 0;
+    for (const Collider<D>& c : colliders) found += near(k, c);
+    begin[k + 1] = found;
+  });
+  for (std::size_t k = 0; k < n; ++k) begin[k + 1] += begin[k];
+  list.collider_contacts.resize(begin[n]);
+  parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
+    std::uint32_t at = begin[k];
+    if (at == begin[k + 1]) return;
+    const std::uint32_t material = p.material[list.rows[k]];
+    for (std::uint32_t index = 0; index < colliders.size(); ++index) {
+      if (!near(k, colliders[index])) continue;
+      ColliderContact<D>& c = list.collider_contacts[at++];
+      c.collider = index;
+      c.normal_impulse = c.max_normal_impulse = c.approach = 0.0f;
+      c.tangent_impulse.setZero();
+      const ContactMaterial& m = context.pair(material, colliders[index].material);
+      c.friction = m.friction;
+      c.restitution = m.restitution;
+      carried.apply(list.rows[k], c);
+    }
+  });
+}
+
+}  // namespace
+
+template <int D>
+void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticles<D>& sorted,
+                             const Particles<D>& p, const std::vector<Collider<D>>& colliders,
+                             const ContactContext& context, const ListReach& reach, float requested_cell, int threads) {
+  const std::size_t n = p.size();
+  CarriedImpulses<D> carried;
+  carried.collect(list, n, reach.same_frame);
+  bool too_fast = false;
+  const float cap = reach.max_radius;
+  // The skins decide the cell size, and the grid decides the slot order: skins by row first.
+  const float largest = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, cap, list.row_skin, too_fast);
+  build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + largest), requested_cell, threads);
+  gather_frame_arrays<D>(p, list.row_skin, grid.sorted, sorted, threads);
+
+  list.rows = grid.sorted;
+  list.identity_order = false;
+  list.rebuild_each_substep = too_fast || (reach.same_frame && list.rebuild_each_substep);
+  const std::int64_t columns = grid.dims[0];
+  if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
+  const float* x = sorted.position.data();
+  const float* d = sorted.displacement.data();
+  const float* r = sorted.radius.data();
+  const float* s = sorted.skin.data();
+  const std::uint32_t* rows = grid.sorted.data();
+  const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
+  parallel_for(columns, nt, [&](std::int64_t column) {
+    std::vector<PairContact<D>>& out = list.scratch[column];
+    out.clear();
+    for_each_pair_in_column<D>(grid, column, [&](std::uint32_t i, std::uint32_t j) {
+      const float within = r[i] + r[j] + s[i] + s[j];
+      if ((row<D>(x, i) - row<D>(x, j)).squaredNorm() >= within * within) return;
+      if (!may_collide<D>(p, rows[i], rows[j], context)) return;
+      out.push_back(make_pair<D>(x, d, i, j, rows[i], rows[j], p, context));
+      PairContact<D>& c = out.back();
+      carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
+    });
+  });
+  concatenate(list, static_cast<std::size_t>(columns));
+  build_collider_contacts<D>(list, x, r, s, sorted.inverse_mass.data(), n, colliders, p, context, carried, threads);
+}
+
+template <int D>
+void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
+                                    const std::vector<Collider<D>>& colliders, const ContactContext& context,
+                                    const ListReach& reach) {
+  const std::size_t n = p.size();
+  CarriedImpulses<D> carried;
+  carried.collect(list, n, reach.same_frame);
+  bool too_fast = false;
+  std::vector<float>& skin = list.row_skin;
+  compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skin, too_fast);
+  list.rows.resize(n);
+  for (std::size_t i = 0; i < n; ++i) list.rows[i] = static_cast<std::uint32_t>(i);
+  list.identity_order = true;
+  list.rebuild_each_substep = too_fast || (reach.same_frame && list.rebuild_each_substep);
+  if (list.scratch.empty()) list.scratch.resize(1);
+  std::vector<PairContact<D>>& out = list.scratch[0];
+  out.clear();
+  const float* x = p.position.data();
+  const float* d = p.displacement.data();
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (std::uint32_t j = i + 1; j < n; ++j) {
+      const float within = p.radius[i] + p.radius[j] + skin[i] + skin[j];
+      if ((row<D>(x, i) - row<D>(x, j)).squaredNorm() >= within * within) continue;
+      if (!may_collide<D>(p, i, j, context)) continue;
+      out.push_back(make_pair<D>(x, d, i, j, i, j, p, context));
+      carried.apply(i, j, out.back(), reach.same_frame);
+    }
+  concatenate(list, 1);
+  build_collider_contacts<D>(list, x, p.radius.data(), skin.data(), p.inverse_mass.data(), n, colliders, p, context, carried, 1);
+}
+
+template <int D>
+std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid(const Particles<D>& particles,
+                                                                      const Grid<D>& grid, const ContactContext& context) {
+  const float* x = particles.position.data();
+  const float* r = particles.radius.data();
+  std::vector<std::pair<std::int64_t, std::int64_t>> pairs;
+  for (std::int64_t column = 0; column < grid.dims[0]; ++column) {
+    for_each_pair_in_column<D>(grid, column, [&](std::uint32_t i, std::uint32_t j) {
+      const std::int64_t ri = grid.sorted[i], rj = grid.sorted[j];
+      const float reach = r[ri] + r[rj];
+      if ((row<D>(x, ri) - row<D>(x, rj)).squaredNorm() < reach * reach && may_collide<D>(particles, ri, rj, context))
+        pairs.emplace_back(std::min(ri, rj), std::max(ri, rj));
+    });
+  }
+  std::sort(pairs.begin(), pairs.end());
+  return pairs;
+}
+
+template <int D>
+std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(const Particles<D>& particles,
+                                                                             const ContactContext& context) {
+  const float* x = particles.position.data();
+  const float* r = particles.radius.data();
+  std::vector<std::pair<std::int64_t, std::int64_t>> pairs;
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  for (std::int64_t i = 0; i < n; ++i)
+    for (std::int64_t j = i + 1; j < n; ++j) {
+      const float reach = r[i] + r[j];
+      if ((row<D>(x, i) - row<D>(x, j)).squaredNorm() < reach * reach && may_collide<D>(particles, i, j, context))
+        pairs.emplace_back(i, j);
+    }
+  return pairs;
+}
+
+#define VERLETPP_INSTANTIATE(D)                                                                              \
+  template void build_contact_list_grid<D>(ContactList<D>&, Grid<D>&, SortedParticles<D>&, const Particles<D>&, \
+                                           const std::vector<Collider<D>>&, const ContactContext&,           \
+                                           const ListReach&, float, int);                                    \
+  template void build_contact_list_brute_force<D>(ContactList<D>&, const Particles<D>&,                      \
+                                                  const std::vector<Collider<D>>&, const ContactContext&,    \
+                                                  const ListReach&);                                         \
+  template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid<D>(                         \
+      const Particles<D>&, const Grid<D>&, const ContactContext&);                                           \
+  template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force<D>(                  \
+      const Particles<D>&, const ContactContext&);
+VERLETPP_INSTANTIATE(2)
+VERLETPP_INSTANTIATE(3)
+#undef VERLETPP_INSTANTIATE
+
+}  // namespace verletpp

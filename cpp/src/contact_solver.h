@@ -1,0 +1,78 @@
+#pragma once
+// Stage 2: particle-particle contacts, as a list built once per frame (contact_list.cpp)
+// and a soft, warm-started solve every substep (solve_contacts.cpp).
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "stages.h"
+#include "verletpp/broadphase_grid.h"
+#include "verletpp/contact_list.h"
+#include "verletpp/particles.h"
+
+namespace verletpp {
+
+/// How far ahead a list must reach: `substeps` substeps of motion (the frame's, or one
+/// when rebuilt every substep), gravity's pull over them, and the cap on a skin.
+struct ListReach {
+  float substeps = 1.0f;
+  float gravity_h2 = 0.0f;  // |g| h^2
+  float max_radius = 0.0f;  // caps a skin (and so the cell size) at the largest radius
+  bool same_frame = false;  // a rebuild inside a frame: keep the frame's restitution data
+};
+
+/// Soft contact coefficients for one substep (Box2D v3's soft step, in displacement units):
+/// an overlap is pushed out by `bias_rate` of its depth per substep (at most `push_limit`),
+/// through a spring of `hertz` and damping ratio `damping_ratio`; the accumulated impulse is
+/// softened by `mass_scale` and `impulse_scale`.
+struct SoftContact {
+  float bias_rate = 0.0f, mass_scale = 1.0f, impulse_scale = 0.0f;
+  float push_limit = 0.0f;             // max_push_speed * h
+  float restitution_threshold = 0.0f;  // restitution_threshold * h
+
+  static SoftContact make(float hertz, float damping_ratio, float h) {
+    SoftContact soft;
+    const float omega = 2.0f * 3.14159265358979f * hertz;
+    const float a1 = 2.0f * damping_ratio + h * omega;
+    const float a2 = h * omega * a1;
+    const float a3 = 1.0f / (1.0f + a2);
+    soft.bias_rate = h * omega / a1;
+    soft.mass_scale = a2 * a3;
+    soft.impulse_scale = a3;
+    return soft;
+  }
+};
+
+/// Copies radius, inverse mass and skin into slot order (once per frame).
+template <int D>
+void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_skin,
+                         const std::vector<std::uint32_t>& rows, SortedParticles<D>& s, int threads);
+
+/// Builds the frame's list: particle pairs and particle-collider contacts within reach.
+template <int D>
+void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticles<D>& sorted,
+                             const Particles<D>& particles, const std::vector<Collider<D>>& colliders,
+                             const ContactContext& context, const ListReach& reach, float requested_cell, int threads);
+
+template <int D>
+void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& particles,
+                                    const std::vector<Collider<D>>& colliders, const ContactContext& context,
+                                    const ListReach& reach);
+
+/// Which passes of a substep's contact solve to run: the first half (warm start, solve)
+/// comes before the constraints, the second (relax, and restitution in the frame's last
+/// substep) after them; `Whole` runs both when there are no constraints in between.
+enum class ContactPhase { Solve, Relax, Whole };
+
+struct ContactCounts {
+  std::int64_t pairs = 0, colliders = 0;
+  double collider_ms = 0.0;  // of the time, the collider passes'
+};
+
+/// Returns the overlapping pairs and particle-collider contacts the solve pass met.
+template <int D>
+ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& particles, SortedParticles<D>& sorted,
+                             const std::vector<Collider<D>>& colliders, const SoftContact& soft, ContactPhase phase,
+                             bool restitute, int threads);
+
+}  // namespace verletpp

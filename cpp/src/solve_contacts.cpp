@@ -1,0 +1,304 @@
+// Stage 2b: the soft step for particle pairs and particle-collider contacts (Box2D v3's
+// solver, in Verlet form).
+//
+// Why: a contact that pushes an overlap out in one go turns the push into speed (Verlet
+// makes every position change a velocity), so a deep pile, whose bottom is squeezed every
+// substep, boils; and a contact that forgets its impulse every substep cannot carry a
+// stack 100 layers deep. Per substep, after integration:
+//  - warm start: apply each pair's accumulated impulse (the weight it carried last substep);
+//  - solve: a soft constraint on the relative normal displacement pushes an overlap out at
+//    `bias_rate` of its depth (speculatively, a gap may close but not more); friction is
+//    Coulomb on the accumulated impulse. These moves change position and displacement;
+//  - (the constraints run here, stage 3)
+//  - relax: the same without the push, on displacements only, so the push moved the pair
+//    apart without leaving it the speed (Box2D's relax iterations);
+//  - restitution, in the frame's last substep: contacts that approached faster than the
+//    threshold when they first touched this frame get -e times that approach.
+// A static collider is solved the same way with the particle alone (infinite mass on the
+// other side); its impulse starts at zero every substep, since one particle against a fixed
+// surface is solved exactly in one pass. Colliders come after the pairs in every pass, so
+// the floor has the last word on the bottom layer.
+// Order and determinism: pairs are solved one after the other (Gauss-Seidel) inside a
+// group (an x column of grid cells), and groups of one parity at once, as the grid stage
+// always did: no two threads touch a particle and the order does not depend on threads.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "contact.h"
+#include "contact_solver.h"
+#include "parallel.h"
+
+namespace verletpp {
+namespace {
+
+enum class Pass { Solve, Relax, Restitution };
+
+/// What the kernels read, by slot.
+struct SlotArrays {
+  float* x;
+  float* d;
+  const float* radius;
+  const float* w;
+  const std::uint32_t* rows;
+};
+
+/// The change of a contact's accumulated impulses for pass P, as one vector to add to side
+/// a (and subtract from side b): `separation` is the gap now, `relative` side a's
+/// displacement minus side b's, `inverse_sum` 1 / (w_a + w_b). Works on PairContact and
+/// ColliderContact alike. `Rigid` contacts push an overlap out in one solve instead of
+/// softly (the relax still takes the speed back): static colliders, where one particle
+/// against a fixed surface cannot overshoot, and nothing should ever rest inside a wall.
+template <int D, Pass P, bool Rigid, typename Contact>
+inline Vec<D> impulse_change(Contact& c, float separation, const Vec<D>& n, const Vec<D>& relative,
+                             float inverse_sum, const SoftContact& soft) {
+  const float approach = relative.dot(n);
+  float bias, mass_scale = 1.0f, impulse_scale = 0.0f;
+  if constexpr (P == Pass::Solve) {
+    // Position and displacement move together here, so the gap at the substep's start is fixed.
+    const float start = separation - approach;
+    if (start > 0.0f || Rigid) {
+      bias = start;  // speculative: the gap may close, no more (rigid: and an overlap goes at once)
+    } else {
+      bias = std::max(soft.bias_rate * start, -soft.push_limit);
+      mass_scale = soft.mass_scale;
+      impulse_scale = soft.impulse_scale;
+    }
+  } else if constexpr (P == Pass::Relax) {
+    bias = std::max(separation, 0.0f);
+  } else {
+    if (c.approach > -soft.restitution_threshold || c.max_normal_impulse == 0.0f || c.restitution == 0.0f)
+      return Vec<D>::Zero();
+    bias = c.restitution * c.approach;  // leave at -e times the approach
+  }
+  const float total = std::max(
+      c.normal_impulse - (mass_scale * (approach + bias) * inverse_sum + impulse_scale * c.normal_impulse), 0.0f);
+  Vec<D> change = (total - c.normal_impulse) * n;
+  c.normal_impulse = total;
+  // Any push marks the contact touched, the relax's speculative one (which slows an approach
+  // before impact) too, so that restitution keeps the approach noted before it.
+  if constexpr (P != Pass::Restitution) c.max_normal_impulse = std::max(c.max_normal_impulse, total);
+  if constexpr (P != Pass::Restitution) {
+    if (c.friction > 0.0f) {
+      // Coulomb: cancel the sliding within friction times the normal impulse (the normal
+      // change above does not touch the tangential motion).
+      const Vec<D> slide = relative - approach * n;
+      Vec<D> friction = c.tangent_impulse - slide * inverse_sum;
+      const float limit = c.friction * c.normal_impulse;
+      const float length = friction.norm();
+      if (length > limit) friction *= limit / length;
+      change += friction - c.tangent_impulse;
+      c.tangent_impulse = friction;
+    }
+  }
+  return change;
+}
+
+// Solve acts before this substep's motion (position and displacement together); relax and
+// restitution change the motion to come (displacement only).
+template <Pass P> constexpr bool moves_position = P == Pass::Solve;
+
+template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const SoftContact& soft) {
+  auto xa = row<D>(s.x, c.a);
+  auto xb = row<D>(s.x, c.b);
+  auto da = row<D>(s.d, c.a);
+  auto db = row<D>(s.d, c.b);
+  const float wa = s.w[c.a], wb = s.w[c.b];
+  const Vec<D> delta = xa - xb;
+  const float distance = delta.norm();
+  const Vec<D> n = distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(s.rows[c.a], s.rows[c.b]);
+  const float separation = distance - (s.radius[c.a] + s.radius[c.b]);
+  // > 0: the list holds no pair of two kinematic particles.
+  const Vec<D> change = impulse_change<D, P, false>(c, separation, n, Vec<D>(da - db), 1.0f / (wa + wb), soft);
+  da += wa * change;
+  db -= wb * change;
+  if constexpr (moves_position<P>) {
+    xa += wa * change;
+    xb -= wb * change;
+  }
+  return separation < 0.0f;
+}
+
+template <int D> inline Vec<D> pair_normal(const SlotArrays& s, const PairContact<D>& c) {
+  const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
+  const float distance = delta.norm();
+  return distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(s.rows[c.a], s.rows[c.b]);
+}
+
+/// Restitution needs the approach before any impulse of the substep acts (a warm start
+/// pushes a pile's bottom layer at the floor as fast as the pile's weight would): contacts
+/// that have not pushed yet this frame note it first. Read-only on the particles.
+template <int D>
+void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
+                     int threads) {
+  parallel_for(static_cast<std::int64_t>(list.pairs.size()), threads, [&](std::int64_t p) {
+    PairContact<D>& c = list.pairs[p];
+    if (c.max_normal_impulse == 0.0f && c.restitution > 0.0f)
+      c.approach = (row<D>(s.d, c.a) - row<D>(s.d, c.b)).dot(pair_normal<D>(s, c));
+  });
+  const std::uint32_t* begin = list.collider_begin.data();
+  const std::int64_t n = list.collider_contacts.empty() ? 0 : static_cast<std::int64_t>(list.collider_begin.size()) - 1;
+  parallel_for(n, threads, [&](std::int64_t k) {
+    for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
+      ColliderContact<D>& c = list.collider_contacts[e];
+      // A collider contact starts every substep from zero.
+      c.normal_impulse = 0.0f;
+      c.tangent_impulse.setZero();
+      if (c.max_normal_impulse == 0.0f && c.restitution > 0.0f)
+        c.approach = row<D>(s.d, k).dot(gradient<D>(colliders[c.collider], Vec<D>(row<D>(s.x, k))));
+    }
+  });
+}
+
+template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>& c) {
+  if (c.normal_impulse <= 0.0f) return;
+  auto xa = row<D>(s.x, c.a);
+  auto xb = row<D>(s.x, c.b);
+  const Vec<D> n = pair_normal<D>(s, c);
+  c.tangent_impulse -= c.tangent_impulse.dot(n) * n;  // friction stays in the current tangent plane
+  const Vec<D> impulse = c.normal_impulse * n + c.tangent_impulse;
+  const float wa = s.w[c.a], wb = s.w[c.b];
+  xa += wa * impulse;
+  row<D>(s.d, c.a) += wa * impulse;
+  xb -= wb * impulse;
+  row<D>(s.d, c.b) -= wb * impulse;
+}
+
+/// Pass P over every pair, column groups of one parity at a time.
+template <int D, Pass P>
+std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftContact& soft, int threads) {
+  const std::int64_t groups = static_cast<std::int64_t>(list.group_begin.size()) - 1;
+  std::int64_t contacts = 0;
+  for (int parity = 0; parity < 2; ++parity) {
+    contacts += parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
+      const std::int64_t g = parity + 2 * k;
+      std::int64_t found = 0;
+      for (std::uint32_t p = list.group_begin[g]; p < list.group_begin[g + 1]; ++p) {
+        found += solve_pair<D, P>(s, list.pairs[p], soft);
+      }
+      return found;
+    }, /*min_items=*/2);
+  }
+  return contacts;
+}
+
+template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s, int threads) {
+  const std::int64_t groups = static_cast<std::int64_t>(list.group_begin.size()) - 1;
+  for (int parity = 0; parity < 2; ++parity)
+    parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
+      const std::int64_t g = parity + 2 * k;
+      for (std::uint32_t p = list.group_begin[g]; p < list.group_begin[g + 1]; ++p) warm_start_pair<D>(s, list.pairs[p]);
+      return std::int64_t{0};
+    }, /*min_items=*/2);
+}
+
+/// Pass P over every particle's collider contacts (each particle on its own: colliders are static).
+template <int D, Pass P>
+std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
+                           const SoftContact& soft, int threads) {
+  if (list.collider_contacts.empty()) return 0;
+  const std::uint32_t* begin = list.collider_begin.data();
+  const std::int64_t n = static_cast<std::int64_t>(list.collider_begin.size()) - 1;
+  return parallel_count(n, threads, [&](std::int64_t k) {
+    std::int64_t found = 0;
+    for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
+      ColliderContact<D>& c = list.collider_contacts[e];
+      auto x = row<D>(s.x, k);
+      auto d = row<D>(s.d, k);
+      const Collider<D>& collider = colliders[c.collider];
+      const Vec<D> at = x;
+      const float separation = distance<D>(collider, at) - s.radius[k];
+      const float w = s.w[k];
+      const Vec<D> change = impulse_change<D, P, true>(c, separation, gradient<D>(collider, at), Vec<D>(d), 1.0f / w, soft);
+      d += w * change;
+      if constexpr (moves_position<P>) x += w * change;
+      found += separation < 0.0f;
+    }
+    return found;
+  });
+}
+
+}  // namespace
+
+template <int D>
+void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_skin,
+                         const std::vector<std::uint32_t>& rows, SortedParticles<D>& s, int threads) {
+  const std::int64_t n = static_cast<std::int64_t>(p.size());
+  s.position.resize(n * D);
+  s.displacement.resize(n * D);
+  s.radius.resize(n);
+  s.inverse_mass.resize(n);
+  s.skin.resize(n);
+  parallel_for(n, threads, [&](std::int64_t k) {
+    const std::size_t i = rows[k];
+    row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
+    row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
+    s.radius[k] = p.radius[i];
+    s.inverse_mass[k] = p.inverse_mass[i];
+    s.skin[k] = row_skin[i];
+  });
+}
+
+template <int D>
+ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedParticles<D>& sorted,
+                             const std::vector<Collider<D>>& colliders, const SoftContact& soft, ContactPhase phase,
+                             bool restitute, int threads) {
+  ContactCounts counts;
+  if (list.pairs.empty() && list.collider_contacts.empty()) return counts;
+  const std::int64_t n = static_cast<std::int64_t>(p.size());
+  const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
+  SlotArrays s{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()};
+  if (!list.identity_order) {
+    // Motion into slot order (neighbours adjacent in memory), and back after the passes.
+    parallel_for(n, threads, [&](std::int64_t k) {
+      const std::size_t i = list.rows[k];
+      row<D>(sorted.position.data(), k) = row<D>(p.position.data(), i);
+      row<D>(sorted.displacement.data(), k) = row<D>(p.displacement.data(), i);
+    });
+    s = SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
+                   sorted.inverse_mass.data(), list.rows.data()};
+  }
+  using Clock = std::chrono::steady_clock;
+  auto timed = [&](auto&& pass) {
+    const Clock::time_point start = Clock::now();
+    const std::int64_t found = pass();
+    counts.collider_ms += std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+    return found;
+  };
+  if (phase != ContactPhase::Relax) {
+    note_approaches<D>(list, s, colliders, nt);
+    warm_start_pairs<D>(list, s, nt);
+    counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });
+    counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
+  }
+  if (phase != ContactPhase::Solve) {
+    // The constraints may have pulled particles into a collider: out again before relaxing.
+    if (phase == ContactPhase::Relax) timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });
+    pair_pass<D, Pass::Relax>(list, s, soft, nt);
+    timed([&] { return collider_pass<D, Pass::Relax>(list, s, colliders, soft, nt); });
+    if (restitute) {
+      pair_pass<D, Pass::Restitution>(list, s, soft, nt);
+      timed([&] { return collider_pass<D, Pass::Restitution>(list, s, colliders, soft, nt); });
+    }
+  }
+  if (!list.identity_order) {
+    parallel_for(n, threads, [&](std::int64_t k) {
+      const std::size_t i = list.rows[k];
+      row<D>(p.position.data(), i) = row<D>(sorted.position.data(), k);
+      row<D>(p.displacement.data(), i) = row<D>(sorted.displacement.data(), k);
+    });
+  }
+  return counts;
+}
+
+#define VERLETPP_INSTANTIATE(D)                                                                              \
+  template void gather_frame_arrays<D>(const Particles<D>&, const std::vector<float>&,                      \
+                                       const std::vector<std::uint32_t>&, SortedParticles<D>&, int);         \
+  template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
+                                           const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
+                                           bool, int);
+VERLETPP_INSTANTIATE(2)
+VERLETPP_INSTANTIATE(3)
+#undef VERLETPP_INSTANTIATE
+
+}  // namespace verletpp
