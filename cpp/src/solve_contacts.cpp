@@ -99,15 +99,27 @@ inline Vec<D> impulse_change(Contact& c, float separation, const Vec<D>& n, cons
 template <Pass P> constexpr bool moves_position = P == Pass::Solve;
 
 template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const SoftContact& soft) {
+  if constexpr (P == Pass::Restitution)
+    if (c.approach > -soft.restitution_threshold || c.max_normal_impulse == 0.0f || c.restitution == 0.0f) return false;
   auto xa = row<D>(s.x, c.a);
   auto xb = row<D>(s.x, c.b);
   auto da = row<D>(s.d, c.a);
   auto db = row<D>(s.d, c.b);
-  const float wa = s.w[c.a], wb = s.w[c.b];
   const Vec<D> delta = xa - xb;
+  const float reach = s.radius[c.a] + s.radius[c.b];
+  if (c.normal_impulse == 0.0f) {
+    // Most of the list is pairs that are apart and carry nothing: skip them without a
+    // square root. Solve gives such a pair nothing unless it overlaps now; relax unless it
+    // approaches faster than its gap, which |relative|_1 bounds.
+    float margin = 0.0f;
+    if constexpr (P == Pass::Relax) margin = (da - db).cwiseAbs().sum();
+    if constexpr (P != Pass::Restitution)
+      if (delta.squaredNorm() >= (reach + margin) * (reach + margin)) return false;
+  }
+  const float wa = s.w[c.a], wb = s.w[c.b];
   const float distance = delta.norm();
   const Vec<D> n = distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(s.rows[c.a], s.rows[c.b]);
-  const float separation = distance - (s.radius[c.a] + s.radius[c.b]);
+  const float separation = distance - reach;
   // > 0: the list holds no pair of two kinematic particles.
   const Vec<D> change = impulse_change<D, P, false>(c, separation, n, Vec<D>(da - db), 1.0f / (wa + wb), soft);
   da += wa * change;
