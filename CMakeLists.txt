@@ -58,6 +58,7 @@ add_library(verletpp STATIC
   cpp/src/contact_events.cpp
   cpp/src/integrate.cpp
   cpp/src/settings.cpp
+  cpp/src/sleeping.cpp
   cpp/src/solve_angles.cpp
   cpp/src/solve_contacts.cpp
   cpp/src/solve_constraints.cpp

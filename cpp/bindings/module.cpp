@@ -96,6 +96,9 @@ WorldSettings settings_from(py::dict d) {
   if (d.contains("contact_hertz")) s.contact_hertz = d["contact_hertz"].cast<float>();
   if (d.contains("contact_damping_ratio")) s.contact_damping_ratio = d["contact_damping_ratio"].cast<float>();
   if (d.contains("contact_events")) s.contact_events = d["contact_events"].cast<bool>();
+  if (d.contains("sleep")) s.sleep = d["sleep"].cast<bool>();
+  if (d.contains("sleep_speed")) s.sleep_speed = d["sleep_speed"].cast<float>();
+  if (d.contains("sleep_time")) s.sleep_time = d["sleep_time"].cast<float>();
   if (d.contains("broadphase")) {
     const std::string b = d["broadphase"].cast<std::string>();
     if (b == "grid") s.broadphase = Broadphase::Grid;
@@ -121,6 +124,9 @@ template <int D> py::dict settings_dict(const WorldSettings& s) {
   d["contact_damping_ratio"] = s.contact_damping_ratio;
   d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
   d["contact_events"] = s.contact_events;
+  d["sleep"] = s.sleep;
+  d["sleep_speed"] = s.sleep_speed;
+  d["sleep_time"] = s.sleep_time;
   return d;
 }
 
@@ -292,6 +298,22 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("collision_groups", [](py::object self) {
         W& w = self.cast<W&>();
         return view<D>(w.particles().collision_group, w.particles().size(), 1, self, false);
+      })
+      .def("asleep", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view<D>(w.particles().asleep, w.particles().size(), 1, self, false);
+      })
+      .def("slow_times", [](py::object self) {
+        W& w = self.cast<W&>();
+        return view<D>(w.particles().slow_time, w.particles().size(), 1, self, false);
+      })
+      .def("wake_all", [](W& w) { require_idle(w); w.wake_all(); })
+      .def("sleeping_count", [](const W& w) { require_idle(w); return w.sleeping_count(); })
+      .def("set_sleep_state", [](W& w, Array<std::int64_t> ids, Array<std::uint8_t> asleep, Array<float> slow_time) {
+        require_idle(w);
+        require_length(asleep, ids.size(), "asleep");
+        require_length(slow_time, ids.size(), "slow_time");
+        w.set_sleep_state(ids.data(), ids.size(), asleep.data(), slow_time.data());
       })
       .def("collision_masks", [](py::object self) {
         W& w = self.cast<W&>();

@@ -73,6 +73,7 @@ template <int D> std::int64_t World<D>::add_collider(const Collider<D>& input) {
   }
   update_bounds<D>(c);
   colliders_.push_back(c);
+  wake_all();  // an edit may move what sleeps
   return static_cast<std::int64_t>(colliders_.size() - 1);
 }
 

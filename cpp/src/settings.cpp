@@ -22,6 +22,10 @@ void WorldSettings::validate() const {
     throw std::invalid_argument("max_push_speed must be >= 0 (inf = unlimited), got " + std::to_string(max_push_speed));
   if (!std::isfinite(contact_hertz) || contact_hertz <= 0.0f)
     throw std::invalid_argument("contact_hertz must be finite and > 0, got " + std::to_string(contact_hertz));
+  if (!std::isfinite(sleep_speed) || sleep_speed < 0.0f)
+    throw std::invalid_argument("sleep_speed must be finite and >= 0, got " + std::to_string(sleep_speed));
+  if (!std::isfinite(sleep_time) || sleep_time < 0.0f)
+    throw std::invalid_argument("sleep_time must be finite and >= 0, got " + std::to_string(sleep_time));
   if (!std::isfinite(contact_damping_ratio) || contact_damping_ratio < 0.0f)
     throw std::invalid_argument("contact_damping_ratio must be finite and >= 0, got " + std::to_string(contact_damping_ratio));
 }

@@ -101,6 +101,8 @@ template <Pass P> constexpr bool moves_position = P == Pass::Solve;
 template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const SoftContact& soft) {
   if constexpr (P == Pass::Restitution)
     if (c.approach > -soft.restitution_threshold || c.max_normal_impulse == 0.0f || c.restitution == 0.0f) return false;
+  const float wa = s.w[c.a], wb = s.w[c.b];
+  if (wa + wb <= 0.0f) return false;  // two sleepers (kinematic pairs never enter the list)
   auto xa = row<D>(s.x, c.a);
   auto xb = row<D>(s.x, c.b);
   auto da = row<D>(s.d, c.a);
@@ -116,11 +118,9 @@ template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact
     if constexpr (P != Pass::Restitution)
       if (delta.squaredNorm() >= (reach + margin) * (reach + margin)) return false;
   }
-  const float wa = s.w[c.a], wb = s.w[c.b];
   const float distance = delta.norm();
   const Vec<D> n = distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(s.rows[c.a], s.rows[c.b]);
   const float separation = distance - reach;
-  // > 0: the list holds no pair of two kinematic particles.
   const Vec<D> change = impulse_change<D, P, false>(c, separation, n, Vec<D>(da - db), 1.0f / (wa + wb), soft);
   da += wa * change;
   db -= wb * change;
@@ -163,7 +163,7 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
 }
 
 template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>& c) {
-  if (c.normal_impulse <= 0.0f) return;
+  if (c.normal_impulse <= 0.0f || s.w[c.a] + s.w[c.b] <= 0.0f) return;
   auto xa = row<D>(s.x, c.a);
   auto xb = row<D>(s.x, c.b);
   const Vec<D> n = pair_normal<D>(s, c);
@@ -213,6 +213,7 @@ std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std:
   const std::int64_t n = static_cast<std::int64_t>(list.collider_begin.size()) - 1;
   return parallel_count(n, threads, [&](std::int64_t k) {
     std::int64_t found = 0;
+    if (s.w[k] <= 0.0f) return found;  // asleep
     for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
       ColliderContact<D>& c = list.collider_contacts[e];
       auto x = row<D>(s.x, k);

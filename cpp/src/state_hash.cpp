@@ -24,6 +24,8 @@ template <int D> std::uint64_t World<D>::state_hash() const {
   std::uint64_t hash = 0xCBF29CE484222325ull;
   fnv1a(hash, particles_.position);
   fnv1a(hash, particles_.displacement);  // the previous position is x - displacement
+  fnv1a(hash, particles_.slow_time);
+  for (std::uint8_t a : particles_.asleep) hash = (hash ^ a) * 0x100000001B3ull;
   return hash;
 }
 

@@ -45,10 +45,20 @@ template <int D> void World<D>::step(float dt, int frames) {
     const Clock::time_point start = Clock::now();
     stats_ = FrameStats{};
     broken_.clear();
-    build_contact_list(h, settings_.substeps, false);
-    for (int s = 0; s < settings_.substeps; ++s) {
-      if (s > 0 && contacts_.rebuild_each_substep) build_contact_list(h, 1, true);
-      substep(h, s + 1 == settings_.substeps);
+    begin_sleep_frame();
+    if (!frozen()) {  // a world entirely asleep (and no kinematic particle moving) costs nothing
+      build_contact_list(h, settings_.substeps, false);
+      wake_touched_islands(settings_.substeps);
+      hold_sleepers();
+      for (int s = 0; s < settings_.substeps; ++s) {
+        if (s > 0 && contacts_.rebuild_each_substep) {
+          release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
+          build_contact_list(h, 1, true);
+          hold_sleepers();
+        }
+        substep(h, s + 1 == settings_.substeps);
+      }
+      end_sleep_frame(dt);
     }
     stats_.particles = static_cast<std::int64_t>(particles_.size());
     stats_.constraints = static_cast<std::int64_t>(constraints_.size());

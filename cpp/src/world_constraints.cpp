@@ -58,6 +58,7 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     c.path_last.push_back(has_path ? path_last[k] : -1);
   }
   c.solve_order.dirty = true;
+  wake_all();  // an edit may move what sleeps
   return c.ids.append(count);
 }
 
@@ -104,6 +105,7 @@ std::int64_t World<D>::add_pins(std::size_t count, const std::int64_t* ids, cons
   pins.target.insert(pins.target.end(), targets, targets + count * D);
   pins.compliance.insert(pins.compliance.end(), compliances, compliances + count);
   pins.lambda.resize(pins.size(), 0.0f);
+  wake_all();  // an edit may move what sleeps
   return pins.ids.append(count);
 }
 
@@ -116,10 +118,12 @@ template <int D> void World<D>::set_pin_targets(const std::int64_t* pin_ids, std
   }
   for (std::size_t k = 0; k < count; ++k)
     for (int c = 0; c < D; ++c) constraints_.pins.target[rows[k] * D + c] = targets[k * D + c];
+  wake_all();  // an edit may move what sleeps
 }
 
 template <int D> void World<D>::remove_pins(const std::int64_t* pin_ids, std::size_t count) {
   remove_pin_rows(keep_all_but(constraints_.pins.ids, pin_ids, count, "pin_ids", "pin"));
+  wake_all();  // an edit may move what sleeps
 }
 
 template <int D> void World<D>::remove_pin_rows(const std::vector<bool>& keep) {
@@ -146,6 +150,7 @@ template <int D> void World<D>::exclude_collisions(const std::int64_t* a, const 
   }
   std::sort(excluded_.begin(), excluded_.end());
   excluded_.erase(std::unique(excluded_.begin(), excluded_.end()), excluded_.end());
+  wake_all();  // an edit may move what sleeps
 }
 
 template <int D> void World<D>::include_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count) {
@@ -164,6 +169,7 @@ template <int D> void World<D>::include_collisions(const std::int64_t* a, const 
   excluded_.erase(std::remove_if(excluded_.begin(), excluded_.end(),
                                  [&](std::uint64_t key) { return std::binary_search(drop.begin(), drop.end(), key); }),
                   excluded_.end());
+  wake_all();  // an edit may move what sleeps
 }
 
 template <int D> void World<D>::remove_broken_constraints() {

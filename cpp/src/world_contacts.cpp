@@ -51,6 +51,7 @@ void World<D>::set_contact_impulses(std::size_t count, const std::int64_t* a, co
     contacts_.pairs.push_back(c);
   }
   contacts_.group_begin = {0, static_cast<std::uint32_t>(contacts_.pairs.size())};
+  wake_all();  // an edit may move what sleeps
 }
 
 template World<2>::ContactImpulses World<2>::contact_impulses() const;

@@ -38,6 +38,8 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   p.collision_group.resize(p.radius.size(), 1u);
   p.collision_mask.resize(p.radius.size(), ~0u);
   p.has_exclusions.resize(p.radius.size(), 0);
+  p.slow_time.resize(p.radius.size(), 0.0f);
+  p.asleep.resize(p.radius.size(), 0);
   for (std::size_t i = 0; i < count; ++i) max_radius_ = std::max(max_radius_, radii[i]);
   return p.ids.append(count);
 }
@@ -68,6 +70,9 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   compact_rows(p.collision_group, remap);
   compact_rows(p.collision_mask, remap);
   compact_rows(p.has_exclusions, remap);
+  compact_rows(p.slow_time, remap);
+  compact_rows(p.asleep, remap);
+  wake_all();
   max_radius_ = p.radius.empty() ? 0.0f : *std::max_element(p.radius.begin(), p.radius.end());
   remap_constraints(remap);
 }
@@ -83,6 +88,7 @@ template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::siz
     rows[k] = particle_row(ids[k], "ids", k);
     for (int c = 0; c < D; ++c) require_finite(static_cast<float>(velocities[k * D + c]), element("velocities", k));
   }
+  wake_all();
   for (std::size_t k = 0; k < count; ++k)
     for (int c = 0; c < D; ++c)
       particles_.displacement[rows[k] * D + c] = static_cast<float>(velocities[k * D + c] * double(substep_dt_));
@@ -97,6 +103,7 @@ void World<D>::set_collision_filter(const std::int64_t* ids, std::size_t count, 
     particles_.collision_group[rows[k]] = group[k];
     particles_.collision_mask[rows[k]] = mask[k];
   }
+  wake_all();  // an edit may move what sleeps
 }
 
 template <int D> void World<D>::refresh_previous_positions() {

@@ -17,6 +17,7 @@ template <int D> World<D>::World(const WorldSettings& settings) : settings_(sett
 template <int D> void World<D>::set_settings(const WorldSettings& settings) {
   settings.validate();
   settings_ = settings;
+  wake_all();  // an edit may move what sleeps
 }
 
 template <int D> int World<D>::thread_count() const {

@@ -122,6 +122,7 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
   }
   s.lambda.resize(s.size(), 0.0f);
   s.solve_order.dirty = true;
+  wake_all();  // an edit may move what sleeps
   return s.ids.append(count);
 }
 
@@ -192,6 +193,7 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     for (std::size_t m = first; m < s.members.size(); ++m)
       row<D>(s.rest_offset.data(), m) = row<D>(particles_.position.data(), s.members[m]) - center;
   }
+  wake_all();  // an edit may move what sleeps
   return s.ids.append(group_count);
 }
 
@@ -236,6 +238,7 @@ std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::
   s.pressure.push_back(pressure);
   s.compliance.push_back(compliance);
   s.lambda.push_back(0.0f);
+  wake_all();  // an edit may move what sleeps
   return s.ids.append(1);
 }
 
@@ -336,16 +339,20 @@ template <int D> void World<D>::remove_volume_rows(const std::vector<bool>& keep
 
 template <int D> void World<D>::remove_distance_constraints(const std::int64_t* ids, std::size_t count) {
   remove_distance_rows(keep_all_but(constraints_.distance.ids, ids, count, "ids", "distance constraint"));
+  wake_all();  // an edit may move what sleeps
 }
 template <int D> void World<D>::remove_angle_constraints(const std::int64_t* ids, std::size_t count) {
   remove_angle_rows(keep_all_but(constraints_.angles.ids, ids, count, "ids", "angle constraint"));
+  wake_all();  // an edit may move what sleeps
 }
 template <int D> void World<D>::remove_shape_groups(const std::int64_t* ids, std::size_t count) {
   remove_shape_rows(keep_all_but(constraints_.shapes.ids, ids, count, "ids", "shape group"),
                     std::vector<std::int64_t>(constraints_.shapes.members.size(), 0));
+  wake_all();  // an edit may move what sleeps
 }
 template <int D> void World<D>::remove_volume_constraints(const std::int64_t* ids, std::size_t count) {
   remove_volume_rows(keep_all_but(constraints_.volumes.ids, ids, count, "ids", "volume constraint"));
+  wake_all();  // an edit may move what sleeps
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                     \

@@ -22,7 +22,8 @@ from .world import World
 
 FORMAT = "verletpp-scene"
 VERSION = 2
-#: Version 1 is version 2 without contact_hertz, contact_damping_ratio and contact_impulses.
+#: Version 1 is version 2 without the contact and sleep settings, contact_impulses and the
+#: particles' sleep state (asleep, slow_time).
 READABLE_VERSIONS = (1, 2)
 _PACKAGE_DIR = Path(__file__).parent / "scenes"
 _COLLIDER_FIELDS = {
@@ -32,7 +33,8 @@ _COLLIDER_FIELDS = {
     "capsule": ("start", "end", "radius"),
     "half_plane": ("point", "normal"),
 }
-_SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio")
+_SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio",
+             "sleep_speed", "sleep_time")
 ALL_BITS = 0xFFFFFFFF
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -63,6 +65,8 @@ class Scene:
     group: np.ndarray = None
     material: np.ndarray = None          # names, one per particle
     velocity: np.ndarray | None = None
+    asleep: np.ndarray | None = None      # bool per particle (World.asleep), or None: all awake
+    slow_time: np.ndarray | None = None   # s per particle (World.slow_times), or None: all 0
     collision_group: np.ndarray = None   # uint32 bits, default 1 (see World.set_collision_filter)
     collision_mask: np.ndarray = None    # uint32 bits, default all
     pairs: np.ndarray = None             # (M, 2) particle indices in this scene
@@ -169,6 +173,9 @@ class Scene:
         if self.contact_impulses is not None and len(self.contact_impulses["pairs"]):
             c = self.contact_impulses
             world.set_contact_impulses(ids[c["pairs"]], c["normal"], c["tangent"])
+        if n and (self.asleep is not None or self.slow_time is not None):   # last: every other edit wakes all
+            world.set_sleep_state(np.zeros(n, bool) if self.asleep is None else self.asleep,
+                                  np.zeros(n) if self.slow_time is None else self.slow_time, ids)
         # What save_scene needs back (names, timing, text), not a second copy of every array.
         world.scene = Scene(name=self.name, dim=self.dim, gravity=self.gravity, frame_dt=self.frame_dt,
                             frames=self.frames, substeps=self.substeps, iterations=self.iterations,
@@ -366,6 +373,10 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     for key in _SETTINGS:
         if key in data:
             settings[key] = r.number(data[key], key, 0)
+    if "sleep" in data:
+        if not isinstance(data["sleep"], bool):
+            r.fail("sleep", f"must be true or false, got {data['sleep']!r}")
+        settings["sleep"] = data["sleep"]
     raw_materials = r.get(data, "materials", "", {"default": {"friction": 0.0, "restitution": 0.0}})
     if not isinstance(raw_materials, dict) or not raw_materials:
         r.fail("materials", "must be a non-empty object of name -> {friction, restitution}")
@@ -388,6 +399,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     group, material = np.empty(n, object), np.empty(n, object)
     velocity = np.zeros((n, dim))
     collision_group, collision_mask = np.ones(n, np.int64), np.full(n, ALL_BITS, np.int64)
+    asleep, slow_time = np.zeros(n, bool), np.zeros(n)
     for i, p in enumerate(particles):
         where = f"particles[{i}]"
         positions[i] = r.vector(r.get(p, "position", where), f"{where}.position", dim)
@@ -410,6 +422,12 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
             velocity[i] = r.vector(p["velocity"], f"{where}.velocity", dim)
         collision_group[i] = p.get("collision_group", 1)
         collision_mask[i] = p.get("collision_mask", ALL_BITS)
+        a = r.get(p, "asleep", where, False)
+        if not isinstance(a, bool):
+            r.fail(f"{where}.asleep", f"must be true or false, got {a!r}")
+        asleep[i] = a
+        if "slow_time" in p:
+            slow_time[i] = r.number(p["slow_time"], f"{where}.slow_time", 0)
 
     constraints = r.get(data, "distance_constraints", "", [])
     if not isinstance(constraints, list):
@@ -490,7 +508,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  density=float(density), settings=settings, materials=materials, positions=positions, radius=radius,
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, collision_group=collision_group,
-                 collision_mask=collision_mask, pairs=pairs, rest_length=rest,
+                 collision_mask=collision_mask, asleep=asleep if asleep.any() else None,
+                 slow_time=slow_time if slow_time.any() else None, pairs=pairs, rest_length=rest,
                  compliance=compliance, break_strain=break_strain, break_force=break_force, damping=damping, rope=rope, long_range=long_range,
                  path=path, colliders=colliders,
                  **structures)
@@ -663,11 +682,13 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  frame_dt=base.frame_dt if frame_dt is None and base else (frame_dt or 1 / 60),
                  frames=base.frames if frames is None and base else (frames or 600),
                  substeps=settings["substeps"], iterations=settings["iterations"],
-                 settings={k: settings[k] for k in _SETTINGS}, materials=materials,
+                 settings={**{k: settings[k] for k in _SETTINGS}, "sleep": settings["sleep"]}, materials=materials,
                  positions=world.positions.astype(np.float64), radius=world.radii.astype(np.float64),
                  mass=np.where(np.isinf(masses), np.nan, masses), kinematic=world.kinematic, group=group,
                  material=np.array([material_names[int(m)] for m in world.particle_materials], object),
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
+                 asleep=world.asleep.copy() if world.asleep.any() else None,
+                 slow_time=world.slow_times.astype(np.float64) if world.slow_times.any() else None,
                  collision_group=world.collision_groups.astype(np.int64),
                  collision_mask=world.collision_masks.astype(np.int64),
                  rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
@@ -692,6 +713,10 @@ def scene_to_dict(scene: Scene) -> dict:
             p["velocity"] = [f(v) for v in scene.velocity[i]]
         if scene.collision_group[i] != 1 or scene.collision_mask[i] != ALL_BITS:
             p["collision_group"], p["collision_mask"] = int(scene.collision_group[i]), int(scene.collision_mask[i])
+        if scene.asleep is not None and scene.asleep[i]:
+            p["asleep"] = True
+        if scene.slow_time is not None and scene.slow_time[i]:
+            p["slow_time"] = f(scene.slow_time[i])
         particles.append(p)
     constraints = []
     for k in range(len(scene.pairs)):
@@ -716,7 +741,7 @@ def scene_to_dict(scene: Scene) -> dict:
     out = {"format": FORMAT, "version": VERSION, "name": scene.name, "about": scene.about, "dim": scene.dim,
            "gravity": [f(g) for g in scene.gravity], "frame_dt": scene.frame_dt, "frames": scene.frames,
            "substeps": scene.substeps, "iterations": scene.iterations, "density": scene.density}
-    out.update({k: f(v) for k, v in scene.settings.items()})
+    out.update({k: v if isinstance(v, bool) else f(v) for k, v in scene.settings.items()})
     out["materials"] = {name: {"friction": f(m[0]), "restitution": f(m[1])} for name, m in scene.materials.items()}
     out["particles"] = particles
     out["distance_constraints"] = constraints

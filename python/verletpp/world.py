@@ -21,7 +21,7 @@ Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
                   "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio", "broadphase",
-                  "contact_events")
+                  "contact_events", "sleep", "sleep_speed", "sleep_time")
 
 
 class OverlapWarning(UserWarning):
@@ -54,6 +54,11 @@ class World:
             the substep rate. A resting contact gives way by about g / (2 pi hertz)^2 per layer
             of particles it carries (17 um at 120 Hz).
         contact_damping_ratio: damping ratio of that contact spring (> 1: no overshoot).
+        sleep: let islands at rest (particles joined by touching contacts and constraints) fall
+            asleep: every particle slower than ``sleep_speed`` (m/s) for ``sleep_time`` (s).
+            A sleeping particle does not move and costs next to nothing; a moving particle
+            that touches its island, writing its position, or any edit through the API but
+            adding particles wakes it (see :attr:`asleep`, :meth:`wake`).
         broadphase: ``"grid"`` or ``"brute_force"`` (the O(n^2) reference).
         contact_events: record :meth:`contact_events` after every frame (in C++; off costs nothing).
         parallel_min_items: loops of at least this many items may use several threads; 0
@@ -67,7 +72,8 @@ class World:
                  iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0, contact_hertz: float = 120.0,
                  contact_damping_ratio: float = 10.0, broadphase: str = "grid", contact_events: bool = False,
-                 parallel_min_items: int = 0) -> None:
+                 parallel_min_items: int = 0, sleep: bool = True, sleep_speed: float = 0.05,
+                 sleep_time: float = 0.5) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim
@@ -77,7 +83,8 @@ class World:
             cell_size=cell_size,
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
             contact_hertz=contact_hertz, contact_damping_ratio=contact_damping_ratio,
-            broadphase=broadphase, contact_events=contact_events))
+            broadphase=broadphase, contact_events=contact_events, sleep=sleep, sleep_speed=sleep_speed,
+            sleep_time=sleep_time))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
         # (what was registered, what step calls): on_events wraps its callback.
         self._callbacks: list[tuple[Callable[..., object], Callable[[World], object]]] = []
@@ -134,7 +141,11 @@ class World:
         if math.isnan(push) or push < 0:
             raise ValueError(f"max_push_speed must be >= 0 (inf = unlimited), got {s['max_push_speed']!r}")
         s["max_push_speed"] = push
-        s["contact_hertz"], s["contact_damping_ratio"] = float(s["contact_hertz"]), float(s["contact_damping_ratio"])
+        for name in ("contact_hertz", "contact_damping_ratio", "sleep_speed", "sleep_time"):
+            s[name] = float(s[name])
+        if not isinstance(s["sleep"], (bool, np.bool_)):
+            raise TypeError(f"sleep must be a bool, got {s['sleep']!r}")
+        s["sleep"] = bool(s["sleep"])
         if s["broadphase"] not in ("grid", "brute_force"):
             raise ValueError(f"broadphase must be 'grid' or 'brute_force', got {s['broadphase']!r}")
         if not isinstance(s["contact_events"], (bool, np.bool_)):
@@ -307,6 +318,28 @@ class World:
         g = int_array(group, "group", (len(ids),), dtype=np.uint32)
         m = int_array(mask, "mask", (len(ids),), dtype=np.uint32)
         self._core.set_collision_filter(ids, g, m)
+
+    @property
+    def asleep(self) -> npt.NDArray[np.bool_]:
+        """(N,) read-only bool view: True where the particle's island sleeps."""
+        return self._core.asleep().view(np.bool_)
+
+    @property
+    def slow_times(self) -> npt.NDArray[np.float32]:
+        """(N,) read-only view of the seconds each particle has been slower than sleep_speed."""
+        return self._core.slow_times()
+
+    def wake(self) -> None:
+        """Wakes every sleeping particle."""
+        self._core.wake_all()
+
+    def set_sleep_state(self, asleep: npt.ArrayLike, slow_times: npt.ArrayLike, ids: npt.ArrayLike | None = None) -> None:
+        """Restores saved sleep state (as :attr:`asleep` and :attr:`slow_times` give it) for the
+        given ids (all when None). Every other edit wakes all, so scenes restore it last."""
+        ids = self.ids if ids is None else int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
+        flags = np.ascontiguousarray(np.broadcast_to(np.asarray(asleep, bool), (len(ids),)), np.uint8)
+        t = float_array(slow_times, "slow_times", (len(ids),))
+        self._core.set_sleep_state(ids, flags, t)
 
     @property
     def collision_groups(self) -> npt.NDArray[np.uint32]:

@@ -32,6 +32,10 @@ template <int D> struct Particles {
   std::vector<std::uint32_t> collision_mask;
   /// 1 when the particle appears in an excluded pair: only then is the exclusion list searched.
   std::vector<std::uint8_t> has_exclusions;
+  /// Sleeping (see sleeping.cpp): seconds the particle has been slower than the sleep speed,
+  /// and 1 while its island sleeps (it then does not move and costs next to nothing).
+  std::vector<float> slow_time;
+  std::vector<std::uint8_t> asleep;
   IdMap ids;
 
   std::size_t size() const { return radius.size(); }

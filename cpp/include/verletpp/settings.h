@@ -36,6 +36,12 @@ struct WorldSettings {
   float contact_hertz = 120.0f;
   /// Damping ratio of that spring; well above 1 so that pushing an overlap out never overshoots.
   float contact_damping_ratio = 10.0f;
+  /// Islands (particles joined by touching contacts and constraints) whose every particle has
+  /// been slower than `sleep_speed` (m/s) for `sleep_time` (s) fall asleep until something
+  /// touches them, a constraint of theirs breaks or the API changes the world.
+  bool sleep = true;
+  float sleep_speed = 0.05f;
+  float sleep_time = 0.5f;
   Broadphase broadphase = Broadphase::Grid;
   /// Fill World::contact_events() after every frame (off: events cost nothing).
   bool contact_events = false;

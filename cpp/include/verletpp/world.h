@@ -145,8 +145,17 @@ template <int D> class World {
   void set_contact_impulses(std::size_t count, const std::int64_t* a, const std::int64_t* b, const double* normal,
                             const double* tangent);
 
+  /// Wakes every sleeping particle (see WorldSettings::sleep); every edit through the API but
+  /// adding particles does it.
+  void wake_all();
+  /// Sleeping particles (rows) right now.
+  std::size_t sleeping_count() const { return sleepers_; }
+  /// Restores saved sleep state (particles().asleep and slow_time) for the given ids; kinematic
+  /// particles cannot sleep. Call it last when rebuilding a world: every other edit wakes all.
+  void set_sleep_state(const std::int64_t* ids, std::size_t count, const std::uint8_t* asleep, const float* slow_time);
+
   /// 64-bit FNV-1a over the bits of every position and displacement (which together give
-  /// the previous position too).
+  /// the previous position too) and of the sleep state.
   std::uint64_t state_hash() const;
 
   const FrameStats& stats() const { return stats_; }
@@ -167,6 +176,16 @@ template <int D> class World {
 
  private:
   void substep(float h, bool last);
+  // Sleeping (sleeping.cpp): checks at the frame's start, sleepers held still during it,
+  // timers and islands after it.
+  void begin_sleep_frame();
+  void wake_touched_islands(int substeps);
+  void hold_sleepers();
+  void release_sleepers();
+  void end_sleep_frame(float dt);
+  bool frozen() const;
+  void compute_islands();
+  std::uint64_t sleepers_checksum() const;
   /// Finds the candidate pairs for the coming frame (or substep: `substeps` = 1).
   void build_contact_list(float h, int substeps, bool same_frame);
   void rebuild_contact_materials();
@@ -197,6 +216,10 @@ template <int D> class World {
   ContactEvents<D> events_;
   float substep_dt_;
   float max_radius_ = 0.0f;
+  std::size_t sleepers_ = 0;
+  std::uint64_t sleepers_checksum_ = 0;
+  std::vector<std::uint32_t> island_;  // row -> island root, from the last frame
+  std::vector<std::pair<std::uint32_t, float>> stashed_inverse_mass_;
 };
 
 // Member functions are instantiated for D = 2 and 3 in the .cpp files that define them.
