@@ -116,19 +116,33 @@ template <int D> struct CarriedImpulses {
   }
 };
 
-/// Per-particle skin: the distance it may travel in `substeps` substeps (its speed, plus
-/// a free fall from rest) and a margin. Returns the largest skin; `too_fast` is set when a
-/// particle's predicted motion exceeds `cap` (its skin is then capped).
+/// Per-particle skins for `substeps` substeps of motion. A pair can close by at most the
+/// sum of its two particles' motions relative to any common velocity, so pair skins are
+/// measured against the dynamic particles' mean displacement (a pour, which falls as one,
+/// needs no more than a pile at rest); gravity, which both feel, cancels, except against
+/// kinematic particles, whose skins carry it. Collider skins are absolute (colliders are
+/// still) and uncapped: a collider contact costs no grid cell. Each adds a margin for the
+/// speeds the frame's contacts change. Returns the largest pair skin; `too_fast` is set when
+/// one exceeds `cap` (the skin is then capped, and the list is rebuilt every substep).
 template <int D>
-float compute_skins(const Particles<D>& p, std::size_t n, float substeps,
-                    float gravity_h2, float cap, std::vector<float>& skin, bool& too_fast) {
+float compute_skins(const Particles<D>& p, std::size_t n, float substeps, float gravity_h2, float cap,
+                    std::vector<float>& skin, std::vector<float>& collider_skin, bool& too_fast) {
   skin.resize(n);
+  collider_skin.resize(n);
+  Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
+  std::size_t dynamic = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (p.inverse_mass[i] > 0.0f) sum += row<D>(p.displacement.data(), i).template cast<double>(), ++dynamic;
+  const Vec<D> mean = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+  const float fall = 0.5f * substeps * substeps * gravity_h2;
   float largest = 0.0f;
   bool fast = false;
   for (std::size_t i = 0; i < n; ++i) {
-    const float travel = substeps * row<D>(p.displacement.data(), i).norm() + 0.5f * substeps * substeps * gravity_h2;
-    float s = travel + kSkinMargin * p.radius[i];
-    if (p.inverse_mass[i] <= 0.0f && row<D>(p.displacement.data(), i).squaredNorm() == 0.0f) s = kSkinMargin * p.radius[i];
+    const auto d = row<D>(p.displacement.data(), i);
+    const float margin = kSkinMargin * p.radius[i];
+    const bool kinematic = p.inverse_mass[i] <= 0.0f;
+    float s = substeps * (d - mean).norm() + (kinematic ? fall : 0.0f) + margin;
+    collider_skin[i] = substeps * d.norm() + (kinematic ? 0.0f : fall) + margin;
     if (!(s <= cap)) {
       fast = true;
       s = cap;
@@ -203,9 +217,10 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   bool too_fast = false;
   const float cap = reach.max_radius;
   // The skins decide the cell size, and the grid decides the slot order: skins by row first.
-  const float largest = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, cap, list.row_skin, too_fast);
+  const float largest = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, cap, list.row_skin,
+                                         list.row_collider_skin, too_fast);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + largest), requested_cell, threads);
-  gather_frame_arrays<D>(p, list.row_skin, grid.sorted, sorted, threads);
+  gather_frame_arrays<D>(p, list.row_skin, list.row_collider_skin, grid.sorted, sorted, threads);
 
   list.rows = grid.sorted;
   list.identity_order = false;
@@ -231,7 +246,8 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     });
   });
   concatenate(list, static_cast<std::size_t>(columns));
-  build_collider_contacts<D>(list, x, r, s, sorted.inverse_mass.data(), n, colliders, p, context, carried, threads);
+  build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders, p,
+                             context, carried, threads);
 }
 
 template <int D>
@@ -243,7 +259,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   carried.collect(list, n, reach.same_frame);
   bool too_fast = false;
   std::vector<float>& skin = list.row_skin;
-  compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skin, too_fast);
+  compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skin, list.row_collider_skin, too_fast);
   list.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) list.rows[i] = static_cast<std::uint32_t>(i);
   list.identity_order = true;
@@ -262,7 +278,8 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
       carried.apply(i, j, out.back(), reach.same_frame);
     }
   concatenate(list, 1);
-  build_collider_contacts<D>(list, x, p.radius.data(), skin.data(), p.inverse_mass.data(), n, colliders, p, context, carried, 1);
+  build_collider_contacts<D>(list, x, p.radius.data(), list.row_collider_skin.data(), p.inverse_mass.data(), n,
+                             colliders, p, context, carried, 1);
 }
 
 template <int D>

@@ -43,10 +43,11 @@ struct SoftContact {
   }
 };
 
-/// Copies radius, inverse mass and skin into slot order (once per frame).
+/// Copies radius, inverse mass and the skins into slot order (once per frame).
 template <int D>
 void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_skin,
-                         const std::vector<std::uint32_t>& rows, SortedParticles<D>& s, int threads);
+                         const std::vector<float>& row_collider_skin, const std::vector<std::uint32_t>& rows,
+                         SortedParticles<D>& s, int threads);
 
 /// Builds the frame's list: particle pairs and particle-collider contacts within reach.
 template <int D>

@@ -145,8 +145,12 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
                      int threads) {
   parallel_for(static_cast<std::int64_t>(list.pairs.size()), threads, [&](std::int64_t p) {
     PairContact<D>& c = list.pairs[p];
-    if (c.max_normal_impulse == 0.0f && c.restitution > 0.0f)
-      c.approach = (row<D>(s.d, c.a) - row<D>(s.d, c.b)).dot(pair_normal<D>(s, c));
+    if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) return;
+    // A pair that cannot touch this substep notes its approach in a later one.
+    const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
+    const float reach = s.radius[c.a] + s.radius[c.b] + relative.cwiseAbs().sum();
+    if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) return;
+    c.approach = relative.dot(pair_normal<D>(s, c));
   });
   const std::uint32_t* begin = list.collider_begin.data();
   const std::int64_t n = list.collider_contacts.empty() ? 0 : static_cast<std::int64_t>(list.collider_begin.size()) - 1;
@@ -235,13 +239,15 @@ std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std:
 
 template <int D>
 void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_skin,
-                         const std::vector<std::uint32_t>& rows, SortedParticles<D>& s, int threads) {
+                         const std::vector<float>& row_collider_skin, const std::vector<std::uint32_t>& rows,
+                         SortedParticles<D>& s, int threads) {
   const std::int64_t n = static_cast<std::int64_t>(p.size());
   s.position.resize(n * D);
   s.displacement.resize(n * D);
   s.radius.resize(n);
   s.inverse_mass.resize(n);
   s.skin.resize(n);
+  s.collider_skin.resize(n);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
@@ -249,6 +255,7 @@ void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_sk
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
     s.skin[k] = row_skin[i];
+    s.collider_skin[k] = row_collider_skin[i];
   });
 }
 
@@ -306,7 +313,8 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
 
 #define VERLETPP_INSTANTIATE(D)                                                                              \
   template void gather_frame_arrays<D>(const Particles<D>&, const std::vector<float>&,                      \
-                                       const std::vector<std::uint32_t>&, SortedParticles<D>&, int);         \
+                                       const std::vector<float>&, const std::vector<std::uint32_t>&,         \
+                                       SortedParticles<D>&, int);                                            \
   template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
                                            const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
                                            bool, int);

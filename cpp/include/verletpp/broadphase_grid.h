@@ -32,7 +32,7 @@ template <int D> struct Grid {
 /// memory: radius, inverse mass and skin once per frame, position and displacement every
 /// substep (and written back after it). Materials and filters are read by row, at the build.
 template <int D> struct SortedParticles {
-  std::vector<float> position, displacement, radius, inverse_mass, skin;
+  std::vector<float> position, displacement, radius, inverse_mass, skin, collider_skin;
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

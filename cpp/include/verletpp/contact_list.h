@@ -53,7 +53,7 @@ template <int D> struct ContactList {
   bool rebuild_each_substep = false;
   /// Per-column scratch of the build, kept for its capacity.
   std::vector<std::vector<PairContact<D>>> scratch;
-  std::vector<float> row_skin;
+  std::vector<float> row_skin, row_collider_skin;
 
   void clear() {
     pairs.clear();
