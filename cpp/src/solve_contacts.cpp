@@ -270,7 +270,7 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
   SlotArrays s{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()};
   if (!list.identity_order) {
     // Motion into slot order (neighbours adjacent in memory), and back after the passes.
-    parallel_for(n, threads, [&](std::int64_t k) {
+    parallel_for(n, nt, [&](std::int64_t k) {
       const std::size_t i = list.rows[k];
       row<D>(sorted.position.data(), k) = row<D>(p.position.data(), i);
       row<D>(sorted.displacement.data(), k) = row<D>(p.displacement.data(), i);
@@ -302,7 +302,7 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     }
   }
   if (!list.identity_order) {
-    parallel_for(n, threads, [&](std::int64_t k) {
+    parallel_for(n, nt, [&](std::int64_t k) {
       const std::size_t i = list.rows[k];
       row<D>(p.position.data(), i) = row<D>(sorted.position.data(), k);
       row<D>(p.displacement.data(), i) = row<D>(sorted.displacement.data(), k);
