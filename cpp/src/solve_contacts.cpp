@@ -5,19 +5,22 @@
 // makes every position change a velocity), so a deep pile, whose bottom is squeezed every
 // substep, boils; and a contact that forgets its impulse every substep cannot carry a
 // stack 100 layers deep. Per substep, after integration:
+//  - note approaches: contacts that have not pushed yet this frame keep their approach
+//    (restitution's), before any impulse of the substep acts;
 //  - warm start: apply each pair's accumulated impulse (the weight it carried last substep);
-//  - solve: a soft constraint on the relative normal displacement pushes an overlap out at
-//    `bias_rate` of its depth (speculatively, a gap may close but not more); friction is
+//  - solve: colliders, then pairs. A pair's soft constraint on the relative normal
+//    displacement pushes an overlap out at `bias_rate` of its depth (speculatively, a gap
+//    may close but not more); a collider pushes it out at once (rigid). Friction is
 //    Coulomb on the accumulated impulse. These moves change position and displacement;
-//  - (the constraints run here, stage 3)
-//  - relax: the same without the push, on displacements only, so the push moved the pair
-//    apart without leaving it the speed (Box2D's relax iterations);
+//  - (the constraints run here, stage 3, and the colliders once more after them)
+//  - relax: pairs, then colliders, the same without the push, on displacements only, so
+//    the push moved the pair apart without leaving it the speed (Box2D's relax);
 //  - restitution, in the frame's last substep: contacts that approached faster than the
-//    threshold when they first touched this frame get -e times that approach.
-// A static collider is solved the same way with the particle alone (infinite mass on the
-// other side); its impulse starts at zero every substep, since one particle against a fixed
-// surface is solved exactly in one pass. Colliders come after the pairs in every pass, so
-// the floor has the last word on the bottom layer.
+//    threshold when they first pushed this frame get -e times that approach.
+// A static collider is solved with the particle alone (infinite mass on the other side);
+// its impulse starts at zero every substep, since one particle against a fixed surface is
+// solved exactly in one pass. It comes first in the solve, so that the pairs above the
+// bottom layer see it held, and last in the relax, so that the floor has the last word.
 // Order and determinism: pairs are solved one after the other (Gauss-Seidel) inside a
 // group (an x column of grid cells), and groups of one parity at once, as the grid stage
 // always did: no two threads touch a particle and the order does not depend on threads.
