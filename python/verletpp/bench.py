@@ -192,6 +192,20 @@ def settling(scenes: dict, frames: int, every: int, with_pymunk: bool) -> list[d
     return rows
 
 
+def sleeping_cost(scene, frames: int, timed: int) -> dict:
+    """ms per frame of `scene` after `frames` frames, with sleeping off and on (the issue's
+    target: once asleep, under 10% of the awake cost)."""
+    out = {"scene": scene.name, "frames": frames}
+    for label, sleep in (("awake", False), ("asleep", True)):
+        world = scene.build(sleep=sleep)
+        world.step(scene.frame_dt, frames)
+        times, _ = _time_frames(world, scene.frame_dt, 0, timed)
+        out[f"{label}_ms"] = float(np.median(times))
+        if sleep:
+            out["asleep_fraction"] = float(np.mean(world.asleep)) if len(world) else 0.0
+    return out
+
+
 def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations."""
     from .compare import run_side_by_side
@@ -412,7 +426,7 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
 
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
                  structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True,
-                 settle: list[dict] | None = None) -> list[str]:
+                 settle: list[dict] | None = None, sleep_cost: dict | None = None) -> list[str]:
     """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
 
     `runs` and `bridge` are empty where pymunk was not there to compare with."""
@@ -477,6 +491,11 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         lines += _quality_table(bridge)
     if settle:
         lines += _settling_table(settle)
+    if sleep_cost:
+        c = sleep_cost
+        lines += ["", f"Sleeping: {c['scene']} after {c['frames']} frames: {c['awake_ms']:.3f} ms/frame with sleep off, "
+                  f"{c['asleep_ms']:.3f} ms/frame with it on ({100 * c['asleep_fraction']:.0f}% of the particles asleep; "
+                  f"{100 * c['asleep_ms'] / c['awake_ms']:.1f}% of the awake cost).", ""]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
@@ -531,12 +550,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     n = settings["settle_pile"]
     settle = settling({"reference": read_scene("reference"), f"pile({n})": pile(n, 2, radius_spread=0.4)},
                       settings["settle_frames"], settings["settle_every"], pymunk)
+    sleep_cost = sleeping_cost(pile(n, 2, radius_spread=0.4), settings["settle_frames"], 30)
+    print(f"  sleeping, {sleep_cost['scene']}: {sleep_cost['awake_ms']:.3f} ms/frame awake, "
+          f"{sleep_cost['asleep_ms']:.3f} asleep ({100 * sleep_cost['asleep_fraction']:.0f}% asleep)", flush=True)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
-    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle)
+    files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle,
+                         sleep_cost=sleep_cost)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

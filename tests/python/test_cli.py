@@ -180,6 +180,7 @@ def test_bench_quick_writes_its_report(tmp_path):
     assert {(r["scene"], r["engine"]) for r in settle} == {(s, e) for s in ("reference", "pile(1000)")
                                                            for e in ("verletpp", "pymunk")}
     assert "## Settling" in report and (tmp_path / "settling.png").stat().st_size > 100
+    assert "Sleeping: pile1000_2d after 120 frames:" in report and "% of the awake cost" in report
 
 
 def test_bench_without_matplotlib_writes_the_tables(tmp_path, monkeypatch, capsys):
