@@ -78,6 +78,14 @@ py::array view(std::vector<T>& data, std::size_t rows, std::size_t width, py::ob
   return a;
 }
 
+/// The binding of a read-only view of one per-particle array (`width` values a particle).
+template <int D, typename T> auto particle_view(std::vector<T> Particles<D>::*array, std::size_t width) {
+  return [array, width](py::object self) {
+    PyWorld<D>& w = self.cast<PyWorld<D>&>();
+    return view<D>(w.particles().*array, w.particles().size(), width, self, false);
+  };
+}
+
 WorldSettings settings_from(py::dict d) {
   WorldSettings s;
   if (d.contains("gravity")) {
@@ -279,46 +287,21 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.refresh_previous_positions();
         return view<D>(w.particles().previous_position, w.particles().size(), D, self, false);
       })
-      .def("displacements", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().displacement, w.particles().size(), D, self, false);
-      })
-      .def("radii", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().radius, w.particles().size(), 1, self, false);
-      })
-      .def("inverse_masses", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().inverse_mass, w.particles().size(), 1, self, false);
-      })
-      .def("particle_materials", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().material, w.particles().size(), 1, self, false);
-      })
-      .def("collision_groups", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().collision_group, w.particles().size(), 1, self, false);
-      })
-      .def("asleep", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().asleep, w.particles().size(), 1, self, false);
-      })
-      .def("slow_times", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().slow_time, w.particles().size(), 1, self, false);
-      })
+      .def("displacements", particle_view<D>(&Particles<D>::displacement, D))
+      .def("radii", particle_view<D>(&Particles<D>::radius, 1))
+      .def("inverse_masses", particle_view<D>(&Particles<D>::inverse_mass, 1))
+      .def("particle_materials", particle_view<D>(&Particles<D>::material, 1))
+      .def("collision_groups", particle_view<D>(&Particles<D>::collision_group, 1))
+      .def("asleep", particle_view<D>(&Particles<D>::asleep, 1))
+      .def("slow_times", particle_view<D>(&Particles<D>::slow_time, 1))
       .def("wake_all", [](W& w) { require_idle(w); w.wake_all(); })
-      .def("sleeping_count", [](const W& w) { require_idle(w); return w.sleeping_count(); })
       .def("set_sleep_state", [](W& w, Array<std::int64_t> ids, Array<std::uint8_t> asleep, Array<float> slow_time) {
         require_idle(w);
         require_length(asleep, ids.size(), "asleep");
         require_length(slow_time, ids.size(), "slow_time");
         w.set_sleep_state(ids.data(), ids.size(), asleep.data(), slow_time.data());
       })
-      .def("collision_masks", [](py::object self) {
-        W& w = self.cast<W&>();
-        return view<D>(w.particles().collision_mask, w.particles().size(), 1, self, false);
-      })
+      .def("collision_masks", particle_view<D>(&Particles<D>::collision_mask, 1))
       .def("velocities", [](const W& w) { require_idle(w);
         Array<float> out({static_cast<py::ssize_t>(w.particles().size()), static_cast<py::ssize_t>(D)});
         w.get_velocities(out.mutable_data());

@@ -81,4 +81,11 @@ template <int D> inline Vec<D> coincident_direction(std::uint64_t a, std::uint64
   return length > 0.0f ? Vec<D>(v / length) : fallback_normal<D>();
 }
 
+/// The unit normal from b to a for centres `delta` = x_a - x_b apart (`distance` = |delta|),
+/// rows ra < rb; coincident centres get coincident_direction(ra, rb).
+template <int D>
+inline Vec<D> pair_normal(const Vec<D>& delta, float distance, std::uint64_t ra, std::uint64_t rb) {
+  return distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(ra, rb);
+}
+
 }  // namespace verletpp

@@ -29,11 +29,6 @@ inline bool may_collide(const Particles<D>& p, std::uint64_t ra, std::uint64_t r
   return !(p.has_exclusions[ra] && p.has_exclusions[rb] && context.is_excluded(ra, rb));
 }
 
-template <int D> inline Vec<D> pair_normal(const Vec<D>& delta, std::uint64_t ra, std::uint64_t rb) {
-  const float distance = delta.norm();
-  return distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(ra, rb);
-}
-
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
 template <int D>
 inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i, std::uint32_t j, std::uint64_t ri,
@@ -48,7 +43,8 @@ inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i,
   c.normal_impulse = 0.0f;
   c.max_normal_impulse = 0.0f;
   c.tangent_impulse.setZero();
-  const Vec<D> n = pair_normal<D>(Vec<D>(row<D>(x, i) - row<D>(x, j)), ri, rj);
+  const Vec<D> delta = row<D>(x, i) - row<D>(x, j);
+  const Vec<D> n = pair_normal<D>(delta, delta.norm(), ri, rj);
   c.approach = (row<D>(d, i) - row<D>(d, j)).dot(n);
   const ContactMaterial& m = context.pair(p.material[ri], p.material[rj]);
   c.friction = m.friction;

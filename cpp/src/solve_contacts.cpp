@@ -70,9 +70,7 @@ inline Vec<D> impulse_change(Contact& c, float separation, const Vec<D>& n, cons
   } else if constexpr (P == Pass::Relax) {
     bias = std::max(separation, 0.0f);
   } else {
-    if (c.approach > -soft.restitution_threshold || c.max_normal_impulse == 0.0f || c.restitution == 0.0f)
-      return Vec<D>::Zero();
-    bias = c.restitution * c.approach;  // leave at -e times the approach
+    bias = c.restitution * c.approach;  // leave at -e times the approach (callers check bounces())
   }
   const float total = std::max(
       c.normal_impulse - (mass_scale * (approach + bias) * inverse_sum + impulse_scale * c.normal_impulse), 0.0f);
@@ -101,9 +99,15 @@ inline Vec<D> impulse_change(Contact& c, float separation, const Vec<D>& n, cons
 // restitution change the motion to come (displacement only).
 template <Pass P> constexpr bool moves_position = P == Pass::Solve;
 
+/// Restitution applies to a contact that pushed this frame after approaching faster than
+/// the threshold.
+template <typename Contact> inline bool bounces(const Contact& c, const SoftContact& soft) {
+  return c.approach <= -soft.restitution_threshold && c.max_normal_impulse != 0.0f && c.restitution != 0.0f;
+}
+
 template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const SoftContact& soft) {
   if constexpr (P == Pass::Restitution)
-    if (c.approach > -soft.restitution_threshold || c.max_normal_impulse == 0.0f || c.restitution == 0.0f) return false;
+    if (!bounces(c, soft)) return false;
   const float wa = s.w[c.a], wb = s.w[c.b];
   if (wa + wb <= 0.0f) return false;  // two sleepers (kinematic pairs never enter the list)
   auto xa = row<D>(s.x, c.a);
@@ -122,7 +126,7 @@ template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact
       if (delta.squaredNorm() >= (reach + margin) * (reach + margin)) return false;
   }
   const float distance = delta.norm();
-  const Vec<D> n = distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(s.rows[c.a], s.rows[c.b]);
+  const Vec<D> n = pair_normal<D>(delta, distance, s.rows[c.a], s.rows[c.b]);
   const float separation = distance - reach;
   const Vec<D> change = impulse_change<D, P, false>(c, separation, n, Vec<D>(da - db), 1.0f / (wa + wb), soft);
   da += wa * change;
@@ -134,10 +138,9 @@ template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact
   return separation < 0.0f;
 }
 
-template <int D> inline Vec<D> pair_normal(const SlotArrays& s, const PairContact<D>& c) {
+template <int D> inline Vec<D> slot_normal(const SlotArrays& s, const PairContact<D>& c) {
   const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
-  const float distance = delta.norm();
-  return distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(s.rows[c.a], s.rows[c.b]);
+  return pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
 }
 
 /// Restitution needs the approach before any impulse of the substep acts (a warm start
@@ -153,7 +156,7 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
     const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
     const float reach = s.radius[c.a] + s.radius[c.b] + relative.cwiseAbs().sum();
     if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) return;
-    c.approach = relative.dot(pair_normal<D>(s, c));
+    c.approach = relative.dot(slot_normal<D>(s, c));
   });
   const std::uint32_t* begin = list.collider_begin.data();
   const std::int64_t n = list.collider_contacts.empty() ? 0 : static_cast<std::int64_t>(list.collider_begin.size()) - 1;
@@ -173,7 +176,7 @@ template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>
   if (c.normal_impulse <= 0.0f || s.w[c.a] + s.w[c.b] <= 0.0f) return;
   auto xa = row<D>(s.x, c.a);
   auto xb = row<D>(s.x, c.b);
-  const Vec<D> n = pair_normal<D>(s, c);
+  const Vec<D> n = slot_normal<D>(s, c);
   c.tangent_impulse -= c.tangent_impulse.dot(n) * n;  // friction stays in the current tangent plane
   const Vec<D> impulse = c.normal_impulse * n + c.tangent_impulse;
   const float wa = s.w[c.a], wb = s.w[c.b];
@@ -223,6 +226,8 @@ std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std:
     if (s.w[k] <= 0.0f) return found;  // asleep
     for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
       ColliderContact<D>& c = list.collider_contacts[e];
+      if constexpr (P == Pass::Restitution)
+        if (!bounces(c, soft)) continue;
       auto x = row<D>(s.x, k);
       auto d = row<D>(s.d, k);
       const Collider<D>& collider = colliders[c.collider];
