@@ -112,17 +112,19 @@ template <int D> struct CarriedImpulses {
   }
 };
 
-/// Per-particle skins for `substeps` substeps of motion. A pair can close by at most the
-/// sum of its two particles' motions relative to any common velocity, so pair skins are
-/// measured against the dynamic particles' mean displacement (a pour, which falls as one,
-/// needs no more than a pile at rest); gravity, which both feel, cancels, except against
-/// kinematic particles, whose skins carry it. Collider skins are absolute (colliders are
-/// still) and uncapped: a collider contact costs no grid cell. Each adds a margin for the
-/// speeds the frame's contacts change. Returns the largest pair skin; `too_fast` is set when
-/// one exceeds `cap` (the skin is then capped, and the list is rebuilt every substep).
+/// Per-particle skins for the list's lifetime: as many substeps of motion (up to
+/// `substeps`) as keep every pair skin under `cap`, at least one. A pair can close by at
+/// most the sum of its two particles' motions relative to any common velocity, so pair
+/// skins are measured against the dynamic particles' mean displacement (a pour, which falls
+/// as one, needs no more than a pile at rest); gravity, which both feel, cancels, except
+/// against kinematic particles, whose skins carry it. Collider skins are absolute
+/// (colliders are still) and uncapped: a collider contact costs no grid cell. Each adds a
+/// margin for the speeds the frame's contacts change. Returns the substeps the list lasts
+/// (a fast landing front rebuilds it every few substeps, not every one); `largest` is the
+/// largest pair skin, and skins that still exceed `cap` over one substep are capped.
 template <int D>
-float compute_skins(const Particles<D>& p, std::size_t n, float substeps, float gravity_h2, float cap,
-                    std::vector<float>& skin, std::vector<float>& collider_skin, bool& too_fast) {
+int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap,
+                  std::vector<float>& skin, std::vector<float>& collider_skin, float& largest) {
   skin.resize(n);
   collider_skin.resize(n);
   Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
@@ -130,24 +132,30 @@ float compute_skins(const Particles<D>& p, std::size_t n, float substeps, float 
   for (std::size_t i = 0; i < n; ++i)
     if (p.inverse_mass[i] > 0.0f) sum += row<D>(p.displacement.data(), i).template cast<double>(), ++dynamic;
   const Vec<D> mean = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
-  const float fall = 0.5f * substeps * substeps * gravity_h2;
-  float largest = 0.0f;
-  bool fast = false;
+  // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
+  // kinematic ones) + margin, must stay under the cap.
+  float lifetime = static_cast<float>(substeps);
   for (std::size_t i = 0; i < n; ++i) {
-    const auto d = row<D>(p.displacement.data(), i);
+    const float relative = (row<D>(p.displacement.data(), i) - mean).norm();
+    const float room = cap - kSkinMargin * p.radius[i];
+    const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
+    skin[i] = relative;
+    if (fall > 0.0f)
+      lifetime = std::min(lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
+    else if (relative * lifetime > room)
+      lifetime = room / relative;
+  }
+  const int k = std::clamp(static_cast<int>(lifetime), 1, substeps);
+  const float kf = static_cast<float>(k), fall = 0.5f * kf * kf * gravity_h2;
+  largest = 0.0f;
+  for (std::size_t i = 0; i < n; ++i) {
     const float margin = kSkinMargin * p.radius[i];
     const bool kinematic = p.inverse_mass[i] <= 0.0f;
-    float s = substeps * (d - mean).norm() + (kinematic ? fall : 0.0f) + margin;
-    collider_skin[i] = substeps * d.norm() + (kinematic ? 0.0f : fall) + margin;
-    if (!(s <= cap)) {
-      fast = true;
-      s = cap;
-    }
-    skin[i] = s;
-    largest = std::max(largest, s);
+    collider_skin[i] = kf * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + margin;
+    skin[i] = std::min(kf * skin[i] + (kinematic ? fall : 0.0f) + margin, cap);
+    largest = std::max(largest, skin[i]);
   }
-  too_fast = fast;
-  return largest;
+  return k;
 }
 
 /// Lays the per-group scratch lists out one after the other.
@@ -210,17 +218,15 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
-  bool too_fast = false;
-  const float cap = reach.max_radius;
+  float largest = 0.0f;
   // The skins decide the cell size, and the grid decides the slot order: skins by row first.
-  const float largest = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, cap, list.row_skin,
-                                         list.row_collider_skin, too_fast);
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, list.row_skin,
+                                   list.row_collider_skin, largest);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + largest), requested_cell, threads);
   gather_frame_arrays<D>(p, list.row_skin, list.row_collider_skin, grid.sorted, sorted, threads);
 
   list.rows = grid.sorted;
   list.identity_order = false;
-  list.rebuild_each_substep = too_fast || (reach.same_frame && list.rebuild_each_substep);
   const std::int64_t columns = grid.dims[0];
   if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
   const float* x = sorted.position.data();
@@ -253,13 +259,13 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
-  bool too_fast = false;
   std::vector<float>& skin = list.row_skin;
-  compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skin, list.row_collider_skin, too_fast);
+  float largest = 0.0f;
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skin,
+                                   list.row_collider_skin, largest);
   list.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) list.rows[i] = static_cast<std::uint32_t>(i);
   list.identity_order = true;
-  list.rebuild_each_substep = too_fast || (reach.same_frame && list.rebuild_each_substep);
   if (list.scratch.empty()) list.scratch.resize(1);
   std::vector<PairContact<D>>& out = list.scratch[0];
   out.clear();

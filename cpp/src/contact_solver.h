@@ -12,10 +12,10 @@
 
 namespace verletpp {
 
-/// How far ahead a list must reach: `substeps` substeps of motion (the frame's, or one
-/// when rebuilt every substep), gravity's pull over them, and the cap on a skin.
+/// How far ahead a list may reach: at most `substeps` substeps of motion (what is left of
+/// the frame), gravity's pull over them, and the cap on a skin.
 struct ListReach {
-  float substeps = 1.0f;
+  int substeps = 1;
   float gravity_h2 = 0.0f;  // |g| h^2
   float max_radius = 0.0f;  // caps a skin (and so the cell size) at the largest radius
   bool same_frame = false;  // a rebuild inside a frame: keep the frame's restitution data

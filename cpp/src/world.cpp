@@ -47,14 +47,13 @@ template <int D> void World<D>::step(float dt, int frames) {
     broken_.clear();
     begin_sleep_frame();
     if (!frozen()) {  // a world entirely asleep (and no kinematic particle moving) costs nothing
-      build_contact_list(h, settings_.substeps, false);
-      wake_touched_islands(settings_.substeps);
-      hold_sleepers();
-      for (int s = 0; s < settings_.substeps; ++s) {
-        if (s > 0 && contacts_.rebuild_each_substep) {
-          release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
-          build_contact_list(h, 1, true);
+      for (int s = 0, rebuild = 0; s < settings_.substeps; ++s) {
+        if (s == rebuild) {
+          if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
+          build_contact_list(h, settings_.substeps - s, s > 0);
+          wake_touched_islands(contacts_.lifetime);
           hold_sleepers();
+          rebuild = s + contacts_.lifetime;
         }
         substep(h, s + 1 == settings_.substeps);
       }
@@ -76,7 +75,7 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
   Clock::time_point t = Clock::now();
   const ContactContext context = contact_context(h);
   const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
-  const ListReach reach{static_cast<float>(substeps), g.norm() * h * h, max_radius_, same_frame};
+  const ListReach reach{substeps, g.norm() * h * h, max_radius_, same_frame};
   if (settings_.broadphase == Broadphase::Grid)
     build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, context, reach,
                                settings_.cell_size, thread_count());

@@ -48,9 +48,10 @@ template <int D> struct ContactList {
   /// slot -> particle row for this frame (the grid's order; identity for brute force).
   std::vector<std::uint32_t> rows;
   bool identity_order = false;
-  /// Set when some particle may move further than the skin covers this frame: the list is
-  /// then rebuilt every substep (the impulses carry over as across frames).
-  bool rebuild_each_substep = false;
+  /// How many substeps the skins cover: all the frame's, unless some particle moves too fast
+  /// for that; the list is then rebuilt after `lifetime` substeps (the impulses carry over
+  /// as across frames).
+  int lifetime = 1;
   /// Per-column scratch of the build, kept for its capacity.
   std::vector<std::vector<PairContact<D>>> scratch;
   std::vector<float> row_skin, row_collider_skin;
