@@ -70,6 +70,7 @@ add_library(verletpp STATIC
   cpp/src/world_contacts.cpp
   cpp/src/world_particles.cpp
   cpp/src/world_setup.cpp
+  cpp/src/world_snapshot.cpp
   cpp/src/world_structures.cpp
 )
 add_library(verletpp::verletpp ALIAS verletpp)

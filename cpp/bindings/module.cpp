@@ -7,6 +7,7 @@
 #include <pybind11/stl.h>
 
 #include <atomic>
+#include <string_view>
 
 #include "verletpp/world.h"
 
@@ -559,6 +560,18 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.step(dt, frames);
       }, py::arg("dt"), py::arg("frames"))
       .def("state_hash", [](const W& w) { require_idle(w); return w.state_hash(); })
+      .def("snapshot", [](const W& w, bool state_only) { require_idle(w);
+        const std::vector<std::uint8_t> bytes = w.snapshot(state_only);
+        return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+      }, py::arg("state_only") = false)
+      .def("restore", [](W& w, const py::bytes& data) { require_idle(w);
+        const std::string_view text = data;
+        const auto* bytes = reinterpret_cast<const std::uint8_t*>(text.data());
+        // Another layout replaces every array, which live views would still point into.
+        if (snapshot_layout_fingerprint(bytes, text.size()) != w.layout_fingerprint())
+          require_no_views(w, "restore a snapshot of another layout");
+        w.restore(bytes, text.size());
+      }, py::arg("data"))
       .def("substep_dt", [](const W& w) { require_idle(w); return w.substep_dt(); })
       .def("find_contacts", [](W& w, const std::string& method) { require_idle(w);
         const auto pairs = w.find_contacts(method == "brute_force" ? Broadphase::BruteForce : Broadphase::Grid);
@@ -591,6 +604,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
+  m.def("snapshot_dimension", [](const py::bytes& data) {
+    const std::string_view text = data;
+    return snapshot_dimension(reinterpret_cast<const std::uint8_t*>(text.data()), text.size());
+  }, py::arg("data"));
   m.doc() = "verletpp's C++ engine (use the verletpp package, not this module directly).";
   bind_world<2>(m, "World2");
   bind_world<3>(m, "World3");

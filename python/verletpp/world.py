@@ -846,6 +846,34 @@ class World:
         stats["escaped"] = escaped(self.positions, self.colliders)
         return stats
 
+    # ----------------------------------------------------------------- snapshots
+    def snapshot(self, state_only: bool = False) -> bytes:
+        """The world as bytes (versioned, checksummed): restoring them gives back this moment,
+        and the same future bit for bit (every constraint type, sleep, contact events, the
+        impulses the contact solver carries). A full snapshot rebuilds the world anywhere
+        (:meth:`from_snapshot`); ``state_only=True`` leaves out what does not move (radii,
+        masses, constraints, colliders, ...), about 30 bytes per 2D particle, and restores only
+        into a world of the same layout (this one, or a copy, until particles or constraints
+        are added or removed, or one breaks). Callbacks and ``groups`` are not in it."""
+        return bytes(self._core.snapshot(bool(state_only)))
+
+    def restore(self, data: bytes) -> None:
+        """Returns the world to a snapshot's moment (see :meth:`snapshot`). Into the same
+        layout only the state is copied (views stay valid); a full snapshot of another layout
+        replaces the whole world (live numpy views raise BufferError). Truncated, corrupted or
+        mismatched data raise ValueError and leave the world unchanged. The thread count stays."""
+        self._core.restore(_snapshot_bytes(data))
+        self._first_unchecked_id = None
+
+    @classmethod
+    def from_snapshot(cls, data: bytes, threads: int = 0) -> World:
+        """A new world from a full snapshot (settings included), stepping on ``threads``
+        threads (0 = all; results never depend on it)."""
+        data = _snapshot_bytes(data)
+        world = cls(dim=int(_core.snapshot_dimension(data)), threads=threads)
+        world._core.restore(data)
+        return world
+
     def state_hash(self) -> int:
         """64-bit hash of every position and displacement (so of the previous positions too), bit for bit."""
         return int(self._core.state_hash())
@@ -880,14 +908,9 @@ class World:
                         "(or pickle) makes an independent world")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        """copy.deepcopy and pickle: the world as a scene document (everything the scene format
-        keeps, so the copy's future is the original's bit for bit) plus the settings a scene
-        does not carry. Callbacks are not copied. Cost: like save_scene (seconds for 1M particles)."""
-        from .scenes import scene_from_world, scene_to_dict
-
-        s = self.settings
-        engine = {k: s[k] for k in ("threads", "parallel_min_items", "broadphase", "contact_events")}
-        return (_world_from_scene, (scene_to_dict(scene_from_world(self)), engine))
+        """copy.deepcopy and pickle: a full snapshot (so the copy's future is the original's bit
+        for bit), the thread count and the named groups. Callbacks are not copied."""
+        return (_world_from_snapshot, (self.snapshot(), self.settings["threads"], self.groups))
 
     def __repr__(self) -> str:
         return (f"World(dim={self._dim}, particles={len(self)}, constraints={sum(self.constraint_counts.values())}, "
@@ -909,11 +932,14 @@ def _touching_pairs(x: np.ndarray, r: np.ndarray, ids: np.ndarray) -> tuple[np.n
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
-def _world_from_scene(document: dict[str, Any], engine: dict[str, Any]) -> World:
+def _world_from_snapshot(data: bytes, threads: int, groups: dict[str, IdArray]) -> World:
     """The other half of World.__reduce__."""
-    from .scenes import scene_from_dict
-
-    threads = engine.pop("threads")
-    world = scene_from_dict(document, "<copied world>").build(threads=threads, **engine)
-    world._first_unchecked_id = None      # the original was checked (or warned) already
+    world = World.from_snapshot(data, threads=threads)
+    world.groups = {name: np.array(ids) for name, ids in groups.items()}
     return world
+
+
+def _snapshot_bytes(data: Any) -> bytes:
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"data must be bytes (from World.snapshot), got {type(data).__name__}")
+    return bytes(data)

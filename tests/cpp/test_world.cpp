@@ -49,3 +49,41 @@ TEST(bad_input_throws_and_changes_nothing) {
   CHECK(world.particles().size() == 2);
   CHECK(world.distance_constraints().size() == 0);
 }
+
+TEST(a_snapshot_restores_the_moment_and_its_future) {
+  World<3> world;
+  test::add_random<3>(world, 300, 1.0f, 0.1f, 5);
+  Collider<3> floor;
+  floor.center = Vec<3>(0.0f, -1.5f, 0.0f);
+  floor.half_extents = Vec<3>(3.0f, 0.5f, 3.0f);
+  world.add_collider(floor);
+  std::vector<std::int64_t> a{0, 1, 2}, b{1, 2, 3};
+  std::vector<float> zero(3, 0.0f);
+  world.add_distance_constraints(3, a.data(), b.data(), nullptr, zero.data(), zero.data());
+  world.step(1.0f / 60.0f, 30);
+  const std::vector<std::uint8_t> full = world.snapshot(), state = world.snapshot(true);
+  const std::uint64_t moment = world.state_hash();
+  std::vector<std::uint64_t> future;
+  for (int f = 0; f < 30; ++f) world.step(1.0f / 60.0f), future.push_back(world.state_hash());
+
+  World<3> copy;  // another layout: the full snapshot replaces it
+  copy.restore(full.data(), full.size());
+  world.restore(state.data(), state.size());  // the same layout: state only
+  CHECK(copy.state_hash() == moment);
+  CHECK(world.state_hash() == moment);
+  for (int f = 0; f < 30; ++f) {
+    world.step(1.0f / 60.0f);
+    copy.step(1.0f / 60.0f);
+    CHECK(world.state_hash() == future[f]);
+    CHECK(copy.state_hash() == future[f]);
+  }
+  // A state-only snapshot needs its layout; a cut one is refused. Neither changes the world.
+  World<3> other;
+  test::add_random<3>(other, 10, 1.0f, 0.1f, 6);
+  const std::uint64_t before = other.state_hash();
+  int thrown = 0;
+  try { other.restore(state.data(), state.size()); } catch (const std::invalid_argument&) { ++thrown; }
+  try { other.restore(full.data(), full.size() - 1); } catch (const std::invalid_argument&) { ++thrown; }
+  CHECK(thrown == 2);
+  CHECK(other.state_hash() == before && other.particles().size() == 10);
+}

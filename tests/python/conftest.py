@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
+from verletpp import builders
 
 
 @pytest.fixture
@@ -34,3 +35,30 @@ def soft_overlap_after(depth: float, h: float, substeps: int) -> float:
     for _ in range(substeps):
         depth -= mass_scale * min(rate * depth, 3.0 * h)
     return depth
+
+
+def every_feature(dim: int, **settings) -> vp.World:
+    """A world with every kind of particle, constraint, collider and filter, 20 frames in."""
+    world = vp.World(dim=dim, damping=0.1, **settings)
+    bouncy = world.add_material(friction=0.4, restitution=0.3)
+    z = (0.0,) * (dim - 2)
+    world.add_box((0.0, -0.5, *z), (8.0, 0.5, *((8.0,) * (dim - 2))), material=bouncy)
+    world.add_sphere((3.0, 1.0, *z), 0.5)
+    world.add_capsule((-3.0, 1.0, *z), (-2.0, 1.5, *z), 0.2)
+    world.add_half_plane((0.0, -2.0, *z), (0.0, 1.0, *z))
+    if dim == 2:
+        world.add_oriented_box((5.0, 2.0), (0.5, 0.2), angle=0.3)
+    rope = builders.rope(world, (-4.0, 6.0, *z), (-1.0, 6.0, *z), 8, 0.05, bending_compliance=1e-3)   # straight: angle pi
+    ball = world.add_particles((-0.7, 6.0, *z), radius=0.2, mass=5.0)
+    builders.tie(world, rope, ball)
+    links = world.add_distance_constraints([[rope["particles"][2], ball[0]]], compliance=1e-4, break_force=500.0,
+                                           damping=0.5)
+    builders.soft_blob(world, (1.0, 3.0, *z), 0.5, 16)
+    builders.box_of_spheres(world, (4.0, 4.0, *z), (0.6,) * dim, 0.1)
+    pile = builders.fill(world, ((-1.0, 0.1, *z), (1.0, 1.0, *((0.5,) * (dim - 2)))), 0.1)
+    world.set_collision_filter(pile[:5], group=2, mask=2)
+    world.add_pins(pile[5:6])
+    world.exclude_collisions([[pile[6], pile[7]]])
+    assert len(links) == 1
+    world.step(1 / 60, 20)
+    return world

@@ -35,6 +35,24 @@ class IdMap {
   std::size_t size() const { return id_of_row_.size(); }
   std::int64_t issued() const { return static_cast<std::int64_t>(index_of_id_.size()); }
 
+  /// f(arrays of each map...) for each of the two arrays: how snapshots read and write maps.
+  template <typename F, typename... Maps> static void fields(F&& f, Maps&... maps) {
+    f(maps.id_of_row_...);
+    f(maps.index_of_id_...);
+  }
+  /// True when the two arrays agree (a map read from outside is checked with it).
+  bool consistent() const {
+    std::size_t live = 0;
+    for (std::size_t id = 0; id < index_of_id_.size(); ++id) {
+      const std::int32_t row = index_of_id_[id];
+      if (row == -1) continue;
+      if (row < 0 || static_cast<std::size_t>(row) >= id_of_row_.size() || id_of_row_[row] != static_cast<std::int32_t>(id))
+        return false;
+      ++live;
+    }
+    return live == id_of_row_.size();
+  }
+
   /// Drops the rows with keep[row] == false. Returns old row -> new row (-1 if dropped),
   /// which the caller applies to its own arrays and to anything that stores rows.
   std::vector<std::int64_t> compact(const std::vector<bool>& keep) {

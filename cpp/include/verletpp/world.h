@@ -158,6 +158,21 @@ template <int D> class World {
   /// the previous position too) and of the sleep state.
   std::uint64_t state_hash() const;
 
+  /// Snapshots (world_snapshot.cpp): the world as bytes, versioned and checksummed. A full
+  /// snapshot holds everything the world's future depends on (layout: particles' fixed
+  /// properties, constraints, colliders, materials, exclusions; state: motion, sleep,
+  /// settings, carried contact impulses, contact events, constraint state); `state_only`
+  /// leaves the layout out (a few tens of bytes per particle) and restores only into a world
+  /// of the same layout. The restored world's future is the original's bit for bit.
+  std::vector<std::uint8_t> snapshot(bool state_only = false) const;
+  /// Replaces this world's state with the snapshot's, and its layout too when a full
+  /// snapshot has another (same layout: arrays keep their memory, constraint tables are
+  /// kept). Checks everything first: on error it throws std::invalid_argument and the world
+  /// is unchanged. The thread count stays this world's.
+  void restore(const std::uint8_t* bytes, std::size_t size);
+  /// A hash of the layout section (what a state-only snapshot must match).
+  std::uint64_t layout_fingerprint() const;
+
   const FrameStats& stats() const { return stats_; }
   /// Constraints that broke during the last frame, in the order they broke.
   const std::vector<BrokenConstraint>& broken_constraints() const { return broken_; }
@@ -200,6 +215,11 @@ template <int D> class World {
   void remap_constraints(const std::vector<std::int64_t>& particle_remap);
   int thread_count() const;
   ContactContext contact_context(float h) const;
+  // The snapshot's two field lists: f(field of each world...) for every field, in order.
+  template <typename F, typename... Worlds> static void layout_fields(F&& f, Worlds&... w);
+  template <typename F, typename... Worlds> static void state_fields(F&& f, Worlds&... w);
+  void check_snapshot_layout() const;
+  void check_snapshot_state(const World& state) const;
 
   WorldSettings settings_;
   Particles<D> particles_;
@@ -221,6 +241,12 @@ template <int D> class World {
   std::vector<std::uint32_t> island_;  // row -> island root, from the last frame
   std::vector<std::pair<std::uint32_t, float>> stashed_inverse_mass_;
 };
+
+/// A snapshot's header, read without checking the rest: the dimension of its world and its
+/// layout fingerprint (World::layout_fingerprint). Throws std::invalid_argument for bytes
+/// that are not a snapshot.
+std::uint32_t snapshot_dimension(const std::uint8_t* bytes, std::size_t size);
+std::uint64_t snapshot_layout_fingerprint(const std::uint8_t* bytes, std::size_t size);
 
 // Member functions are instantiated for D = 2 and 3 in the .cpp files that define them.
 using World2 = World<2>;
