@@ -51,6 +51,7 @@ find_package(OpenMP COMPONENTS CXX)
 include(GNUInstallDirs)
 
 add_library(verletpp STATIC
+  cpp/src/batch.cpp
   cpp/src/broadphase_grid.cpp
   cpp/src/collide_colliders.cpp
   cpp/src/contact_list.cpp

@@ -6,9 +6,12 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <optional>
 #include <atomic>
 #include <string_view>
 
+#include "verletpp/batch.h"
 #include "verletpp/world.h"
 
 namespace py = pybind11;
@@ -249,6 +252,9 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.set_settings(settings_from(merged));
       })
       .def("add_material", [](W& w, float friction, float restitution) { require_idle(w); return w.add_material(Material{friction, restitution}); })
+      .def("set_material", [](W& w, std::size_t index, float friction, float restitution) { require_idle(w);
+        w.set_material(index, Material{friction, restitution});
+      })
       .def("materials", [](const W& w) { require_idle(w);
         std::vector<std::pair<float, float>> out;
         for (const Material& mat : w.materials()) out.emplace_back(mat.friction, mat.restitution);
@@ -599,6 +605,51 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.set_contact_impulses(a.size(), a.data(), b.data(), normal.data(), tangent.data());
       })
       .def("stats", [](const W& w) { require_idle(w); return stats_dict(w.stats()); });
+
+  // Batches (verletpp.Batch): distinct worlds of one particle count, stepped with the GIL
+  // released, each on one thread; optional (N, T, P, D) float32 arrays record every frame.
+  m.def(D == 2 ? "step_worlds_2d" : "step_worlds_3d",
+        [](const std::vector<W*>& worlds, float dt, int frames, int threads, std::optional<py::array_t<float>> positions,
+           std::optional<py::array_t<float>> velocities) {
+    if (frames < 0) throw std::invalid_argument("frames must be >= 0, got " + std::to_string(frames));
+    std::vector<W*> sorted(worlds);
+    std::sort(sorted.begin(), sorted.end());
+    if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end())
+      throw std::invalid_argument("worlds must be distinct (one world twice would be stepped by two threads)");
+    const std::size_t count = worlds.size(), particles = count ? worlds[0]->particles().size() : 0;
+    for (std::size_t k = 0; k < count; ++k) {
+      require_idle(*worlds[k]);
+      if (worlds[k]->particles().size() != particles)
+        throw std::invalid_argument("worlds[" + std::to_string(k) + "] has " + std::to_string(worlds[k]->particles().size()) +
+                                    " particles, worlds[0] has " + std::to_string(particles));
+    }
+    float* record[2] = {nullptr, nullptr};
+    std::optional<py::array_t<float>>* outs[2] = {&positions, &velocities};
+    for (int r = 0; r < 2; ++r) {
+      if (!*outs[r]) continue;
+      py::array_t<float>& a = **outs[r];
+      const bool fits = a.ndim() == 4 && static_cast<std::size_t>(a.shape(0)) == count && a.shape(1) == frames &&
+                        static_cast<std::size_t>(a.shape(2)) == particles && a.shape(3) == D &&
+                        (a.flags() & py::array::c_style) && a.writeable();
+      if (!fits) throw std::invalid_argument(std::string(r == 0 ? "positions" : "velocities") +
+                                             " must be a writeable C-contiguous float32 array of shape (worlds, frames, particles, D)");
+      record[r] = a.mutable_data();
+    }
+    std::vector<World<D>*> engines(worlds.begin(), worlds.end());
+    for (W* w : worlds) w->stepping = true;
+    struct Done {
+      const std::vector<W*>& worlds;
+      ~Done() { for (W* w : worlds) w->stepping = false; }  // with the GIL held again
+    } done{worlds};
+    py::gil_scoped_release release;
+    const std::size_t frame_size = particles * D;
+    step_worlds<D>(engines.data(), count, dt, frames, threads, [&](std::size_t k, int f) {
+      const std::size_t at = (k * static_cast<std::size_t>(frames) + static_cast<std::size_t>(f)) * frame_size;
+      if (record[0]) std::copy(engines[k]->particles().position.begin(), engines[k]->particles().position.end(), record[0] + at);
+      if (record[1]) engines[k]->get_velocities(record[1] + at);
+    });
+  }, py::arg("worlds"), py::arg("dt"), py::arg("frames"), py::arg("threads"), py::arg("positions") = py::none(),
+     py::arg("velocities") = py::none());
 }
 
 }  // namespace

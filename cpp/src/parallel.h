@@ -69,9 +69,13 @@ inline int available_threads() {
 #endif
 }
 
+/// Set on a thread while it steps one world of a batch (batch.cpp): the batch is parallel
+/// over worlds, so every loop inside a world runs inline.
+inline thread_local bool inside_batch = false;
+
 /// Threads worth using for `items` items when `threads` are allowed.
 inline int threads_for(std::size_t items, int threads, std::size_t min_items) {
-  if (items < min_items) return 1;
+  if (items < min_items || inside_batch) return 1;
   return std::max(1, threads);
 }
 

@@ -1,5 +1,7 @@
 // World construction, settings and materials.
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "parallel.h"
 #include "validate.h"
@@ -24,13 +26,28 @@ template <int D> int World<D>::thread_count() const {
   return settings_.threads > 0 ? settings_.threads : available_threads();
 }
 
-template <int D> std::uint32_t World<D>::add_material(const Material& material) {
+namespace {
+void require_material(const Material& material) {
   require_finite_at_least(material.friction, 0.0f, "friction");
   require(std::isfinite(material.restitution) && material.restitution >= 0.0f && material.restitution <= 1.0f,
           "restitution must be in [0, 1], got " + number(material.restitution));
+}
+}  // namespace
+
+template <int D> std::uint32_t World<D>::add_material(const Material& material) {
+  require_material(material);
   materials_.push_back(material);
   rebuild_contact_materials();
   return static_cast<std::uint32_t>(materials_.size() - 1);
+}
+
+template <int D> void World<D>::set_material(std::size_t index, const Material& material) {
+  if (index >= materials_.size())
+    throw std::out_of_range("material " + std::to_string(index) + " does not exist (" + std::to_string(materials_.size()) + " materials)");
+  require_material(material);
+  materials_[index] = material;
+  rebuild_contact_materials();
+  wake_all();  // an edit may move what sleeps
 }
 
 // Mixing rules (as Box2D): friction is the geometric mean, so a frictionless side makes a
@@ -49,6 +66,7 @@ template <int D> void World<D>::rebuild_contact_materials() {
   template void World<D>::set_settings(const WorldSettings&);     \
   template int World<D>::thread_count() const;                    \
   template std::uint32_t World<D>::add_material(const Material&); \
+  template void World<D>::set_material(std::size_t, const Material&); \
   template void World<D>::rebuild_contact_materials();
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

@@ -12,7 +12,9 @@ from .scenes import Scene, SceneError, list_scenes, load_scene, pile, read_scene
 from . import builders
 from .recording import Recorder, read_recording  # rerun itself is imported only when a Recorder starts
 from .world import OverlapWarning, World
+from .batch import Batch, rollout
+from .sweep import sweep
 
 __version__ = _metadata.version("verletpp")    # the one place is pyproject.toml
-__all__ = ["World", "OverlapWarning", "Scene", "SceneError", "load_scene", "read_scene", "save_scene",
+__all__ = ["World", "Batch", "rollout", "sweep", "OverlapWarning", "Scene", "SceneError", "load_scene", "read_scene", "save_scene",
            "list_scenes", "pile", "reference_3d", "builders", "Recorder", "read_recording", "__version__"]

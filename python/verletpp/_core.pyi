@@ -2,10 +2,11 @@
 verletpp's C++ engine (use the verletpp package, not this module directly).
 """
 from __future__ import annotations
+import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['World2', 'World3', 'openmp', 'snapshot_dimension']
+__all__: list[str] = ['World2', 'World3', 'openmp', 'snapshot_dimension', 'step_worlds_2d', 'step_worlds_3d']
 class World2:
     """
     The C++ world; use verletpp.World, which validates and documents every argument.
@@ -118,6 +119,8 @@ class World2:
     def set_collision_filter(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.uint32], arg2: typing.Annotated[numpy.typing.ArrayLike, numpy.uint32]) -> None:
         ...
     def set_contact_impulses(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg2: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], arg3: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
+        ...
+    def set_material(self, arg0: typing.SupportsInt | typing.SupportsIndex, arg1: typing.SupportsFloat | typing.SupportsIndex, arg2: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     def set_pin_targets(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
         ...
@@ -264,6 +267,8 @@ class World3:
         ...
     def set_contact_impulses(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg2: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], arg3: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
         ...
+    def set_material(self, arg0: typing.SupportsInt | typing.SupportsIndex, arg1: typing.SupportsFloat | typing.SupportsIndex, arg2: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
     def set_pin_targets(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
         ...
     def set_settings(self, arg0: dict) -> None:
@@ -297,5 +302,9 @@ class World3:
     def wake_all(self) -> None:
         ...
 def snapshot_dimension(data: bytes) -> int:
+    ...
+def step_worlds_2d(worlds: collections.abc.Sequence[World2], dt: typing.SupportsFloat | typing.SupportsIndex, frames: typing.SupportsInt | typing.SupportsIndex, threads: typing.SupportsInt | typing.SupportsIndex, positions: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None, velocities: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None) -> None:
+    ...
+def step_worlds_3d(worlds: collections.abc.Sequence[World3], dt: typing.SupportsFloat | typing.SupportsIndex, frames: typing.SupportsInt | typing.SupportsIndex, threads: typing.SupportsInt | typing.SupportsIndex, positions: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None, velocities: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None) -> None:
     ...
 openmp: bool = True

@@ -206,6 +206,33 @@ def sleeping_cost(scene, frames: int, timed: int) -> dict:
     return out
 
 
+def batch_comparison(worlds: int, frames: int) -> dict:
+    """ms per frame of `worlds` reference-scene worlds: a Python loop over Worlds with 1 thread
+    each, against one Batch on 1 and on 2 threads (same run, alternated, best of 2)."""
+    from .batch import Batch
+    from .world import World
+
+    start = read_scene("reference").build(threads=1)
+    start.step(1 / 60, 30)
+    data = start.snapshot()
+    loop = [World.from_snapshot(data, threads=1) for _ in range(worlds)]
+    batches = {t: Batch.copies(start, worlds, threads=t) for t in (1, 2)}
+    best = {"loop": np.inf, 1: np.inf, 2: np.inf}
+    for _ in range(2):
+        began = time.perf_counter()
+        for _ in range(frames):
+            for world in loop:
+                world.step(1 / 60)
+        best["loop"] = min(best["loop"], (time.perf_counter() - began) * 1e3 / frames)
+        for t, batch in batches.items():
+            began = time.perf_counter()
+            batch.step(1 / 60, frames)
+            best[t] = min(best[t], (time.perf_counter() - began) * 1e3 / frames)
+    same = bool((batches[2].state_hashes() == np.array([w.state_hash() for w in loop], np.uint64)).all())
+    return {"worlds": worlds, "frames": frames, "loop_ms": best["loop"], "batch_1_ms": best[1], "batch_2_ms": best[2],
+            "same_bits": same}
+
+
 def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations."""
     from .compare import run_side_by_side
@@ -426,7 +453,8 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
 
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
                  structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True,
-                 settle: list[dict] | None = None, sleep_cost: dict | None = None) -> list[str]:
+                 settle: list[dict] | None = None, sleep_cost: dict | None = None,
+                 batches: dict | None = None) -> list[str]:
     """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
 
     `runs` and `bridge` are empty where pymunk was not there to compare with."""
@@ -496,6 +524,12 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         lines += ["", f"Sleeping: {c['scene']} after {c['frames']} frames: {c['awake_ms']:.3f} ms/frame with sleep off, "
                   f"{c['asleep_ms']:.3f} ms/frame with it on ({100 * c['asleep_fraction']:.0f}% of the particles asleep; "
                   f"{100 * c['asleep_ms'] / c['awake_ms']:.1f}% of the awake cost).", ""]
+    if batches:
+        b = batches
+        lines += ["", f"Batch: {b['worlds']} reference-scene worlds, {b['frames']} frames: a Python loop over Worlds "
+                  f"(1 thread each) {b['loop_ms']:.1f} ms/frame, one Batch {b['batch_1_ms']:.1f} ms on 1 thread and "
+                  f"{b['batch_2_ms']:.1f} ms on 2 ({b['loop_ms'] / b['batch_2_ms']:.2f}x the loop; state hashes "
+                  f"{'equal' if b['same_bits'] else 'DIFFERENT'} to the loop's).", ""]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
@@ -516,12 +550,13 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     if quick:
         settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
                         dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[],
-                        structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000)
+                        structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000,
+                        batch_worlds=50, batch_frames=3)
     else:
         settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
                         sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
                         scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600,
-                        settle_frames=900, settle_every=10, settle_pile=10_000)
+                        settle_frames=900, settle_every=10, settle_pile=10_000, batch_worlds=1000, batch_frames=10)
     pymunk = available("pymunk", "benchmarking verletpp alone")
     plots = available("matplotlib", "writing the tables without plots")
     runs, bridge = {}, {}
@@ -553,13 +588,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     sleep_cost = sleeping_cost(pile(n, 2, radius_spread=0.4), settings["settle_frames"], 30)
     print(f"  sleeping, {sleep_cost['scene']}: {sleep_cost['awake_ms']:.3f} ms/frame awake, "
           f"{sleep_cost['asleep_ms']:.3f} asleep ({100 * sleep_cost['asleep_fraction']:.0f}% asleep)", flush=True)
+    batches = batch_comparison(settings["batch_worlds"], settings["batch_frames"])
+    print(f"  batch of {batches['worlds']} reference worlds: loop {batches['loop_ms']:.1f} ms/frame, batch "
+          f"{batches['batch_1_ms']:.1f} (1 thread) / {batches['batch_2_ms']:.1f} (2 threads)", flush=True)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
     files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle,
-                         sleep_cost=sleep_cost)
+                         sleep_cost=sleep_cost, batches=batches)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

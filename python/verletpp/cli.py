@@ -220,6 +220,44 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _parameter(text: str) -> tuple[str, list]:
+    """NAME=LOW:HIGH:COUNT (evenly spaced) or NAME=V1,V2,... (numbers)."""
+    name, sep, values = text.partition("=")
+    if not sep or not name or not values:
+        raise UsageError(f"--param {text!r}: expected NAME=LOW:HIGH:COUNT or NAME=V1,V2,...")
+    try:
+        if ":" in values:
+            low, high, count = values.split(":")
+            numbers = [float(v) for v in np.linspace(float(low), float(high), int(count))]
+        else:
+            numbers = [int(v) if v.strip().lstrip("-").isdigit() else float(v) for v in values.split(",")]
+    except ValueError:
+        raise UsageError(f"--param {text!r}: expected NAME=LOW:HIGH:COUNT or NAME=V1,V2,... of numbers") from None
+    if name in ("substeps", "iterations"):
+        numbers = [int(round(v)) for v in numbers]
+    return name, numbers
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import sweep, write_csv
+
+    scene = _read(args.scene)
+    params = dict(_parameter(p) for p in args.param)
+    if not params:
+        raise UsageError("sweep: give at least one --param NAME=...")
+    out = _writable(args.out, "--out")
+    try:
+        rows = sweep(scene, params, frames=args.frames, metrics=args.metric or ("kinetic_energy", "max_speed", "max_overlap"),
+                     backend=args.backend, chunk_size=args.chunk, address=args.address, progress=True)
+    except ImportError as error:
+        raise UsageError(str(error)) from None
+    except ValueError as error:
+        raise UsageError(f"sweep: {error}") from None
+    write_csv(rows, out)
+    print(f"{len(rows)} rows written to {out}")
+    return 0
+
+
 def _cmd_scenes(args) -> int:
     from .scenes import list_scenes, read_scene
 
@@ -249,6 +287,18 @@ def _parser() -> _Parser:
     bench.add_argument("--quick", action="store_true", help="smoke run of a few seconds")
     bench.add_argument("--out", default="bench/out", help="report folder")
     bench.set_defaults(run=_cmd_bench)
+    sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, one table row per set")
+    sweep.add_argument("scene", help="a scene file or a packaged name")
+    sweep.add_argument("--param", action="append", default=[], metavar="NAME=LOW:HIGH:COUNT",
+                       help="friction, restitution or a World setting; LOW:HIGH:COUNT or V1,V2,... (repeatable)")
+    sweep.add_argument("--frames", type=int, default=None, help="frames per run (default: the scene's)")
+    sweep.add_argument("--metric", action="append", default=[], help="a quality metric (repeatable; default: "
+                       "kinetic_energy, max_speed, max_overlap)")
+    sweep.add_argument("--backend", choices=("local", "ray", "dask"), default="local")
+    sweep.add_argument("--address", default=None, help="Ray or Dask cluster address (default: start one here)")
+    sweep.add_argument("--chunk", type=int, default=8, help="parameter sets per task")
+    sweep.add_argument("--out", default="sweep.csv", help="the table, as CSV")
+    sweep.set_defaults(run=_cmd_sweep)
     scenes = commands.add_parser("scenes", help="list the packaged scenes")
     scenes.set_defaults(run=_cmd_scenes)
     return parser

@@ -164,6 +164,13 @@ class World:
         require(math.isfinite(restitution) and 0 <= restitution <= 1, "restitution", "be in [0, 1]", restitution)
         return int(self._core.add_material(friction, restitution))
 
+    def set_material(self, index: int, friction: float | None = None, restitution: float | None = None) -> None:
+        """Changes material `index` (None keeps a value); contacts use it from the next frame."""
+        materials = self._core.materials()
+        old = materials[index] if 0 <= index < len(materials) else (0.0, 0.0)   # out of range: the engine says so
+        self._core.set_material(int(index), old[0] if friction is None else float(friction),
+                                old[1] if restitution is None else float(restitution))
+
     @property
     def materials(self) -> list[tuple[float, float]]:
         """(friction, restitution) of every material, by index."""

@@ -37,6 +37,8 @@ template <int D> class World {
 
   /// Returns the new material's index; material 0 (no friction, no restitution) always exists.
   std::uint32_t add_material(const Material& material);
+  /// Changes material `index` (checked as add_material; out of range: std::out_of_range).
+  void set_material(std::size_t index, const Material& material);
   const std::vector<Material>& materials() const { return materials_; }
 
   /// Adds `count` particles. positions: count x D; velocities: count x D in m/s or null for
