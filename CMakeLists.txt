@@ -50,6 +50,23 @@ message(STATUS "verletpp: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 find_package(OpenMP COMPONENTS CXX)
 include(GNUInstallDirs)
 
+# Sanitized builds (library, tests and module alike): "address" = AddressSanitizer +
+# UndefinedBehaviorSanitizer, any report fatal (CI runs the C++ tests so); "thread" =
+# ThreadSanitizer, which needs an OpenMP runtime it understands (clang's libomp with Archer):
+# with GCC's libgomp it reports the runtime's own synchronisation.
+set(VERLETPP_SANITIZE "" CACHE STRING "Sanitizers: '' (none), 'address' (ASan + UBSan) or 'thread' (TSan)")
+if(VERLETPP_SANITIZE STREQUAL "address")
+  set(_verletpp_sanitize -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+elseif(VERLETPP_SANITIZE STREQUAL "thread")
+  set(_verletpp_sanitize -fsanitize=thread)
+elseif(NOT VERLETPP_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "VERLETPP_SANITIZE must be '', 'address' or 'thread', got '${VERLETPP_SANITIZE}'")
+endif()
+if(_verletpp_sanitize)
+  add_compile_options(${_verletpp_sanitize})
+  add_link_options(${_verletpp_sanitize})
+endif()
+
 add_library(verletpp STATIC
   cpp/src/batch.cpp
   cpp/src/broadphase_grid.cpp

@@ -42,6 +42,7 @@ template <bool Reading> class Archive {
 
   template <typename T> void raw(T* data, std::size_t count) {
     const std::size_t size = count * sizeof(T);
+    if (size == 0) return;  // an empty array's data() may be null, which memcpy must not see
     if constexpr (Reading) {
       if (size > static_cast<std::size_t>(end - at)) fail("truncated");
       std::memcpy(data, at, size);
