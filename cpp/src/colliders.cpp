@@ -37,7 +37,7 @@ template <int D> void update_bounds(Collider<D>& c) {
 namespace {
 
 template <int D> void require_finite_vector(const Vec<D>& v, const char* name) {
-  for (int k = 0; k < D; ++k) require_finite(v[k], name);
+  for (int k = 0; k < D; ++k) require_coordinate(v[k], name);
 }
 
 }  // namespace
@@ -56,12 +56,14 @@ template <int D> std::int64_t World<D>::add_collider(const Collider<D>& input) {
       [[fallthrough]];
     case ShapeType::Box:
       for (int k = 0; k < D; ++k) require_positive(c.half_extents[k], "half_extents");
+      require_finite_vector<D>(c.half_extents, "half_extents");
       break;
     case ShapeType::Capsule:
       require_finite_vector<D>(c.axis_end, "end");
       [[fallthrough]];
     case ShapeType::Sphere:
       require_positive(c.radius, "radius");
+      require_coordinate(c.radius, "radius");
       break;
     case ShapeType::HalfPlane: {
       require_finite_vector<D>(c.normal, "normal");

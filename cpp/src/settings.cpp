@@ -8,10 +8,16 @@ namespace verletpp {
 
 void WorldSettings::validate() const {
   for (int k = 0; k < 3; ++k)
-    if (!std::isfinite(gravity[k])) throw std::invalid_argument("gravity must be finite, got component " + std::to_string(k) + " = " + std::to_string(gravity[k]));
-  if (substeps < 1) throw std::invalid_argument("substeps must be >= 1, got " + std::to_string(substeps));
-  if (iterations < 0) throw std::invalid_argument("iterations must be >= 0, got " + std::to_string(iterations));
-  if (threads < 0) throw std::invalid_argument("threads must be >= 0 (0 = all), got " + std::to_string(threads));
+    if (!(std::abs(gravity[k]) <= 1e9f))
+      throw std::invalid_argument("gravity must be finite and within +-1e9 m/s^2, got component " + std::to_string(k) + " = " +
+                                  std::to_string(gravity[k]));
+  // The upper bounds keep a frame's time bounded (a typo of 10**9 substeps would never return).
+  if (substeps < 1 || substeps > kMaxSubsteps)
+    throw std::invalid_argument("substeps must be in [1, " + std::to_string(kMaxSubsteps) + "], got " + std::to_string(substeps));
+  if (iterations < 0 || iterations > kMaxIterations)
+    throw std::invalid_argument("iterations must be in [0, " + std::to_string(kMaxIterations) + "], got " + std::to_string(iterations));
+  if (threads < 0 || threads > kMaxThreads)
+    throw std::invalid_argument("threads must be in [0, " + std::to_string(kMaxThreads) + "] (0 = all), got " + std::to_string(threads));
   if (parallel_min_items < 0)
     throw std::invalid_argument("parallel_min_items must be >= 0 (0 = automatic), got " + std::to_string(parallel_min_items));
   if (!std::isfinite(damping) || damping < 0.0f) throw std::invalid_argument("damping must be finite and >= 0, got " + std::to_string(damping));

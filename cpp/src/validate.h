@@ -40,6 +40,30 @@ template <typename What> void require_finite(float value, const What& what) {
   if (!std::isfinite(value)) throw std::invalid_argument(describe(what) + " must be finite, got " + number(value));
 }
 
+/// Bounds that keep float32 arithmetic finite: squares of coordinate differences (4e18, far
+/// below float's 3.4e38), a frame's motion, an XPBD compliance over h^2. A value past them is
+/// refused here instead of turning into inf or NaN a few frames later.
+inline constexpr float kMaxCoordinate = 1e9f;   // m: positions, pin targets, collider geometry, radii, lengths
+inline constexpr float kMaxSpeed = 1e9f;        // m/s
+inline constexpr float kMaxCompliance = 1e20f;  // m/N, rad/(N m), ...
+inline constexpr float kMinFrameDt = 1e-6f, kMaxFrameDt = 1e3f;  // s (h^2 and 1 / h^2 stay normal floats)
+
+template <typename What> void require_bounded(float value, float bound, const What& what, const char* unit) {
+  if (!(std::isfinite(value) && std::abs(value) <= bound))
+    throw std::invalid_argument(describe(what) + " must be finite and within +-" + number(bound) + " " + unit +
+                                ", got " + number(value));
+}
+template <typename What> void require_coordinate(float value, const What& what) {
+  require_bounded(value, kMaxCoordinate, what, "m");
+}
+template <typename What> void require_speed(double value, const What& what) {
+  require_bounded(static_cast<float>(value), kMaxSpeed, what, "m/s");
+}
+template <typename What> void require_compliance(float value, const What& what) {
+  if (!(std::isfinite(value) && value >= 0.0f && value <= kMaxCompliance))
+    throw std::invalid_argument(describe(what) + " must be in [0, " + number(kMaxCompliance) + "], got " + number(value));
+}
+
 template <typename What> void require_finite_at_least(float value, float minimum, const What& what) {
   if (!(std::isfinite(value) && value >= minimum))
     throw std::invalid_argument(describe(what) + " must be finite and >= " + number(minimum) + ", got " + number(value));

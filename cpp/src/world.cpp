@@ -8,6 +8,7 @@
 #include "contact_solver.h"
 #include "parallel.h"
 #include "stages.h"
+#include "validate.h"
 #include "verletpp/world.h"
 
 namespace verletpp {
@@ -25,7 +26,8 @@ double elapsed_ms(Clock::time_point& since) {
 }  // namespace
 
 template <int D> void World<D>::step(float dt, int frames) {
-  if (!std::isfinite(dt) || dt <= 0.0f) throw std::invalid_argument("dt must be a finite number > 0, got " + std::to_string(dt));
+  if (!(dt >= kMinFrameDt && dt <= kMaxFrameDt))
+    throw std::invalid_argument("dt must be in [" + number(kMinFrameDt) + ", " + number(kMaxFrameDt) + "] s, got " + number(dt));
   if (frames < 0) throw std::invalid_argument("frames must be >= 0, got " + std::to_string(frames));
   require_finite_motion();
   const float h = dt / static_cast<float>(settings_.substeps);

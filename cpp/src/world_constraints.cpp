@@ -22,7 +22,8 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     rows_b[k] = static_cast<std::int32_t>(particle_row(b[k], "b", k));
     require(rows_a[k] != rows_b[k], "constraint " + std::to_string(k) + " joins particle " + std::to_string(a[k]) + " to itself");
     if (rest_lengths) require_finite_at_least(rest_lengths[k], 0.0f, element("rest_length", k));
-    require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
+    if (rest_lengths) require_coordinate(rest_lengths[k], element("rest_length", k));
+    require_compliance(compliances[k], element("compliance", k));
     require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (break_forces) require_finite_at_least(break_forces[k], 0.0f, element("break_force", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
@@ -97,8 +98,8 @@ std::int64_t World<D>::add_pins(std::size_t count, const std::int64_t* ids, cons
   std::vector<std::int32_t> rows(count);
   for (std::size_t k = 0; k < count; ++k) {
     rows[k] = static_cast<std::int32_t>(particle_row(ids[k], "ids", k));
-    for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
-    require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
+    for (int c = 0; c < D; ++c) require_coordinate(targets[k * D + c], element("targets", k));
+    require_compliance(compliances[k], element("compliance", k));
   }
   Pins<D>& pins = constraints_.pins;
   pins.particle.insert(pins.particle.end(), rows.begin(), rows.end());
@@ -114,7 +115,7 @@ template <int D> void World<D>::set_pin_targets(const std::int64_t* pin_ids, std
   for (std::size_t k = 0; k < count; ++k) {
     rows[k] = constraints_.pins.ids.index_of(pin_ids[k]);
     if (rows[k] < 0) throw std::out_of_range(element("pin_ids", k) + ": no pin with id " + std::to_string(pin_ids[k]));
-    for (int c = 0; c < D; ++c) require_finite(targets[k * D + c], element("targets", k));
+    for (int c = 0; c < D; ++c) require_coordinate(targets[k * D + c], element("targets", k));
   }
   for (std::size_t k = 0; k < count; ++k)
     for (int c = 0; c < D; ++c) constraints_.pins.target[rows[k] * D + c] = targets[k * D + c];

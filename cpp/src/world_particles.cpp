@@ -16,14 +16,15 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
                                      const float* inverse_masses, const std::uint32_t* materials,
                                      const double* velocities) {
   for (std::size_t i = 0; i < count; ++i) {
-    for (int k = 0; k < D; ++k) require_finite(positions[i * D + k], element("positions", i));
+    for (int k = 0; k < D; ++k) require_coordinate(positions[i * D + k], element("positions", i));
     require_positive(radii[i], element("radius", i));
+    require_coordinate(radii[i], element("radius", i));
     require_finite_at_least(inverse_masses[i], 0.0f, element("inverse_mass", i));
     if (materials[i] >= materials_.size())
       throw std::invalid_argument(element("material", i) + " must name an existing material (0.." +
                                   std::to_string(materials_.size() - 1) + "), got " + std::to_string(materials[i]));
     if (velocities)
-      for (int k = 0; k < D; ++k) require_finite(static_cast<float>(velocities[i * D + k]), element("velocities", i));
+      for (int k = 0; k < D; ++k) require_speed(velocities[i * D + k], element("velocities", i));
   }
   Particles<D>& p = particles_;
   p.position.insert(p.position.end(), positions, positions + count * D);
@@ -86,7 +87,7 @@ template <int D> void World<D>::set_velocities(const std::int64_t* ids, std::siz
   std::vector<std::size_t> rows(count);
   for (std::size_t k = 0; k < count; ++k) {
     rows[k] = particle_row(ids[k], "ids", k);
-    for (int c = 0; c < D; ++c) require_finite(static_cast<float>(velocities[k * D + c]), element("velocities", k));
+    for (int c = 0; c < D; ++c) require_speed(velocities[k * D + c], element("velocities", k));
   }
   wake_all();
   for (std::size_t k = 0; k < count; ++k)
@@ -117,11 +118,16 @@ template <int D> void World<D>::refresh_previous_positions() {
 template <int D> void World<D>::require_finite_motion() const {
   const float* x = particles_.position.data();
   const float* d = particles_.displacement.data();
-  for (std::size_t i = 0; i < particles_.size() * D; ++i)
-    if (!std::isfinite(x[i]) || !std::isfinite(d[i]))
-      throw std::invalid_argument(std::string(std::isfinite(x[i]) ? "velocity" : "position") + " of particle " +
-                                  std::to_string(particles_.ids.id_of(i / D)) + " is not finite (" +
-                                  std::to_string(std::isfinite(x[i]) ? d[i] : x[i]) + "): set a finite value first");
+  const float max_displacement = kMaxSpeed * substep_dt_;
+  for (std::size_t i = 0; i < particles_.size() * D; ++i) {
+    // Negated comparisons: NaN fails them too.
+    const bool position_ok = std::abs(x[i]) <= kMaxCoordinate, velocity_ok = std::abs(d[i]) <= max_displacement;
+    if (!position_ok || !velocity_ok)
+      throw std::invalid_argument(std::string(position_ok ? "velocity" : "position") + " of particle " +
+                                  std::to_string(particles_.ids.id_of(i / D)) + " is not finite or out of range (" +
+                                  std::to_string(position_ok ? d[i] / substep_dt_ : x[i]) + "; at most " +
+                                  number(position_ok ? kMaxSpeed : kMaxCoordinate) + "): set a value in range first");
+  }
 }
 
 template <int D>

@@ -92,7 +92,7 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
     rc[k] = static_cast<std::int32_t>(particle_row(c[k], "c", k));
     require(ra[k] != rb[k] && rb[k] != rc[k] && ra[k] != rc[k],
             "angle constraint " + std::to_string(k) + " must join three different particles");
-    require_finite_at_least(compliances[k], 0.0f, element("compliance", k));
+    require_compliance(compliances[k], element("compliance", k));
     if (!min_angles) {
       require(has_arms<D>(particles_, ra[k], rb[k], rc[k]),
               "angle constraint " + std::to_string(k) + " has a zero-length arm: no current angle to hold");
@@ -203,7 +203,7 @@ std::int64_t World<D>::add_volume_constraint(std::size_t face_count, const std::
   require(face_count >= (D == 2 ? 3u : 4u), std::string("a closed boundary needs at least ") + (D == 2 ? "3 edges" : "4 triangles") +
                                                 ", got " + std::to_string(face_count) + " faces");
   require_positive(pressure, "pressure");
-  require_finite_at_least(compliance, 0.0f, "compliance");
+  require_compliance(compliance, "compliance");
   std::vector<std::int32_t> members, local(face_count * D);
   std::unordered_map<std::int32_t, std::int32_t> index_of;
   for (std::size_t k = 0; k < face_count * D; ++k) {

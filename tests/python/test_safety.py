@@ -126,15 +126,16 @@ for dim in (2, 3):
                 assert "particle 1" in str(error) and "not finite" in str(error), error
         w.positions[1, 0] = 1.0
     assert w.state_hash() == before
-    for dt in (1e20, 1e30):
+    for dt in (1e20, 1e30, 1001.0, 1e-45, 1e-7):
         huge = vp.World(dim=dim)
         huge.add_particles(np.c_[np.arange(2.0), np.zeros((2, dim - 1))], radius=0.1)
+        start = huge.state_hash()
         try:
             huge.step(dt)
-            huge.step(1 / 60)
-            assert np.isfinite(huge.positions).all()
-        except (ValueError, RuntimeError) as error:
-            assert "not finite" in str(error), error
+            print("accepted dt", dt)
+        except ValueError as error:            # refused up front: a frame's motion stays in float range
+            assert "dt must be in [1e-06, 1000]" in str(error), error
+        assert huge.state_hash() == start
 print("done")
 """
 
@@ -149,3 +150,37 @@ def test_non_finite_positions_and_huge_steps_raise_instead_of_hanging():
     out = subprocess.run([sys.executable, "-c", HANG_PRONE], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["done"]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_values_past_float32_range_are_refused(dim):
+    """Found by the fuzzer (and the issue's probe): these were accepted and turned into inf or
+    NaN a few frames later, or made a frame never end. Each is refused naming its argument and
+    leaves the world as it was."""
+    world = vp.World(dim=dim)
+    z = (0.0,) * (dim - 2)
+    a, b = world.add_particles([[0.0, 0.0, *z], [1.0, 0.0, *z]], radius=0.1)
+    pin = world.add_pins([a])[0]
+    world.step(1 / 60)
+    before = world.state_hash(), len(world), world.constraint_counts, world.settings
+    calls = {
+        "positions": lambda: world.add_particles([[1e30, 0.0, *z]], radius=0.1),
+        "radius": lambda: world.add_particles([[5.0, 0.0, *z]], radius=1e30, mass=1.0),
+        "velocities": lambda: world.set_velocities([[1e30, 0.0, *z]], [b]),
+        "targets": lambda: world.set_pin_targets([pin], [[0.0, 1e30, *z]]),
+        "center": lambda: world.add_box((1e30, 0.0, *z), (1.0,) * dim),
+        "half_extents": lambda: world.add_box((0.0, -2.0, *z), (1e30,) * dim),
+        "compliance": lambda: world.add_distance_constraints([[a, b]], compliance=1e38),
+        "rest_length": lambda: world.add_distance_constraints([[a, b]], rest_length=1e30),
+        "substeps": lambda: world.set_settings(substeps=10**9),
+        "iterations": lambda: world.set_settings(iterations=10**9),
+        "threads": lambda: world.set_settings(threads=100_000),
+        "gravity": lambda: world.set_settings(gravity=(0.0, -1e30, *z)),
+    }
+    for name, call in calls.items():
+        with pytest.raises(ValueError, match=name):
+            call()
+        assert (world.state_hash(), len(world), world.constraint_counts, world.settings) == before, name
+    world.positions[1, 0] = 1e30                       # through the view: refused by the next step
+    with pytest.raises(ValueError, match="particle 1 is not finite or out of range"):
+        world.step(1 / 60)

@@ -6,6 +6,9 @@ namespace verletpp {
 
 enum class Broadphase { Grid, BruteForce };
 
+/// Upper bounds of the step counts and threads (WorldSettings::validate).
+inline constexpr int kMaxSubsteps = 1000, kMaxIterations = 1000, kMaxThreads = 1024;
+
 struct WorldSettings {
   /// Acceleration applied to every dynamic particle; only the first D entries are used.
   std::array<float, 3> gravity{0.0f, -9.81f, 0.0f};
