@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import History, collider_bounds, motion, volume_error_pct, world_quality
+from .metrics import History, collider_bounds, escaped, motion, volume_error_pct, world_quality
 from .scenes import pile, read_scene
 
 # ------------------------------------------------------------------------------ scaling
@@ -161,6 +161,44 @@ def memory_per_particle(n: int, dim: int) -> tuple[float, float]:
                          check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     resident, live = (float(v) for v in out.stdout.strip().splitlines()[-1].split())
     return resident, live
+
+
+def _resident_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def soak(scene_name: str = "reference", frames: int = 100_000, every: int = 1000, report=print) -> dict:
+    """Steps a packaged scene `frames` frames and checks it every `every` frames: particles
+    whose position is not finite (must stay 0), escaped particles, mechanical energy (kinetic
+    + potential, relative to the first check: its drift) and resident memory (its growth
+    from the first check, after the scene's own allocations, must stay under 1%)."""
+    scene = read_scene(scene_name)
+    world = scene.build()
+    gravity = np.asarray(world.settings["gravity"], np.float64)[: scene.dim]
+
+    def energy() -> float:
+        kinetic, _ = motion(world.velocities, world.masses, world.kinematic)
+        free = ~world.kinematic
+        return float(kinetic - np.sum(world.masses[free] * (world.positions[free] @ gravity)))
+
+    checks, started = [], time.perf_counter()
+    for done in range(0, frames, every):
+        world.step(scene.frame_dt, min(every, frames - done))
+        x = world.positions
+        checks.append({"frame": done + min(every, frames - done), "non_finite": int((~np.isfinite(x).all(axis=1)).sum()),
+                       "escaped": int(escaped(x, world.colliders) or 0), "energy": energy(), "rss": _resident_bytes()})
+    first, last = checks[0], checks[-1]
+    out = {"scene": scene_name, "frames": frames, "seconds": time.perf_counter() - started,
+           "non_finite": max(c["non_finite"] for c in checks), "escaped": max(c["escaped"] for c in checks),
+           "energy_first_J": first["energy"], "energy_last_J": last["energy"],
+           "rss_first_mb": first["rss"] / 2**20, "rss_last_mb": last["rss"] / 2**20,
+           "rss_growth_pct": 100.0 * (last["rss"] - first["rss"]) / first["rss"]}
+    report(f"soak {scene_name}: {frames} frames in {out['seconds']:.1f} s; non-finite positions {out['non_finite']}, "
+           f"escaped {out['escaped']}; energy {out['energy_first_J']:.4g} J at frame {first['frame']} -> "
+           f"{out['energy_last_J']:.4g} J; RSS {out['rss_first_mb']:.1f} -> {out['rss_last_mb']:.1f} MB "
+           f"({out['rss_growth_pct']:+.2f}%)")
+    return out
 
 
 # ---------------------------------------------------------------------------- reference

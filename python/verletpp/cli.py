@@ -208,7 +208,13 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import run
+    from .bench import run, soak
+
+    if args.soak:
+        result = soak(args.soak_scene, args.frames)
+        healthy = result["non_finite"] == 0 and result["escaped"] == 0 and result["rss_growth_pct"] <= 1.0
+        print("soak: healthy" if healthy else "soak: FAILED (non-finite positions, escapes or memory growth)")
+        return 0 if healthy else 1
 
     out = Path(args.out)
     try:
@@ -286,6 +292,9 @@ def _parser() -> _Parser:
     bench = commands.add_parser("bench", help="the benchmark report against pymunk")
     bench.add_argument("--quick", action="store_true", help="smoke run of a few seconds")
     bench.add_argument("--out", default="bench/out", help="report folder")
+    bench.add_argument("--soak", action="store_true", help="instead: a long run checked for NaN, escapes, energy, memory")
+    bench.add_argument("--soak-scene", default="reference", help="the packaged scene to soak (default: reference)")
+    bench.add_argument("--frames", type=int, default=100_000, help="frames to soak (default 100,000)")
     bench.set_defaults(run=_cmd_bench)
     sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, one table row per set")
     sweep.add_argument("scene", help="a scene file or a packaged name")

@@ -240,3 +240,15 @@ def test_run_a_structure_scene_with_a_recording(tmp_path, scene):
     if scene == "bridge":                                  # the heavy ball breaks it: marked in the recording
         assert sum(data["scalars"]["stats/broken_constraints"].values()) > 0
         assert any(len(p) for p in data["points"]["world/broken"].values())
+
+
+def test_a_short_soak_stays_finite_contained_and_flat_in_memory(capsys):
+    """`verletpp bench --soak` (100,000 frames by default); here 6,000 of the reference scene."""
+    from verletpp.bench import soak
+
+    result = soak("reference", 6000, every=1000, report=lambda line: None)
+    assert result["non_finite"] == 0 and result["escaped"] == 0
+    assert result["rss_growth_pct"] < 1.0, result
+    assert result["energy_last_J"] <= result["energy_first_J"] * (1 + 1e-3), result   # dissipative: it never gains
+    assert main(["bench", "--soak", "--frames", "1500"]) == 0
+    assert "soak: healthy" in capsys.readouterr().out
