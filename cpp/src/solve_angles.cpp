@@ -75,7 +75,8 @@ template <int D> void project_angle(Particles<D>& p, AngleConstraints& c, std::s
   const std::size_t a = c.a[k], b = c.b[k], v = c.c[k];
   const float wa = p.inverse_mass[a], wb = p.inverse_mass[b], wc = p.inverse_mass[v];
   const Vec<D> xb = row<D>(p.position.data(), b);
-  const AngleAt<D> at = angle_at<D>(Vec<D>(row<D>(p.position.data(), a) - xb), Vec<D>(row<D>(p.position.data(), v) - xb));
+  const Vec<D> arm_a = row<D>(p.position.data(), a) - xb, arm_c = row<D>(p.position.data(), v) - xb;
+  const AngleAt<D> at = angle_at<D>(arm_a, arm_c);
   if (!at.valid) return;
   const float violation = limit_violation<D>(at.angle, c.min_angle[k], c.max_angle[k]);
   if (violation == 0.0f) return;
@@ -87,6 +88,22 @@ template <int D> void project_angle(Particles<D>& p, AngleConstraints& c, std::s
   move_particle<D>(p, a, (wa * dlambda) * at.ga);
   move_particle<D>(p, b, (wb * dlambda) * gb);
   move_particle<D>(p, v, (wc * dlambda) * at.gc);
+  // A straight-line step turns an arm and lengthens it by about |step|^2 / (2 |arm|): harmless
+  // once, but constraints that disagree (two targets on one joint) would lengthen it every
+  // pass until it explodes. Each arm goes back to its length, shared between its ends by
+  // inverse mass as a distance constraint would (so momentum is kept): the correction turns
+  // the arms and never stretches them.
+  auto keep_length = [&](std::size_t end, float w_end, float length) {
+    if (w_end + wb <= 0.0f) return;
+    const Vec<D> arm = row<D>(p.position.data(), end) - row<D>(p.position.data(), b);
+    const float now = arm.norm();
+    if (now <= 0.0f) return;
+    const Vec<D> stretch = ((length / now - 1.0f) / (w_end + wb)) * arm;
+    move_particle<D>(p, end, w_end * stretch);
+    move_particle<D>(p, b, -wb * stretch);
+  };
+  keep_length(a, wa, arm_a.norm());
+  keep_length(v, wc, arm_c.norm());
 }
 
 }  // namespace

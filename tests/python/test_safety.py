@@ -184,3 +184,17 @@ def test_values_past_float32_range_are_refused(dim):
     world.positions[1, 0] = 1e30                       # through the view: refused by the next step
     with pytest.raises(ValueError, match="particle 1 is not finite or out of range"):
         world.step(1 / 60)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_conflicting_angle_constraints_stay_bounded(dim):
+    """Two targets on one joint have no solution; their corrections used to lengthen the arms
+    every pass (a straight-line step turns an arm and stretches it) and reached 1e20 m in four
+    frames. The arms now keep their length, so the pair stays near where it was."""
+    world = vp.World(dim=dim, gravity=(0.0,) * dim)
+    z = (0.0,) * (dim - 2)
+    a, b, c = world.add_particles([[1.0, 0.0, *z], [0.0, 0.0, *z], [0.0, 1.0, *z]], radius=0.1)
+    world.add_angle_constraints([[a, b, c], [a, b, c]], angle=[0.5, 2.5])
+    for _ in range(10):
+        world.step(1 / 60, 30)
+        assert np.isfinite(world.positions).all() and np.abs(world.positions).max() < 100.0
