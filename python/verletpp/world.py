@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from . import _core
 from ._validate import float_array, int_array, require
+from .game_loop import GameLoop
 
 IdArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float32]
@@ -32,7 +33,7 @@ class OverlapWarning(UserWarning):
     """
 
 
-class World:
+class World(GameLoop):
     """A 2D or 3D Verlet particle world.
 
     One frame of ``step`` runs ``substeps`` substeps of: Verlet integration with gravity,
