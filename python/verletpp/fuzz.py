@@ -90,6 +90,19 @@ def _call(world, name: str, a: dict[str, Any]) -> None:
     elif name == "snapshot":
         data = world.snapshot(state_only=a["state_only"])
         world.restore(data[:a["cut"]] if a["cut"] else data)
+    elif name == "shape_group":
+        world.add_shape_group(_ids(world, a["picks"]), stiffness=a["stiffness"])
+    elif name == "volume":
+        ids = _ids(world, a["picks"])
+        faces = [[ids[k], ids[(k + 1) % len(ids)]] if dim == 2 else [ids[k], ids[(k + 1) % len(ids)], ids[(k + 2) % len(ids)]]
+                 for k in range(len(ids))]
+        world.add_volume_constraint(faces, pressure=a["pressure"])
+    elif name == "scene":
+        from .scenes import scene_from_dict, scene_from_world, scene_to_dict
+
+        # Builds and steps; not bit-compared: a scene keeps velocities, not the displacements of
+        # a world stepped at another dt than 1/60 (nor the sign of a zero velocity): snapshots do.
+        scene_from_dict(scene_to_dict(scene_from_world(world))).build(threads=world.settings["threads"]).step(1 / 60)
     elif name == "events":
         world.contact_events()
     elif name == "copy":
@@ -216,6 +229,9 @@ def cases(dim: int, max_calls: int = 12):
         st.tuples(st.just("blob"), st.fixed_dictionaries({"x": normal, "segments": st.integers(-1, 12)})),
         st.tuples(st.just("snapshot"), st.fixed_dictionaries(
             {"state_only": st.booleans(), "cut": st.one_of(st.just(0), st.integers(1, 400))})),
+        st.tuples(st.just("shape_group"), st.fixed_dictionaries({"picks": picks, "stiffness": st.one_of(st.just(1.0), number)})),
+        st.tuples(st.just("volume"), st.fixed_dictionaries({"picks": picks, "pressure": st.one_of(st.just(1.0), number)})),
+        st.tuples(st.just("scene"), st.just({})),
         st.tuples(st.just("events"), st.just({})),
         st.tuples(st.just("copy"), st.just({})),
     )
