@@ -573,8 +573,9 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("restore", [](W& w, const py::bytes& data) { require_idle(w);
         const std::string_view text = data;
         const auto* bytes = reinterpret_cast<const std::uint8_t*>(text.data());
-        // Another layout replaces every array, which live views would still point into.
-        if (snapshot_layout_fingerprint(bytes, text.size()) != w.layout_fingerprint())
+        // Another layout replaces every array, which live views would still point into (the
+        // fingerprint, a pass over the layout, only matters while a view is alive).
+        if (w.views > 0 && snapshot_layout_fingerprint(bytes, text.size()) != w.layout_fingerprint())
           require_no_views(w, "restore a snapshot of another layout");
         w.restore(bytes, text.size());
       }, py::arg("data"))

@@ -14,11 +14,11 @@
 // colliders, settings, removal). The islands are found serially in list order, so the
 // thread count changes nothing.
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 #include <string>
 
 #include "contact_solver.h"
+#include "fnv1a.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -40,15 +40,6 @@ struct UnionFind {
   }
 };
 
-std::uint64_t mix(std::uint64_t hash, const float* values, std::size_t count) {
-  for (std::size_t k = 0; k < count; ++k) {
-    std::uint32_t bits;
-    std::memcpy(&bits, &values[k], sizeof bits);
-    hash = (hash ^ bits) * 0x100000001B3ull;
-  }
-  return hash;
-}
-
 }  // namespace
 
 template <int D> void World<D>::wake_all() {
@@ -58,11 +49,11 @@ template <int D> void World<D>::wake_all() {
 }
 
 template <int D> std::uint64_t World<D>::sleepers_checksum() const {
-  std::uint64_t hash = 0xCBF29CE484222325ull;
+  std::uint64_t hash = kFnv1aBasis;
   for (std::size_t i = 0; i < particles_.size(); ++i)
     if (particles_.asleep[i]) {
-      hash = mix(hash, &particles_.position[i * D], D);
-      hash = mix(hash, &particles_.displacement[i * D], D);
+      fnv1a(hash, &particles_.position[i * D], D * sizeof(float));
+      fnv1a(hash, &particles_.displacement[i * D], D * sizeof(float));
     }
   return hash;
 }

@@ -378,18 +378,20 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
   broken_.clear();
 }
 
-std::uint64_t snapshot_layout_fingerprint(const std::uint8_t* bytes, std::size_t size) {
+/// A header field at `offset`, after checking that the bytes start like a snapshot.
+template <typename T> T header_field(const std::uint8_t* bytes, std::size_t size, std::size_t offset) {
   if (size < kHeader || std::memcmp(bytes, kMagic, sizeof kMagic) != 0) fail("not a verletpp snapshot");
-  std::uint64_t fingerprint;
-  std::memcpy(&fingerprint, bytes + kHeader - 8, 8);
-  return fingerprint;
+  T value;
+  std::memcpy(&value, bytes + offset, sizeof value);
+  return value;
+}
+
+std::uint64_t snapshot_layout_fingerprint(const std::uint8_t* bytes, std::size_t size) {
+  return header_field<std::uint64_t>(bytes, size, kHeader - 8);
 }
 
 std::uint32_t snapshot_dimension(const std::uint8_t* bytes, std::size_t size) {
-  if (size < kHeader || std::memcmp(bytes, kMagic, sizeof kMagic) != 0) fail("not a verletpp snapshot");
-  std::uint32_t dimension;
-  std::memcpy(&dimension, bytes + sizeof kMagic + 4, 4);
-  return dimension;
+  return header_field<std::uint32_t>(bytes, size, sizeof kMagic + 4);
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                               \
