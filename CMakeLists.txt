@@ -73,6 +73,7 @@ add_library(verletpp STATIC
   cpp/src/collide_colliders.cpp
   cpp/src/contact_list.cpp
   cpp/src/colliders.cpp
+  cpp/src/sampled_field.cpp
   cpp/src/contact_events.cpp
   cpp/src/integrate.cpp
   cpp/src/settings.cpp

@@ -211,16 +211,27 @@ template <int D> Vec<D> vec(const Array<float>& a, const char* name) {
   return v;
 }
 
-template <int D> py::dict collider_dict(const Collider<D>& c) {
+const char* const kShapeNames[] = {"box", "oriented_box", "sphere", "capsule", "half_plane", "sampled",
+                                   "union", "intersection", "subtraction", "smooth_union"};
+
+/// A sampled field's values (or mask) as a numpy array of the field's shape.
+template <int D, typename T> py::array_t<T> field_array(const SampledField<D>& f, const std::vector<T>& data) {
+  std::vector<py::ssize_t> shape(f.dims.begin(), f.dims.end());
+  py::array_t<T> out(shape);
+  std::copy(data.begin(), data.end(), out.mutable_data());
+  return out;
+}
+
+template <int D> py::dict collider_dict(const Collider<D>& c, bool with_material = true) {
   auto list = [](const Vec<D>& v) { return std::vector<float>(v.data(), v.data() + D); };
   py::dict d;
-  d["material"] = c.material;
+  d["type"] = kShapeNames[static_cast<int>(c.type)];
   switch (c.type) {
     case ShapeType::Box:
-      d["type"] = "box", d["center"] = list(c.center), d["half_extents"] = list(c.half_extents);
+      d["center"] = list(c.center), d["half_extents"] = list(c.half_extents);
       break;
     case ShapeType::OrientedBox: {
-      d["type"] = "oriented_box", d["center"] = list(c.center), d["half_extents"] = list(c.half_extents);
+      d["center"] = list(c.center), d["half_extents"] = list(c.half_extents);
       std::vector<std::vector<float>> r(D, std::vector<float>(D));
       for (int i = 0; i < D; ++i)
         for (int j = 0; j < D; ++j) r[i][j] = c.rotation(i, j);
@@ -228,16 +239,124 @@ template <int D> py::dict collider_dict(const Collider<D>& c) {
       break;
     }
     case ShapeType::Sphere:
-      d["type"] = "sphere", d["center"] = list(c.center), d["radius"] = c.radius;
+      d["center"] = list(c.center), d["radius"] = c.radius;
       break;
     case ShapeType::Capsule:
-      d["type"] = "capsule", d["start"] = list(c.center), d["end"] = list(c.axis_end), d["radius"] = c.radius;
+      d["start"] = list(c.center), d["end"] = list(c.axis_end), d["radius"] = c.radius;
       break;
     case ShapeType::HalfPlane:
-      d["type"] = "half_plane", d["point"] = list(c.center), d["normal"] = list(c.normal);
+      d["point"] = list(c.center), d["normal"] = list(c.normal);
       break;
+    case ShapeType::Sampled:
+      d["origin"] = list(c.field->origin), d["cell_size"] = c.field->cell_size;
+      d["values"] = field_array<D>(*c.field, c.field->values);
+      if (std::isfinite(c.field->band)) d["band"] = c.field->band;
+      if (!c.field->solid.empty()) d["smoothing"] = c.field->smoothing;
+      if (!c.field->solid.empty()) d["solid"] = field_array<D>(*c.field, c.field->solid).attr("astype")("bool");
+      break;
+    default: {
+      // Left-folded operands come back as one flat list: union(a, b, c) stays three operands.
+      py::list operands;
+      const Collider<D>* at = &c;
+      std::vector<const Collider<D>*> rest;
+      while (at->type == c.type && at->composite && (c.type != ShapeType::SmoothUnion || at->composite->blend == c.composite->blend)) {
+        rest.push_back(&at->composite->second);
+        at = &at->composite->first;
+      }
+      operands.append(collider_dict<D>(*at, false));
+      for (auto k = rest.rbegin(); k != rest.rend(); ++k) operands.append(collider_dict<D>(**k, false));
+      d["operands"] = operands;
+      if (c.type == ShapeType::SmoothUnion) d["blend"] = c.composite->blend;
+      break;
+    }
   }
+  if (with_material) d["material"] = c.material;
   return d;
+}
+
+template <int D> Vec<D> vec_of(const py::dict& d, const char* key) {
+  if (!d.contains(key)) throw std::invalid_argument(std::string(key) + " is missing");
+  return vec<D>(Array<float>(d[key]), key);
+}
+
+template <int D> SampledField<D> field_of(const py::dict& d) {
+  SampledField<D> f;
+  if (!d.contains("values")) throw std::invalid_argument("values is missing");
+  Array<float> values(d["values"]);
+  if (values.ndim() != D) throw std::invalid_argument("values must be a " + std::to_string(D) + "-dimensional array, got " + std::to_string(values.ndim()) + " dimensions");
+  for (int k = 0; k < D; ++k) f.dims[k] = values.shape(k);
+  f.values.assign(values.data(), values.data() + values.size());
+  f.origin = vec_of<D>(d, "origin");
+  if (!d.contains("cell_size")) throw std::invalid_argument("cell_size is missing");
+  f.cell_size = d["cell_size"].cast<float>();
+  if (d.contains("band") && !d["band"].is_none()) f.band = d["band"].cast<float>();
+  if (d.contains("smoothing")) f.smoothing = d["smoothing"].cast<std::int32_t>();
+  if (d.contains("solid") && !d["solid"].is_none()) {
+    const py::object bytes = py::module_::import("numpy").attr("asarray")(d["solid"]).attr("astype")("uint8");
+    Array<std::uint8_t> solid(bytes);
+    if (solid.ndim() != D || !std::equal(f.dims.begin(), f.dims.end(), solid.shape(), [](std::int64_t a, py::ssize_t b) { return a == b; }))
+      throw std::invalid_argument("solid must have the shape of values");
+    f.solid.assign(solid.data(), solid.data() + solid.size());
+  }
+  return f;
+}
+
+/// A collider from its dict (the scene format's fields); the engine validates it.
+template <int D> Collider<D> collider_of(const py::handle& spec, int depth = 0) {
+  if (!py::isinstance<py::dict>(spec)) throw std::invalid_argument("a collider must be a dict with a 'type'");
+  const py::dict d = py::reinterpret_borrow<py::dict>(spec);
+  if (!d.contains("type")) throw std::invalid_argument("type is missing");
+  const std::string type = py::str(d["type"]);
+  const auto* name = std::find(std::begin(kShapeNames), std::end(kShapeNames), type);
+  if (name == std::end(kShapeNames)) throw std::invalid_argument("type must be a collider type (box, sphere, ...), got '" + type + "'");
+  Collider<D> c;
+  c.type = static_cast<ShapeType>(name - std::begin(kShapeNames));
+  switch (c.type) {
+    case ShapeType::OrientedBox: {
+      if (!d.contains("rotation")) throw std::invalid_argument("rotation is missing");
+      Array<float> rotation(d["rotation"]);
+      if (rotation.size() != D * D) throw std::invalid_argument("rotation must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
+      for (int i = 0; i < D; ++i)
+        for (int j = 0; j < D; ++j) c.rotation(i, j) = rotation.data()[i * D + j];
+    }
+      [[fallthrough]];
+    case ShapeType::Box:
+      c.center = vec_of<D>(d, "center"), c.half_extents = vec_of<D>(d, "half_extents");
+      break;
+    case ShapeType::Sphere:
+      c.center = vec_of<D>(d, "center"), c.radius = d["radius"].cast<float>();
+      break;
+    case ShapeType::Capsule:
+      c.center = vec_of<D>(d, "start"), c.axis_end = vec_of<D>(d, "end"), c.radius = d["radius"].cast<float>();
+      break;
+    case ShapeType::HalfPlane:
+      c.center = vec_of<D>(d, "point"), c.normal = vec_of<D>(d, "normal");
+      break;
+    case ShapeType::Sampled:
+      c.field = std::make_shared<SampledField<D>>(field_of<D>(d));
+      break;
+    default: {
+      if (depth >= kMaxCompositeDepth) throw std::invalid_argument("operands nest deeper than " + std::to_string(kMaxCompositeDepth) + " levels");
+      if (!d.contains("operands") || !py::isinstance<py::sequence>(d["operands"]) || py::len(d["operands"]) < 2)
+        throw std::invalid_argument("operands must be a list of at least 2 colliders");
+      const float blend = c.type == ShapeType::SmoothUnion ? (d.contains("blend") ? d["blend"].cast<float>() : -1.0f) : 0.0f;
+      const py::sequence operands = d["operands"];
+      // Left fold: (((a op b) op c) ...).
+      Collider<D> folded = collider_of<D>(operands[0], depth + 1);
+      for (std::size_t k = 1; k < operands.size(); ++k) {
+        auto parts = std::make_shared<Composite<D>>();
+        parts->first = std::move(folded);
+        parts->second = collider_of<D>(operands[k], depth + 1);
+        parts->blend = blend;
+        folded = Collider<D>();
+        folded.type = c.type;
+        folded.composite = std::move(parts);
+      }
+      c = std::move(folded);
+      break;
+    }
+  }
+  return c;
 }
 
 template <int D> void bind_world(py::module_& m, const char* name) {
@@ -498,35 +617,18 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         for (std::size_t k = 0; k < broken.size(); ++k) ids.mutable_data()[k] = broken[k].id, strain.mutable_data()[k] = broken[k].strain;
         return py::make_tuple(ids, strain);
       })
-      .def("add_box", [](W& w, Array<float> center, Array<float> half, std::uint32_t material) { require_idle(w);
-        Collider<D> c;
-        c.type = ShapeType::Box, c.center = vec<D>(center, "center"), c.half_extents = vec<D>(half, "half_extents"), c.material = material;
-        return w.add_collider(c);
-      })
-      .def("add_oriented_box", [](W& w, Array<float> center, Array<float> half, Array<float> rotation, std::uint32_t material) { require_idle(w);
-        Collider<D> c;
-        c.type = ShapeType::OrientedBox, c.center = vec<D>(center, "center"), c.half_extents = vec<D>(half, "half_extents");
-        if (rotation.size() != D * D) throw std::invalid_argument("rotation must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
-        for (int i = 0; i < D; ++i)
-          for (int j = 0; j < D; ++j) c.rotation(i, j) = rotation.data()[i * D + j];
+      .def("add_collider", [](W& w, const py::dict& spec, std::uint32_t material) { require_idle(w);
+        Collider<D> c = collider_of<D>(spec);
         c.material = material;
         return w.add_collider(c);
-      })
-      .def("add_sphere", [](W& w, Array<float> center, float radius, std::uint32_t material) { require_idle(w);
-        Collider<D> c;
-        c.type = ShapeType::Sphere, c.center = vec<D>(center, "center"), c.radius = radius, c.material = material;
-        return w.add_collider(c);
-      })
-      .def("add_capsule", [](W& w, Array<float> start, Array<float> end, float radius, std::uint32_t material) { require_idle(w);
-        Collider<D> c;
-        c.type = ShapeType::Capsule, c.center = vec<D>(start, "start"), c.axis_end = vec<D>(end, "end"), c.radius = radius, c.material = material;
-        return w.add_collider(c);
-      })
-      .def("add_half_plane", [](W& w, Array<float> point, Array<float> normal, std::uint32_t material) { require_idle(w);
-        Collider<D> c;
-        c.type = ShapeType::HalfPlane, c.center = vec<D>(point, "point"), c.normal = vec<D>(normal, "normal"), c.material = material;
-        return w.add_collider(c);
-      })
+      }, py::arg("spec"), py::arg("material"))
+      .def("edit_sampled_collider", [](W& w, std::int64_t index, Array<std::int64_t> lo, Array<std::uint8_t> solid) { require_idle(w);
+        require_length(lo, D, "lo");
+        if (solid.ndim() != D) throw std::invalid_argument("solid must be a " + std::to_string(D) + "-dimensional array");
+        std::array<std::int64_t, D> low{}, shape{};
+        for (int k = 0; k < D; ++k) low[k] = lo.data()[k], shape[k] = solid.shape(k);
+        w.edit_sampled_collider(index, low, shape, solid.data());
+      }, py::arg("index"), py::arg("lo"), py::arg("solid"))
       .def("colliders", [](const W& w) { require_idle(w);
         py::list out;
         for (const Collider<D>& c : w.colliders()) out.append(collider_dict<D>(c));
@@ -547,6 +649,14 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return out;
       })
+      .def("collider_bounds", [](const W& w, std::int64_t index) { require_idle(w);
+        const auto& cs = w.colliders();
+        if (index >= static_cast<std::int64_t>(cs.size()) || index < 0) throw std::out_of_range("collider index " + std::to_string(index) + " out of range");
+        Array<float> lo(D), hi(D);
+        std::copy(cs[index].bounds_min.data(), cs[index].bounds_min.data() + D, lo.mutable_data());
+        std::copy(cs[index].bounds_max.data(), cs[index].bounds_max.data() + D, hi.mutable_data());
+        return py::make_tuple(lo, hi);
+      }, py::arg("index"))
       .def("collider_gradient", [](const W& w, Array<float> points, std::int64_t index) { require_idle(w);
         const std::size_t n = points.size() / D;
         const auto& cs = w.colliders();
@@ -656,6 +766,44 @@ template <int D> void bind_world(py::module_& m, const char* name) {
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
+  m.def("signed_distance_from_mask", [](const py::array& mask, float cell_size, float band, std::int32_t smoothing) {
+    Array<std::uint8_t> solid(mask.attr("astype")("uint8"));
+    auto build = [&](auto field) {
+      constexpr int D = static_cast<int>(std::tuple_size_v<decltype(field.dims)>);
+      for (int k = 0; k < D; ++k) field.dims[k] = solid.shape(k);
+      field.cell_size = cell_size, field.band = band, field.smoothing = smoothing;
+      field.solid.assign(solid.data(), solid.data() + solid.size());
+      for (std::uint8_t v : field.solid)
+        if (v > 1) throw std::invalid_argument("mask must hold 0 / 1 (or booleans)");
+      {
+        py::gil_scoped_release release;
+        signed_distance_from_mask<D>(field);
+      }
+      return field_array<D>(field, field.values);
+    };
+    if (solid.ndim() == 2) return build(SampledField<2>{});
+    if (solid.ndim() == 3) return build(SampledField<3>{});
+    throw std::invalid_argument("mask must be a 2D or 3D array, got " + std::to_string(solid.ndim()) + " dimensions");
+  }, py::arg("mask"), py::arg("cell_size"), py::arg("band"), py::arg("smoothing"),
+     "Signed distances (negative inside) of the nodes of an occupancy mask, clamped to +-band, smoothed.");
+  m.def("signed_distance_from_polygon", [](Array<float> xy, std::vector<std::int64_t> ring_sizes, Array<float> origin,
+                                           float cell_size, std::array<std::int64_t, 2> shape, float band) {
+    SampledField<2> field;
+    field.dims = shape, field.origin = vec<2>(origin, "origin"), field.cell_size = cell_size, field.band = band;
+    std::int64_t nodes = 1;
+    for (std::int64_t k : shape) {
+      if (k < 2 || k > (std::int64_t{1} << 28)) throw std::invalid_argument("shape must have at least 2 nodes per axis");
+      nodes *= k;
+    }
+    if (nodes > (std::int64_t{1} << 28)) throw std::invalid_argument("shape has too many nodes");
+    const std::vector<float> vertices(xy.data(), xy.data() + xy.size());
+    {
+      py::gil_scoped_release release;
+      signed_distance_from_polygon(field, vertices, ring_sizes);
+    }
+    return field_array<2>(field, field.values);
+  }, py::arg("xy"), py::arg("ring_sizes"), py::arg("origin"), py::arg("cell_size"), py::arg("shape"), py::arg("band"),
+     "Signed distances of a grid of nodes to a polygon (closed rings, even-odd inside).");
   m.def("snapshot_dimension", [](const py::bytes& data) {
     const std::string_view text = data;
     return snapshot_dimension(reinterpret_cast<const std::uint8_t*>(text.data()), text.size());

@@ -29,7 +29,9 @@ constexpr std::size_t kHeader = sizeof kMagic + 4 + 4 + 1 + 8;
 template <typename T> struct IsVector : std::false_type {};
 template <typename T> struct IsVector<std::vector<T>> : std::true_type {};
 template <typename T> struct IsCollider : std::false_type {};
-template <int D> struct IsCollider<Collider<D>> : std::true_type {};
+template <int D> struct IsCollider<Collider<D>> : std::true_type {
+  static constexpr int dim = D;
+};
 
 [[noreturn]] void fail(const std::string& why) { throw std::invalid_argument("snapshot: " + why); }
 
@@ -39,6 +41,19 @@ template <bool Reading> class Archive {
  public:
   std::vector<std::uint8_t> bytes;                   // written
   const std::uint8_t *at = nullptr, *end = nullptr;  // being read
+  int depth = 0;                                     // of composite colliders
+
+  /// A collider's shared part (a sampled field, a composite's operands): its fields in
+  /// place, read into a new object.
+  template <typename T, typename Pointer> void shared(Pointer& part) {
+    if constexpr (Reading) {
+      auto made = std::make_shared<T>();
+      (*this)(*made);
+      part = std::move(made);
+    } else {
+      (*this)(const_cast<T&>(*part));  // writing only reads it
+    }
+  }
 
   template <typename T> void raw(T* data, std::size_t count) {
     const std::size_t size = count * sizeof(T);
@@ -70,6 +85,17 @@ template <bool Reading> class Archive {
       (*this)(value.type), (*this)(value.center), (*this)(value.half_extents), (*this)(value.axis_end);
       (*this)(value.normal), (*this)(value.rotation), (*this)(value.radius), (*this)(value.material);
       (*this)(value.bounds_min), (*this)(value.bounds_max);
+      constexpr int D = IsCollider<U>::dim;
+      if (value.type == ShapeType::Sampled) shared<SampledField<D>>(value.field);
+      if (value.type >= ShapeType::Union && value.type <= kLastShapeType) shared<Composite<D>>(value.composite);
+    } else if constexpr (std::is_same_v<U, SampledField<2>> || std::is_same_v<U, SampledField<3>>) {
+      raw(value.dims.data(), value.dims.size());
+      (*this)(value.origin), (*this)(value.cell_size), (*this)(value.band), (*this)(value.smoothing);
+      (*this)(value.values), (*this)(value.solid);
+    } else if constexpr (std::is_same_v<U, Composite<2>> || std::is_same_v<U, Composite<3>>) {
+      if (++depth > kMaxCompositeDepth) fail("composite colliders nest too deep");
+      (*this)(value.blend), (*this)(value.first), (*this)(value.second);
+      --depth;
     } else if constexpr (IsVector<U>::value) {
       std::uint64_t count = value.size();
       (*this)(count);
@@ -271,12 +297,18 @@ template <int D> void World<D>::check_snapshot_layout() const {
   require_rows(pins.particle, n, "a pin");
   require_ids(pins.ids, pins.particle.size(), "pins");
   require_all(pins.compliance, finite_at_least_0, "pin compliance");
-  for (const Collider<D>& collider : colliders_)
-    if (collider.material >= materials_.size() || static_cast<int>(collider.type) > static_cast<int>(ShapeType::HalfPlane) ||
-        !collider.center.allFinite() || !collider.half_extents.allFinite() || !collider.axis_end.allFinite() ||
-        !collider.normal.allFinite() || !collider.rotation.allFinite() || !std::isfinite(collider.radius) ||
-        collider.bounds_min.hasNaN() || collider.bounds_max.hasNaN())
-      fail("a collider is malformed");
+  for (const Collider<D>& collider : colliders_) {
+    if (collider.material >= materials_.size()) fail("a collider's material is out of range");
+    Collider<D> checked = collider;  // the checks add_collider makes, and the bounds they give
+    try {
+      validate_collider<D>(checked);
+    } catch (const std::invalid_argument& error) {
+      fail(std::string("a collider is malformed: ") + error.what());
+    }
+    if (checked.bounds_min != collider.bounds_min || checked.bounds_max != collider.bounds_max ||
+        checked.normal != collider.normal)
+      fail("a collider's bounds do not match its shape");
+  }
   if (!std::isfinite(max_radius_) || max_radius_ < 0.0f) fail("max_radius is out of range");
   if (materials_.empty()) fail("material 0 is missing");
 }

@@ -11,10 +11,11 @@ from importlib import metadata as _metadata
 from .scenes import Scene, SceneError, list_scenes, load_scene, pile, read_scene, reference_3d, save_scene
 from . import builders
 from .recording import Recorder, read_recording  # rerun itself is imported only when a Recorder starts
+from . import geometry
 from .world import OverlapWarning, World
 from .batch import Batch, rollout
 from .sweep import sweep
 
 __version__ = _metadata.version("verletpp")    # the one place is pyproject.toml
 __all__ = ["World", "Batch", "rollout", "sweep", "OverlapWarning", "Scene", "SceneError", "load_scene", "read_scene", "save_scene",
-           "list_scenes", "pile", "reference_3d", "builders", "Recorder", "read_recording", "__version__"]
+           "list_scenes", "pile", "reference_3d", "builders", "geometry", "Recorder", "read_recording", "__version__"]

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 # The metrics lived here before verletpp.metrics; their old names stay importable from here.
-from .metrics import History, close_pairs, collider_bounds, collider_sdf, quality, world_quality  # noqa: F401
+from .metrics import (ENGINE_SHAPES, History, close_pairs, collider_bounds, collider_sdf, in_engine,  # noqa: F401
+                      quality, world_quality)
 
 __all__ = ["PymunkScene", "build_pymunk", "run_side_by_side", "scene_masses", "scene_rest_lengths"]
 
@@ -74,7 +75,8 @@ class PymunkScene:
         space: the ``pymunk.Space``.
         bodies: one body per scene particle, in scene order (static bodies for kinematic ones).
         shapes: the particles' circles, in scene order.
-        collider_shapes: the static shapes made from the scene's colliders, in scene order.
+        collider_shapes: the static shapes made from the scene's colliders, in scene order
+            (one each, or a list of segments for a sampled field or a composition).
         joints: one constraint per scene distance constraint still in the space.
         pairs: (M, 2) particle indices of :attr:`joints`; rest_length: (M,) their rest lengths.
         excluded: (K, 2) particle indices the scene keeps from colliding (pymunk still collides
@@ -184,6 +186,29 @@ class PymunkScene:
                        excluded=self.excluded)
 
 
+_CONTOUR_NODES = 400   # per axis, at most, where a collider is contoured for pymunk
+
+
+def _contour_segments(body, collider: dict) -> list:
+    """The zero contour of a sampled field or a composition as pymunk Segments on `body`."""
+    import contourpy
+    import pymunk
+
+    world, index = in_engine(collider)
+    lo, hi = (np.clip(np.asarray(b, np.float64), -1e4, 1e4) for b in world.collider_bounds(index))
+    shape = world.colliders[index]
+    counts = np.minimum(shape["values"].shape, _CONTOUR_NODES) if shape["type"] == "sampled" else [_CONTOUR_NODES] * 2
+    xs, ys = (np.linspace(lo[k], hi[k], int(counts[k])) for k in range(2))
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    d = world.collider_distance(grid, index).reshape(len(xs), len(ys))
+    radius = 0.25 * min(xs[1] - xs[0], ys[1] - ys[0])
+    segments = []
+    for line in contourpy.contour_generator(xs, ys, d.T).lines(0.0):
+        for a, b in zip(line[:-1], line[1:]):
+            segments.append(pymunk.Segment(body, (float(a[0]), float(a[1])), (float(b[0]), float(b[1])), radius))
+    return segments
+
+
 def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkScene:
     """A pymunk Space holding `scene` (2D only).
 
@@ -200,8 +225,11 @@ def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkSce
     keep colliding, as in verletpp. Colliders become static shapes: box / oriented_box ->
     Poly, sphere -> Circle, capsule -> Segment with radius, half_plane -> a wide Poly slab
     (solid like the half-plane; a bare Segment would let a pushed-through particle out the
-    other side). Every shape gets sqrt(friction) and sqrt(restitution) of its material, as
-    Chipmunk multiplies the two shapes' values.
+    other side); sampled fields and compositions -> their zero contour (by the engine's
+    distances) as a chain of Segments with a radius of a quarter of the contour's cell, which
+    closes the chain's joints but leaves it hollow: a particle pushed through stays inside.
+    Every shape gets sqrt(friction) and sqrt(restitution) of its material, as Chipmunk
+    multiplies the two shapes' values.
     """
     import pymunk
 
@@ -266,6 +294,13 @@ def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkSce
     default_material = next(iter(scene.materials))
     for c in scene.colliders:
         kind = c["type"]
+        if kind in ENGINE_SHAPES:
+            segments = _contour_segments(ground, c)
+            for segment in segments:
+                segment.friction, segment.elasticity = material(c.get("material", default_material))
+            collider_shapes.append(segments)
+            space.add(*segments)
+            continue
         if kind == "box":
             shape = pymunk.Poly(ground, _box_corners(c["center"], c["half_extents"]))
         elif kind == "oriented_box":
@@ -287,8 +322,7 @@ def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkSce
             raise ValueError(f"unknown collider type {kind!r}")
         shape.friction, shape.elasticity = material(c.get("material", default_material))
         collider_shapes.append(shape)
-    if collider_shapes:
-        space.add(*collider_shapes)
+        space.add(shape)
 
     return PymunkScene(space, bodies, shapes, collider_shapes, joints, np.asarray(scene.pairs, np.int64).reshape(-1, 2).copy(),
                        rest, np.asarray(scene.break_strain, np.float64).copy(), masses, radii, kinematic,

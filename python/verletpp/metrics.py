@@ -37,7 +37,8 @@ Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
 Collider = Mapping[str, Any]
 
-__all__ = ["ESCAPE_MARGIN", "FLOOR_SPAN", "PEAK_METRICS", "History", "close_pairs", "collider_bounds", "collider_sdf",
+__all__ = ["ENGINE_SHAPES", "ESCAPE_MARGIN", "FLOOR_SPAN", "PEAK_METRICS", "History", "close_pairs", "collider_bounds",
+           "collider_sdf", "engine_sdf", "in_engine",
            "container_bounds", "escaped", "quality", "volume_error_pct", "world_quality"]
 
 UP = 1                 # the vertical axis
@@ -51,11 +52,14 @@ def collider_sdf(points: npt.ArrayLike, collider: Collider) -> Floats:
     """Signed distance (negative inside) of each point to one collider dict (2D or 3D).
 
     Accepts scene colliders and ``World.colliders`` entries alike: box, oriented_box
-    (rotation: rows of a matrix whose columns are the box axes), sphere, capsule, half_plane.
+    (rotation: rows of a matrix whose columns are the box axes), sphere, capsule, half_plane
+    here in float64; sampled fields and compositions by the engine (:func:`engine_sdf`).
     """
     p = np.asarray(points, np.float64)
     p = p.reshape(-1, p.shape[-1])
     kind = collider["type"]
+    if kind in ENGINE_SHAPES:
+        return engine_sdf(p, collider)
     if kind in ("box", "oriented_box"):
         local = p - np.asarray(collider["center"], np.float64)
         if kind == "oriented_box":
@@ -81,9 +85,51 @@ def collider_sdf(points: npt.ArrayLike, collider: Collider) -> Floats:
     raise ValueError(f"unknown collider type {kind!r}")
 
 
+#: Collider types whose distances only the engine computes (one home for the field code).
+ENGINE_SHAPES = ("sampled", "union", "intersection", "subtraction", "smooth_union")
+
+
+def _dimension(collider: Collider) -> int:
+    if "operands" in collider:
+        return _dimension(collider["operands"][0])
+    return len(next(collider[k] for k in ("center", "point", "start", "origin") if k in collider))
+
+
+_ENGINE_WORLDS: dict[int, tuple[Collider, World, int]] = {}   # by id(collider), which the entry keeps alive
+
+
+def in_engine(collider: Collider) -> tuple[World, int]:
+    """An empty world holding only `collider` (a dict or a scene file's entry), and its index;
+    the last few are kept, as metrics ask for the same collider every frame."""
+    from . import geometry
+    from .world import World
+
+    cached = _ENGINE_WORLDS.get(id(collider))
+    if cached is not None and cached[0] is collider:
+        return cached[1], cached[2]
+    world = World(dim=_dimension(collider))
+    shape = geometry.from_document({k: v for k, v in collider.items() if k not in ("name", "material")})
+    index = world.add_collider(shape)
+    if len(_ENGINE_WORLDS) >= 8:
+        _ENGINE_WORLDS.pop(next(iter(_ENGINE_WORLDS)))
+    _ENGINE_WORLDS[id(collider)] = (collider, world, index)
+    return world, index
+
+
+def engine_sdf(points: npt.ArrayLike, collider: Collider) -> Floats:
+    """Signed distances to any collider, computed by the engine."""
+    p = np.asarray(points, np.float64)
+    world, index = in_engine(collider)
+    return np.asarray(world.collider_distance(p.reshape(-1, p.shape[-1]), index), np.float64)
+
+
 def collider_bounds(collider: Collider) -> tuple[Floats, Floats]:
     """(lower, upper) corners of a collider's bounding box; infinite for a half-plane."""
     kind = collider["type"]
+    if kind in ENGINE_SHAPES:
+        world, index = in_engine(collider)
+        lo, hi = world.collider_bounds(index)
+        return lo.astype(np.float64), hi.astype(np.float64)
     if kind in ("box", "oriented_box"):
         c = np.asarray(collider["center"], np.float64)
         h = np.asarray(collider["half_extents"], np.float64)

@@ -42,6 +42,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .metrics import ENGINE_SHAPES
+
 if TYPE_CHECKING:  # pragma: no cover
     from .world import World
 
@@ -133,6 +135,10 @@ def _circle_2d(center, radius: float, segments: int = 64) -> np.ndarray:
     a = np.linspace(0.0, 2.0 * math.pi, segments + 1)
     a[-1] = 0.0
     return np.asarray(center, np.float64) + radius * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+_CONTOUR_NODES = 512   # per axis, at most, where a 2D field is contoured
+_VOXEL_NODES = 48      # per axis, at most, where a 3D field is drawn as voxels
 
 
 def _capsule_outline_2d(start, end, radius: float, segments: int = 32) -> np.ndarray:
@@ -457,8 +463,40 @@ class Recorder:
     def _log_new_colliders(self) -> None:
         colliders = self.world.colliders
         for index in range(self._collider_count, len(colliders)):
-            self._rec.log(f"world/colliders/{index}", self._collider_archetype(colliders[index]), static=True)
+            c = colliders[index]
+            archetype = (self._sampled_archetype(index) if c["type"] in ENGINE_SHAPES else self._collider_archetype(c))
+            self._rec.log(f"world/colliders/{index}", archetype, static=True)
         self._collider_count = len(colliders)
+
+    def _sampled_archetype(self, index: int):
+        """A sampled field or a composition, drawn from the engine's own distances: its zero
+        contour in 2D, the voxels on its surface in 3D, on a grid over its bounds (a sampled
+        field's own nodes where they are few enough)."""
+        rr, color = self._rr, [_COLLIDER_COLOR]
+        lo, hi = (np.asarray(b, np.float64) for b in self.world.collider_bounds(index))
+        extent = self._plane_extent
+        lo, hi = np.clip(lo, -extent, extent), np.clip(hi, -extent, extent)
+        c = self.world.colliders[index]
+        limit = _CONTOUR_NODES if self._dim == 2 else _VOXEL_NODES
+        counts = (np.minimum(np.asarray(c["values"].shape), limit) if c["type"] == "sampled"
+                  else np.full(self._dim, limit))
+        axes = [np.linspace(lo[k], hi[k], int(counts[k])) for k in range(self._dim)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        d = self.world.collider_distance(grid.reshape(-1, self._dim), index).reshape(grid.shape[:-1])
+        if self._dim == 2:
+            import contourpy
+
+            lines = contourpy.contour_generator(axes[0], axes[1], d.T).lines(0.0)
+            return rr.LineStrips2D([np.asarray(line, np.float32) for line in lines], colors=color)
+        inside = d < 0
+        padded = np.pad(inside, 1)   # beyond the grid counts as outside
+        n0, n1, n2 = inside.shape
+        neighbours = [padded[1 + a:1 + a + n0, 1 + b:1 + b + n1, 1 + e:1 + e + n2]
+                      for a, b, e in ((-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1))]
+        surface = inside & ~np.all(neighbours, axis=0)   # inside, with a neighbour outside
+        step = np.array([(hi[k] - lo[k]) / max(len(axes[k]) - 1, 1) for k in range(3)])
+        return rr.Boxes3D(centers=grid[surface].astype(np.float32), half_sizes=np.tile(step / 2, (int(surface.sum()), 1)),
+                          colors=color)
 
     def _collider_archetype(self, c: dict):
         rr, kind, color = self._rr, c["type"], [_COLLIDER_COLOR]

@@ -18,6 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import geometry
 from .world import World
 
 FORMAT = "verletpp-scene"
@@ -33,6 +34,7 @@ _COLLIDER_FIELDS = {
     "capsule": ("start", "end", "radius"),
     "half_plane": ("point", "normal"),
 }
+_SHAPE_TYPES = ("sampled", "union", "intersection", "subtraction", "smooth_union")
 _SETTINGS = ("damping", "cell_size", "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio",
              "sleep_speed", "sleep_time")
 ALL_BITS = 0xFFFFFFFF
@@ -230,16 +232,8 @@ def _add_angles(world: World, scene: Scene, ids: np.ndarray) -> None:
 
 
 def _add_collider(world: World, c: dict, material: int) -> int:
-    kind = c["type"]
-    if kind == "box":
-        return world.add_box(c["center"], c["half_extents"], material=material)
-    if kind == "oriented_box":
-        return world.add_oriented_box(c["center"], c["half_extents"], c["rotation"], material=material)
-    if kind == "sphere":
-        return world.add_sphere(c["center"], c["radius"], material=material)
-    if kind == "capsule":
-        return world.add_capsule(c["start"], c["end"], c["radius"], material=material)
-    return world.add_half_plane(c["point"], c["normal"], material=material)
+    shape = geometry.from_document({k: v for k, v in c.items() if k not in ("name", "material")})
+    return world.add_collider(shape, material=material)
 
 
 # ----------------------------------------------------------------------------- reading
@@ -471,37 +465,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
 
     structures = _read_structures(r, data, n, dim)
 
-    colliders = []
-    raw_colliders = r.get(data, "colliders", "", [])
-    if not isinstance(raw_colliders, list):
-        r.fail("colliders", "must be a list")
-    for k, c in enumerate(raw_colliders):
-        where = f"colliders[{k}]"
-        kind = r.get(c, "type", where)
-        if kind not in _COLLIDER_FIELDS:
-            r.fail(f"{where}.type", f"must be one of {', '.join(_COLLIDER_FIELDS)}, got {kind!r}")
-        out = {"type": kind}
-        for field in _COLLIDER_FIELDS[kind]:
-            value = r.get(c, field, where)
-            if field == "radius":
-                out[field] = r.number(value, f"{where}.radius", 0, strict=True)
-            elif field == "rotation":
-                if not isinstance(value, list) or len(value) != dim:
-                    r.fail(f"{where}.rotation", f"must be a {dim}x{dim} list of rows")
-                out[field] = [r.vector(row, f"{where}.rotation[{i}]", dim) for i, row in enumerate(value)]
-            else:
-                out[field] = r.vector(value, f"{where}.{field}", dim)
-        if kind in ("box", "oriented_box") and min(out["half_extents"]) <= 0:
-            r.fail(f"{where}.half_extents", f"must be > 0, got {out['half_extents']}")
-        if kind == "half_plane" and not any(out["normal"]):
-            r.fail(f"{where}.normal", "must be a non-zero vector")
-        mat = c.get("material", default_material)
-        if mat not in materials:
-            r.fail(f"{where}.material", f"must name a material ({', '.join(materials)}), got {mat!r}")
-        out["material"] = mat
-        if "name" in c:
-            out["name"] = str(c["name"])
-        colliders.append(out)
+    colliders = _read_colliders(r, data, dim, materials, default_material)
 
     return Scene(name=str(scene_name), about=str(data.get("about", "")), dim=dim, gravity=tuple(gravity),
                  frame_dt=float(frame_dt), frames=int(frames), substeps=int(substeps), iterations=int(iterations),
@@ -513,6 +477,60 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  compliance=compliance, break_strain=break_strain, break_force=break_force, damping=damping, rope=rope, long_range=long_range,
                  path=path, colliders=colliders,
                  **structures)
+
+
+def _read_colliders(r: _Reader, data: dict, dim: int, materials: dict, default_material: str) -> list:
+    colliders = []
+    raw_colliders = r.get(data, "colliders", "", [])
+    if not isinstance(raw_colliders, list):
+        r.fail("colliders", "must be a list")
+    for k, c in enumerate(raw_colliders):
+        where = f"colliders[{k}]"
+        kind = r.get(c, "type", where)
+        if kind in _SHAPE_TYPES:   # sampled fields and compositions: the engine checks them
+            out = _read_shape(r, c, where, dim)
+        elif kind not in _COLLIDER_FIELDS:
+            r.fail(f"{where}.type", f"must be one of {', '.join((*_COLLIDER_FIELDS, *_SHAPE_TYPES))}, got {kind!r}")
+        else:
+            out = _read_collider(r, c, where, dim, kind)
+        mat = c.get("material", default_material)
+        if mat not in materials:
+            r.fail(f"{where}.material", f"must name a material ({', '.join(materials)}), got {mat!r}")
+        out["material"] = mat
+        if "name" in c:
+            out["name"] = str(c["name"])
+        colliders.append(out)
+    return colliders
+
+
+def _read_shape(r: _Reader, c: dict, where: str, dim: int) -> dict:
+    """A sampled field or a composition: read by :func:`geometry.from_document` and checked by
+    adding it to an empty world of the scene's dimension (the one home of those rules)."""
+    doc = {k: v for k, v in c.items() if k not in ("name", "material")}
+    try:
+        World(dim=dim).add_collider(geometry.from_document(doc))
+    except (ValueError, TypeError, IndexError, KeyError) as error:
+        r.fail(where, str(error))
+    return doc
+
+
+def _read_collider(r: _Reader, c: dict, where: str, dim: int, kind: str) -> dict:
+    out = {"type": kind}
+    for field in _COLLIDER_FIELDS[kind]:
+        value = r.get(c, field, where)
+        if field == "radius":
+            out[field] = r.number(value, f"{where}.radius", 0, strict=True)
+        elif field == "rotation":
+            if not isinstance(value, list) or len(value) != dim:
+                r.fail(f"{where}.rotation", f"must be a {dim}x{dim} list of rows")
+            out[field] = [r.vector(row, f"{where}.rotation[{i}]", dim) for i, row in enumerate(value)]
+        else:
+            out[field] = r.vector(value, f"{where}.{field}", dim)
+    if kind in ("box", "oriented_box") and min(out["half_extents"]) <= 0:
+        r.fail(f"{where}.half_extents", f"must be > 0, got {out['half_extents']}")
+    if kind == "half_plane" and not any(out["normal"]):
+        r.fail(f"{where}.normal", "must be a non-zero vector")
+    return out
 
 
 def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
@@ -648,7 +666,7 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                     np.int64).reshape(-1, 2)
     colliders = []
     for d in world.colliders:
-        d = dict(d)
+        d = geometry.to_document(d)
         d["material"] = material_names[d["material"]]
         colliders.append(d)
     masses = world.masses
@@ -919,7 +937,45 @@ def tanks_scene() -> Scene:
                             2, build)
 
 
+def level_image(width: int = 320, height: int = 200) -> np.ndarray:
+    """The `level` scene's picture: rows from the top, True solid. Walls, a bumpy floor, two
+    sloping ledges that pass the pour to each other, and a bowl on a pillar."""
+    y, x = np.mgrid[height - 1:-1:-1, 0:width].astype(np.float64)   # y up, as the world is
+    u = x / width
+    solid = (x < 6) | (x >= width - 6)                                          # walls
+    solid |= y < 14 + 5 * np.sin(u * 9 * math.pi) + 3 * np.sin(u * 23 * math.pi)   # the floor
+    solid |= (np.abs(y - (150 - 0.6 * (x - 6))) < 4) & (x < 0.6 * width)        # upper ledge, down to the right
+    solid |= (np.abs(y - (80 + 0.5 * (x - width))) < 4) & (x > 0.45 * width)    # lower ledge, down to the left
+    bowl = np.hypot(x - 0.5 * width, y - 112)
+    solid |= (bowl < 22) & (bowl > 17) & (y < 112)                              # a bowl ...
+    solid |= (np.abs(x - 0.5 * width) < 3) & (y < 95) & (y > 75)                # ... on a pillar
+    return solid
+
+
+def level_scene(n: int = 1500, seed: int = 0) -> Scene:
+    """`n` spheres poured into a level drawn as an image (a sampled collider, 2D)."""
+    cell = 0.05
+    image = level_image()
+    height, width = image.shape
+    origin = [-width * cell / 2, 0.0]
+    rng = np.random.default_rng(seed)
+    spacing = 0.2
+    across = int(0.45 * width * cell / spacing)
+    index = np.arange(n)
+    positions = np.column_stack([origin[0] + 0.6 + (index % across + 0.5) * spacing,
+                                 height * cell - 0.4 - (index // across) * spacing])
+    positions += rng.uniform(-0.03, 0.03, positions.shape)
+    radii = rng.uniform(0.06, 0.09, n)
+    rows = ["".join("#" if v else "." for v in row) for row in image]
+    collider = {"type": "sampled", "name": "level", "origin": origin, "cell_size": cell, "image": rows,
+                "material": "default"}
+    return Scene(name="level", about=f"{n} spheres poured into a level drawn as an image (a sampled SDF collider).",
+                 dim=2, gravity=(0.0, -9.81), frames=600, materials={"default": (0.3, 0.0)}, positions=positions,
+                 radius=radii, group="pour", colliders=[collider])
+
+
 GENERATORS: dict[str, Callable[[], Scene]] = {
+    "level": level_scene,
     "bridge": bridge_scene,
     "cloth": cloth_scene,
     "blobs": blobs_scene,

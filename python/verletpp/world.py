@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from . import _core
 from ._validate import float_array, int_array, require
+from . import geometry
 from .game_loop import GameLoop
 
 IdArray = npt.NDArray[np.int64]
@@ -668,51 +669,47 @@ class World(GameLoop):
     def _vector(self, value: npt.ArrayLike, name: str) -> FloatArray:
         return float_array(value, name, (self._dim,))
 
+    def add_collider(self, shape: geometry.Shape, material: int | None = None) -> int:
+        """Adds a static collider described by a shape dict (see :mod:`verletpp.geometry`: boxes,
+        spheres, capsules, half-planes, sampled fields and their compositions); returns its
+        index. The engine checks every field and raises ValueError naming the bad one."""
+        return int(self._core.add_collider(dict(shape), int(self._material_index(material))))
+
     def add_box(self, center: npt.ArrayLike, half_extents: npt.ArrayLike, material: int | None = None) -> int:
         """Adds a static axis-aligned box; returns its collider index."""
-        c, h = self._vector(center, "center"), self._vector(half_extents, "half_extents")
-        require(h > 0, "half_extents", "be > 0", h)
-        return int(self._core.add_box(c, h, int(self._material_index(material))))
+        return self.add_collider(geometry.box(center, half_extents), material)
 
     def add_oriented_box(self, center: npt.ArrayLike, half_extents: npt.ArrayLike,
                          rotation: npt.ArrayLike | None = None, *, angle: float | None = None,
                          material: int | None = None) -> int:
         """Adds a static rotated box: ``angle`` (radians, 2D) or a (dim, dim) ``rotation`` matrix."""
-        c, h = self._vector(center, "center"), self._vector(half_extents, "half_extents")
-        require(h > 0, "half_extents", "be > 0", h)
-        if angle is not None:
-            if self._dim != 2:
-                raise ValueError("angle is only for 2D worlds; give a 3x3 rotation in 3D")
-            angle = float(angle)
-            require(math.isfinite(angle), "angle", "be finite", angle)
-            rotation = [[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]]
-        if rotation is None:
-            raise ValueError("add_oriented_box needs rotation (a matrix) or angle")
-        r = float_array(rotation, "rotation", (self._dim, self._dim)).astype(np.float64)
-        require(np.allclose(r.T @ r, np.eye(self._dim), atol=1e-4) and np.linalg.det(r) > 0, "rotation",
-                "be a proper rotation matrix (orthonormal, det +1)")
-        return int(self._core.add_oriented_box(c, h, r.astype(np.float32), int(self._material_index(material))))
+        if angle is not None and self._dim != 2:
+            raise ValueError("angle is only for 2D worlds; give a 3x3 rotation in 3D")
+        return self.add_collider(geometry.oriented_box(center, half_extents, rotation, angle=angle), material)
 
     def add_sphere(self, center: npt.ArrayLike, radius: float, material: int | None = None) -> int:
         """Adds a static sphere (a circle in 2D)."""
-        radius = float(radius)
-        require(math.isfinite(radius) and radius > 0, "radius", "be finite and > 0", radius)
-        return int(self._core.add_sphere(self._vector(center, "center"), radius, int(self._material_index(material))))
+        return self.add_collider(geometry.sphere(center, radius), material)
 
     add_circle = add_sphere
 
     def add_capsule(self, start: npt.ArrayLike, end: npt.ArrayLike, radius: float, material: int | None = None) -> int:
         """Adds a static capsule: the points within `radius` of the segment start-end."""
-        radius = float(radius)
-        require(math.isfinite(radius) and radius > 0, "radius", "be finite and > 0", radius)
-        return int(self._core.add_capsule(self._vector(start, "start"), self._vector(end, "end"), radius,
-                                          int(self._material_index(material))))
+        return self.add_collider(geometry.capsule(start, end, radius), material)
 
     def add_half_plane(self, point: npt.ArrayLike, normal: npt.ArrayLike, material: int | None = None) -> int:
         """Adds a static half-plane (half-space in 3D): solid below `point` along `normal`."""
-        n = self._vector(normal, "normal")
-        require(np.linalg.norm(n) > 0, "normal", "be a non-zero vector", n)
-        return int(self._core.add_half_plane(self._vector(point, "point"), n, int(self._material_index(material))))
+        return self.add_collider(geometry.half_plane(point, normal), material)
+
+    def edit_collider_mask(self, index: int, lo: npt.ArrayLike, solid: npt.ArrayLike) -> None:
+        """Sets the occupancy of a box of nodes of sampled collider `index` (one built with
+        :func:`verletpp.geometry.from_mask`): nodes ``lo`` to ``lo + solid.shape`` take
+        ``solid`` (true inside). Only the distances within the field's band of the box are
+        re-computed: dig a tunnel or drop a block each frame. Wakes sleeping particles."""
+        mask = np.ascontiguousarray(solid, bool)
+        if mask.ndim != self._dim:
+            raise ValueError(f"solid must be a {self._dim}-dimensional array, got shape {mask.shape}")
+        self._core.edit_sampled_collider(int(index), np.asarray(lo, np.int64).reshape(-1), mask.astype(np.uint8))
 
     @property
     def colliders(self) -> list[dict[str, Any]]:
@@ -723,6 +720,10 @@ class World(GameLoop):
         """Signed distance of each point to collider `index`, or to the nearest collider (None)."""
         p = float_array(points, "points", (None, self._dim)).reshape(-1, self._dim)
         return self._core.collider_distance(p, -1 if index is None else int(index))
+
+    def collider_bounds(self, index: int) -> tuple[FloatArray, FloatArray]:
+        """(lower, upper) corners of collider `index`'s bounding box (what the engine culls by)."""
+        return self._core.collider_bounds(int(index))
 
     def collider_gradient(self, points: npt.ArrayLike, index: int) -> FloatArray:
         """Analytic unit gradient of collider `index`'s SDF at each point."""

@@ -36,7 +36,7 @@ template <int D> std::vector<Collider<D>> one_of_each() {
   c.normal.setConstant(1.0f);
   c.normal.normalize();
   out.push_back(c);
-  for (auto& k : out) update_bounds<D>(k);
+  for (auto& k : out) validate_collider<D>(k);
   return out;
 }
 

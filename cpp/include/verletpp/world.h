@@ -120,6 +120,11 @@ template <int D> class World {
   /// Adds a static collider (validated, bounds computed) and returns its index.
   std::int64_t add_collider(const Collider<D>& collider);
   const std::vector<Collider<D>>& colliders() const { return colliders_; }
+  /// Sets the occupancy of the nodes [lo, lo + shape) of sampled collider `index` (built from
+  /// a mask) to `solid` (C order, 1 = solid) and re-computes the distances that change: dig a
+  /// hole, add a block. The world is unchanged when it throws.
+  void edit_sampled_collider(std::int64_t index, const std::array<std::int64_t, D>& lo,
+                             const std::array<std::int64_t, D>& shape, const std::uint8_t* solid);
 
   /// Advances `frames` frames of length dt, each `substeps` substeps of the four stages.
   void step(float dt, int frames = 1);
