@@ -72,6 +72,8 @@ add_library(verletpp STATIC
   cpp/src/broadphase_grid.cpp
   cpp/src/collide_colliders.cpp
   cpp/src/contact_list.cpp
+  cpp/src/collider_grid.cpp
+  cpp/src/collider_motion.cpp
   cpp/src/colliders.cpp
   cpp/src/sampled_field.cpp
   cpp/src/contact_events.cpp

@@ -108,6 +108,7 @@ WorldSettings settings_from(py::dict d) {
   if (d.contains("contact_hertz")) s.contact_hertz = d["contact_hertz"].cast<float>();
   if (d.contains("contact_damping_ratio")) s.contact_damping_ratio = d["contact_damping_ratio"].cast<float>();
   if (d.contains("contact_events")) s.contact_events = d["contact_events"].cast<bool>();
+  if (d.contains("collider_grid")) s.collider_grid = d["collider_grid"].cast<bool>();
   if (d.contains("sleep")) s.sleep = d["sleep"].cast<bool>();
   if (d.contains("sleep_speed")) s.sleep_speed = d["sleep_speed"].cast<float>();
   if (d.contains("sleep_time")) s.sleep_time = d["sleep_time"].cast<float>();
@@ -136,6 +137,7 @@ template <int D> py::dict settings_dict(const WorldSettings& s) {
   d["contact_damping_ratio"] = s.contact_damping_ratio;
   d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
   d["contact_events"] = s.contact_events;
+  d["collider_grid"] = s.collider_grid;
   d["sleep"] = s.sleep;
   d["sleep_speed"] = s.sleep_speed;
   d["sleep_time"] = s.sleep_time;
@@ -274,6 +276,14 @@ template <int D> py::dict collider_dict(const Collider<D>& c, bool with_material
   return d;
 }
 
+template <int D> Mat<D> matrix(const Array<float>& a, const char* name) {
+  if (a.size() != D * D) throw std::invalid_argument(std::string(name) + " must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
+  Mat<D> m;
+  for (int i = 0; i < D; ++i)
+    for (int j = 0; j < D; ++j) m(i, j) = a.data()[i * D + j];
+  return m;
+}
+
 template <int D> Vec<D> vec_of(const py::dict& d, const char* key) {
   if (!d.contains(key)) throw std::invalid_argument(std::string(key) + " is missing");
   return vec<D>(Array<float>(d[key]), key);
@@ -312,13 +322,9 @@ template <int D> Collider<D> collider_of(const py::handle& spec, int depth = 0) 
   Collider<D> c;
   c.type = static_cast<ShapeType>(name - std::begin(kShapeNames));
   switch (c.type) {
-    case ShapeType::OrientedBox: {
+    case ShapeType::OrientedBox:
       if (!d.contains("rotation")) throw std::invalid_argument("rotation is missing");
-      Array<float> rotation(d["rotation"]);
-      if (rotation.size() != D * D) throw std::invalid_argument("rotation must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
-      for (int i = 0; i < D; ++i)
-        for (int j = 0; j < D; ++j) c.rotation(i, j) = rotation.data()[i * D + j];
-    }
+      c.rotation = matrix<D>(Array<float>(d["rotation"]), "rotation");
       [[fallthrough]];
     case ShapeType::Box:
       c.center = vec_of<D>(d, "center"), c.half_extents = vec_of<D>(d, "half_extents");
@@ -622,6 +628,32 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         c.material = material;
         return w.add_collider(c);
       }, py::arg("spec"), py::arg("material"))
+      .def("set_collider_velocity", [](W& w, std::int64_t index, Array<float> velocity, Array<float> angular) { require_idle(w);
+        require_length(angular, 3, "angular_velocity");
+        w.set_collider_velocity(index, vec<D>(velocity, "velocity"), vec<3>(angular, "angular_velocity"));
+      }, py::arg("index"), py::arg("velocity"), py::arg("angular_velocity"))
+      .def("move_collider", [](W& w, std::int64_t index, Array<float> position, Array<float> rotation) { require_idle(w);
+        w.move_collider(index, vec<D>(position, "position"), matrix<D>(rotation, "rotation"));
+      }, py::arg("index"), py::arg("position"), py::arg("rotation"))
+      .def("set_collider_pose", [](W& w, std::int64_t index, Array<float> position, Array<float> rotation) { require_idle(w);
+        w.set_collider_pose(index, vec<D>(position, "position"), matrix<D>(rotation, "rotation"));
+      }, py::arg("index"), py::arg("position"), py::arg("rotation"))
+      .def("set_collider_pivot", [](W& w, std::int64_t index, Array<float> pivot) { require_idle(w);
+        w.set_collider_pivot(index, vec<D>(pivot, "pivot"));
+      }, py::arg("index"), py::arg("pivot"))
+      .def("collider_motion", [](const W& w, std::int64_t index) { require_idle(w);
+        const auto& motions = w.collider_motions();
+        if (index < 0 || index >= static_cast<std::int64_t>(motions.size())) throw std::out_of_range("index: no collider " + std::to_string(index));
+        const ColliderMotion<D>& m = motions[index];
+        auto list = [](const auto& v) { return std::vector<float>(v.data(), v.data() + v.size()); };
+        std::vector<std::vector<float>> r(D, std::vector<float>(D));
+        for (int i = 0; i < D; ++i)
+          for (int j = 0; j < D; ++j) r[i][j] = m.rotation(i, j);
+        py::dict d;
+        d["pivot"] = list(m.pivot), d["position"] = list(m.position), d["rotation"] = r;
+        d["velocity"] = list(m.velocity), d["angular_velocity"] = list(m.angular_velocity);
+        return d;
+      }, py::arg("index"))
       .def("edit_sampled_collider", [](W& w, std::int64_t index, Array<std::int64_t> lo, Array<std::uint8_t> solid) { require_idle(w);
         require_length(lo, D, "lo");
         if (solid.ndim() != D) throw std::invalid_argument("solid must be a " + std::to_string(D) + "-dimensional array");

@@ -26,8 +26,8 @@ std::int64_t collide_particle(Particles<D>& particles, std::size_t i, const std:
     const float distance = verletpp::distance<D>(c, p);
     if (distance >= r) continue;
     const Vec<D> n = gradient<D>(c, p);
-    // The collider is static: the relative displacement is the particle's own.
-    const ContactResponse<D> response = contact_response<D>(Vec<D>(di), n, r - distance,
+    // Relative to the collider's surface (zero motion for a still one).
+    const ContactResponse<D> response = contact_response<D>(Vec<D>(di - surface_motion<D>(c, p)), n, r - distance,
                                                             context.pair(particles.material[i], c.material),
                                                             context.restitution_threshold, context.push_limit);
     xi += response.correction;

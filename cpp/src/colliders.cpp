@@ -35,55 +35,56 @@ template <int D> void require_field(const SampledField<D>* field) {
   for (std::uint8_t s : field->solid) require(s <= 1, "the occupancy mask must hold 0 or 1");
 }
 
+/// The shape's bounds in its own frame.
 template <int D> void update_bounds(Collider<D>& c) {
   const float inf = std::numeric_limits<float>::infinity();
   switch (c.type) {
     case ShapeType::Box:
-      c.bounds_min = c.center - c.half_extents;
-      c.bounds_max = c.center + c.half_extents;
+      c.shape_min = c.center - c.half_extents;
+      c.shape_max = c.center + c.half_extents;
       return;
     case ShapeType::OrientedBox: {
       const Vec<D> reach = c.rotation.cwiseAbs() * c.half_extents;
-      c.bounds_min = c.center - reach;
-      c.bounds_max = c.center + reach;
+      c.shape_min = c.center - reach;
+      c.shape_max = c.center + reach;
       return;
     }
     case ShapeType::Sphere:
-      c.bounds_min = c.center.array() - c.radius;
-      c.bounds_max = c.center.array() + c.radius;
+      c.shape_min = c.center.array() - c.radius;
+      c.shape_max = c.center.array() + c.radius;
       return;
     case ShapeType::Capsule:
-      c.bounds_min = c.center.cwiseMin(c.axis_end).array() - c.radius;
-      c.bounds_max = c.center.cwiseMax(c.axis_end).array() + c.radius;
+      c.shape_min = c.center.cwiseMin(c.axis_end).array() - c.radius;
+      c.shape_max = c.center.cwiseMax(c.axis_end).array() + c.radius;
       return;
     case ShapeType::HalfPlane:
-      c.bounds_min.setConstant(-inf);
-      c.bounds_max.setConstant(inf);
+      c.shape_min.setConstant(-inf);
+      c.shape_max.setConstant(inf);
       return;
     case ShapeType::Sampled: {
       // Outside the grid the field grows from its border values: solid reaching the border
       // extends past it by at most the deepest value.
       const float deepest = *std::min_element(c.field->values.begin(), c.field->values.end());
       const float beyond = std::max(0.0f, -deepest);
-      c.bounds_min = c.field->origin.array() - beyond;
-      c.bounds_max = c.field->upper_corner().array() + beyond;
+      c.shape_min = c.field->origin.array() - beyond;
+      c.shape_max = c.field->upper_corner().array() + beyond;
       return;
     }
     case ShapeType::Union:
     case ShapeType::SmoothUnion: {
       // The smooth minimum lies at most blend / 4 below the plain one.
       const float grow = c.type == ShapeType::SmoothUnion ? 0.25f * c.composite->blend : 0.0f;
-      c.bounds_min = c.composite->first.bounds_min.cwiseMin(c.composite->second.bounds_min).array() - grow;
-      c.bounds_max = c.composite->first.bounds_max.cwiseMax(c.composite->second.bounds_max).array() + grow;
+      c.shape_min = c.composite->first.shape_min.cwiseMin(c.composite->second.shape_min).array() - grow;
+      c.shape_max = c.composite->first.shape_max.cwiseMax(c.composite->second.shape_max).array() + grow;
       return;
     }
     case ShapeType::Intersection:  // empty bounds (min > max) touch nothing
-      c.bounds_min = c.composite->first.bounds_min.cwiseMax(c.composite->second.bounds_min);
-      c.bounds_max = c.composite->first.bounds_max.cwiseMin(c.composite->second.bounds_max);
+      c.shape_min = c.composite->first.shape_min.cwiseMax(c.composite->second.shape_min);
+      c.shape_max = c.composite->first.shape_max.cwiseMin(c.composite->second.shape_max);
       return;
     case ShapeType::Subtraction:
-      c.bounds_min = c.composite->first.bounds_min;
-      c.bounds_max = c.composite->first.bounds_max;
+      c.shape_min = c.composite->first.shape_min;
+      c.shape_max = c.composite->first.shape_max;
       return;
   }
 }
@@ -143,13 +144,22 @@ template <int D> void validate_collider(Collider<D>& c, int depth) {
     }
   }
   update_bounds<D>(c);
+  c.bounds_min = c.shape_min, c.bounds_max = c.shape_max;  // where it is added, until it moves
+  c.placed = false;
 }
 
 template <int D> std::int64_t World<D>::add_collider(const Collider<D>& input) {
   Collider<D> c = input;
   validate_collider<D>(c);
   require(c.material < materials_.size(), "material must name an existing material, got " + std::to_string(c.material));
+  ColliderMotion<D> motion;
+  if (c.shape_min.allFinite() && c.shape_max.allFinite()) motion.pivot = 0.5f * (c.shape_min + c.shape_max);
+  else if (c.type == ShapeType::HalfPlane) motion.pivot = c.center;
+  motion.position = motion.pivot;
   colliders_.push_back(c);
+  collider_motion_.push_back(motion);
+  collider_frames_.resize(colliders_.size());
+  collider_grid_.stale = true;
   wake_all();  // an edit may move what sleeps
   return static_cast<std::int64_t>(colliders_.size() - 1);
 }
@@ -187,6 +197,7 @@ void World<D>::edit_sampled_collider(std::int64_t index, const std::array<std::i
   update_signed_distance<D>(*field, lo, hi);
   c.field = std::move(field);
   update_bounds<D>(c);
+  place_colliders();
   wake_all();
 }
 

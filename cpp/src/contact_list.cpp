@@ -168,35 +168,56 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups) {
     std::copy(list.scratch[g].begin(), list.scratch[g].end(), list.pairs.begin() + list.group_begin[g]);
 }
 
-/// Collider contacts of every slot within reach of its skin, as CSR by slot (colliders in
-/// the order they were added). Kinematic particles ignore colliders.
+/// Collider contacts of every slot within reach of its skin (and of a moving collider's sweep
+/// this frame), as CSR by slot (colliders in the order they were added). Kinematic particles
+/// ignore colliders.
 template <int D>
 void build_collider_contacts(ContactList<D>& list, const float* x, const float* r, const float* s, const float* w,
-                             const std::size_t n, const std::vector<Collider<D>>& colliders, const Particles<D>& p,
-                             const ContactContext& context, const CarriedImpulses<D>& carried, int threads) {
+                             const std::size_t n, const std::vector<Collider<D>>& colliders,
+                             const ColliderGrid<D>* grid, const Particles<D>& p, const ContactContext& context,
+                             const CarriedImpulses<D>& carried, int threads) {
   list.collider_begin.assign(n + 1, 0);
   list.collider_contacts.clear();
   if (colliders.empty()) return;
   auto near = [&](std::size_t k, const Collider<D>& c) {
-    const float reach = r[k] + s[k];
+    const float reach = r[k] + s[k] + c.sweep;  // a moving collider comes as far as it sweeps
     const Vec<D> at = row<D>(x, k);
     return may_touch<D>(c, at, reach) && distance<D>(c, at) < reach;
   };
+  // Every collider near slot k, ascending: from the grid (bounds grown by their sweeps, so
+  // the particle's own reach is enough), or all of them.
+  auto each_near = [&](std::size_t k, auto&& visit) {
+    if (grid && grid->active) {
+      thread_local std::vector<std::uint32_t> scratch;
+      grid->for_each_near(Vec<D>(row<D>(x, k)), r[k] + s[k], scratch, [&](std::uint32_t index) {
+        if (near(k, colliders[index])) visit(index);
+      });
+      return;
+    }
+    for (std::uint32_t index = 0; index < colliders.size(); ++index)
+      if (near(k, colliders[index])) visit(index);
+  };
   std::uint32_t* begin = list.collider_begin.data();
+  constexpr std::uint32_t kept = ContactList<D>::kNearKept;
+  list.near_colliders.resize(n * kept);
+  std::uint32_t* kept_near = list.near_colliders.data();
   parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
     if (w[k] <= 0.0f) return;
     std::uint32_t found = 0;
-    for (const Collider<D>& c : colliders) found += near(k, c);
+    each_near(k, [&](std::uint32_t index) {
+      if (found < kept) kept_near[k * kept + found] = index;
+      ++found;
+    });
     begin[k + 1] = found;
   });
   for (std::size_t k = 0; k < n; ++k) begin[k + 1] += begin[k];
   list.collider_contacts.resize(begin[n]);
   parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
     std::uint32_t at = begin[k];
-    if (at == begin[k + 1]) return;
+    const std::uint32_t count = begin[k + 1] - at;
+    if (count == 0) return;
     const std::uint32_t material = p.material[list.rows[k]];
-    for (std::uint32_t index = 0; index < colliders.size(); ++index) {
-      if (!near(k, colliders[index])) continue;
+    auto add = [&](std::uint32_t index) {
       ColliderContact<D>& c = list.collider_contacts[at++];
       c.collider = index;
       c.normal_impulse = c.max_normal_impulse = c.approach = 0.0f;
@@ -205,7 +226,11 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
       c.friction = m.friction;
       c.restitution = m.restitution;
       carried.apply(list.rows[k], c);
-    }
+    };
+    if (count <= kept)
+      for (std::uint32_t j = 0; j < count; ++j) add(kept_near[k * kept + j]);
+    else
+      each_near(k, add);
   });
 }
 
@@ -214,7 +239,8 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
 template <int D>
 void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticles<D>& sorted,
                              const Particles<D>& p, const std::vector<Collider<D>>& colliders,
-                             const ContactContext& context, const ListReach& reach, float requested_cell, int threads) {
+                             ColliderGrid<D>& collider_grid, const ContactContext& context, const ListReach& reach,
+                             float requested_cell, int threads) {
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
@@ -248,8 +274,9 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     });
   });
   concatenate(list, static_cast<std::size_t>(columns));
-  build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders, p,
-                             context, carried, threads);
+  if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
+  build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
+                             reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
 }
 
 template <int D>
@@ -281,7 +308,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
     }
   concatenate(list, 1);
   build_collider_contacts<D>(list, x, p.radius.data(), list.row_collider_skin.data(), p.inverse_mass.data(), n,
-                             colliders, p, context, carried, 1);
+                             colliders, nullptr, p, context, carried, 1);
 }
 
 template <int D>
@@ -320,7 +347,8 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
 
 #define VERLETPP_INSTANTIATE(D)                                                                              \
   template void build_contact_list_grid<D>(ContactList<D>&, Grid<D>&, SortedParticles<D>&, const Particles<D>&, \
-                                           const std::vector<Collider<D>>&, const ContactContext&,           \
+                                           const std::vector<Collider<D>>&, ColliderGrid<D>&,                \
+                                           const ContactContext&,                                            \
                                            const ListReach&, float, int);                                    \
   template void build_contact_list_brute_force<D>(ContactList<D>&, const Particles<D>&,                      \
                                                   const std::vector<Collider<D>>&, const ContactContext&,    \

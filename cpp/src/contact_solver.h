@@ -7,6 +7,7 @@
 
 #include "stages.h"
 #include "verletpp/broadphase_grid.h"
+#include "verletpp/collider_grid.h"
 #include "verletpp/contact_list.h"
 #include "verletpp/particles.h"
 
@@ -19,6 +20,7 @@ struct ListReach {
   float gravity_h2 = 0.0f;  // |g| h^2
   float max_radius = 0.0f;  // caps a skin (and so the cell size) at the largest radius
   bool same_frame = false;  // a rebuild inside a frame: keep the frame's restitution data
+  bool collider_grid = true;  // WorldSettings::collider_grid
 };
 
 /// Soft contact coefficients for one substep (Box2D v3's soft step, in displacement units):
@@ -49,11 +51,13 @@ void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_sk
                          const std::vector<float>& row_collider_skin, const std::vector<std::uint32_t>& rows,
                          SortedParticles<D>& s, int threads);
 
-/// Builds the frame's list: particle pairs and particle-collider contacts within reach.
+/// Builds the frame's list: particle pairs and particle-collider contacts within reach, the
+/// colliders found through `collider_grid` (which it rebuilds).
 template <int D>
 void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticles<D>& sorted,
                              const Particles<D>& particles, const std::vector<Collider<D>>& colliders,
-                             const ContactContext& context, const ListReach& reach, float requested_cell, int threads);
+                             ColliderGrid<D>& collider_grid, const ContactContext& context, const ListReach& reach,
+                             float requested_cell, int threads);
 
 template <int D>
 void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& particles,

@@ -166,8 +166,11 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
       // A collider contact starts every substep from zero.
       c.normal_impulse = 0.0f;
       c.tangent_impulse.setZero();
-      if (c.max_normal_impulse == 0.0f && c.restitution > 0.0f)
-        c.approach = row<D>(s.d, k).dot(gradient<D>(colliders[c.collider], Vec<D>(row<D>(s.x, k))));
+      if (c.max_normal_impulse == 0.0f && c.restitution > 0.0f) {
+        const Collider<D>& collider = colliders[c.collider];
+        const Vec<D> at = row<D>(s.x, k);
+        c.approach = (row<D>(s.d, k) - surface_motion<D>(collider, at)).dot(gradient<D>(collider, at));
+      }
     }
   });
 }
@@ -214,7 +217,8 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
     }, /*min_items=*/2);
 }
 
-/// Pass P over every particle's collider contacts (each particle on its own: colliders are static).
+/// Pass P over every particle's collider contacts (each particle on its own: a collider's
+/// motion is given, whatever touches it).
 template <int D, Pass P>
 std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
                            const SoftContact& soft, int threads) {
@@ -232,9 +236,12 @@ std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std:
       auto d = row<D>(s.d, k);
       const Collider<D>& collider = colliders[c.collider];
       const Vec<D> at = x;
-      const float separation = distance<D>(collider, at) - s.radius[k];
+      Vec<D> normal;
+      const float separation = sample<D>(collider, at, &normal) - s.radius[k];
       const float w = s.w[k];
-      const Vec<D> change = impulse_change<D, P, true>(c, separation, gradient<D>(collider, at), Vec<D>(d), 1.0f / w, soft);
+      // Relative to the surface: a moving collider's friction carries the particle along.
+      const Vec<D> relative = d - surface_motion<D>(collider, at);
+      const Vec<D> change = impulse_change<D, P, true>(c, separation, normal, relative, 1.0f / w, soft);
       d += w * change;
       if constexpr (moves_position<P>) x += w * change;
       found += separation < 0.0f;

@@ -47,9 +47,11 @@ template <int D> void World<D>::step(float dt, int frames) {
     const Clock::time_point start = Clock::now();
     stats_ = FrameStats{};
     broken_.clear();
+    if (begin_collider_frame(dt)) wake_all();  // a moving collider may carry anything
     begin_sleep_frame();
     if (!frozen()) {  // a world entirely asleep (and no kinematic particle moving) costs nothing
       for (int s = 0, rebuild = 0; s < settings_.substeps; ++s) {
+        place_colliders_for_substep(s, settings_.substeps);
         if (s == rebuild) {
           if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
           build_contact_list(h, settings_.substeps - s, s > 0);
@@ -61,6 +63,7 @@ template <int D> void World<D>::step(float dt, int frames) {
       }
       end_sleep_frame(dt);
     }
+    end_collider_frame();
     stats_.particles = static_cast<std::int64_t>(particles_.size());
     stats_.constraints = static_cast<std::int64_t>(constraints_.size());
     stats_.colliders = static_cast<std::int64_t>(colliders_.size());
@@ -77,9 +80,9 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
   Clock::time_point t = Clock::now();
   const ContactContext context = contact_context(h);
   const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
-  const ListReach reach{substeps, g.norm() * h * h, max_radius_, same_frame};
+  const ListReach reach{substeps, g.norm() * h * h, max_radius_, same_frame, settings_.collider_grid};
   if (settings_.broadphase == Broadphase::Grid)
-    build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, context, reach,
+    build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, collider_grid_, context, reach,
                                settings_.cell_size, thread_count());
   else
     build_contact_list_brute_force<D>(contacts_, particles_, colliders_, context, reach);

@@ -9,6 +9,7 @@
 // writing, reading and copying a state into a world of the same layout all walk them.
 // Derived data (grid, contact list order, constraint colouring) is not stored: it is a
 // function of the rest, which is why a restored world's future is the original's bit for bit.
+#include <Eigen/LU>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -22,7 +23,7 @@ namespace verletpp {
 namespace {
 
 constexpr char kMagic[8] = {'V', 'P', 'P', 'S', 'N', 'A', 'P', '\0'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: sampled and composite colliders, collider motion
 constexpr std::uint8_t kFull = 0, kStateOnly = 1;
 constexpr std::size_t kHeader = sizeof kMagic + 4 + 4 + 1 + 8;
 
@@ -78,16 +79,19 @@ template <bool Reading> class Archive {
       (*this)(value.damping), (*this)(value.cell_size), (*this)(value.restitution_threshold);
       (*this)(value.max_push_speed), (*this)(value.contact_hertz), (*this)(value.contact_damping_ratio);
       (*this)(value.sleep), (*this)(value.sleep_speed), (*this)(value.sleep_time), (*this)(value.broadphase);
-      (*this)(value.contact_events);
+      (*this)(value.contact_events), (*this)(value.collider_grid);
     } else if constexpr (std::is_same_v<U, Material>) {
       (*this)(value.friction), (*this)(value.restitution);
     } else if constexpr (IsCollider<U>::value) {
       (*this)(value.type), (*this)(value.center), (*this)(value.half_extents), (*this)(value.axis_end);
       (*this)(value.normal), (*this)(value.rotation), (*this)(value.radius), (*this)(value.material);
-      (*this)(value.bounds_min), (*this)(value.bounds_max);
       constexpr int D = IsCollider<U>::dim;
       if (value.type == ShapeType::Sampled) shared<SampledField<D>>(value.field);
       if (value.type >= ShapeType::Union && value.type <= kLastShapeType) shared<Composite<D>>(value.composite);
+    } else if constexpr (std::is_same_v<U, ColliderMotion<2>> || std::is_same_v<U, ColliderMotion<3>>) {
+      (*this)(value.pivot), (*this)(value.position), (*this)(value.rotation), (*this)(value.velocity);
+      (*this)(value.angular_velocity), (*this)(value.has_target), (*this)(value.target_position);
+      (*this)(value.target_rotation);
     } else if constexpr (std::is_same_v<U, SampledField<2>> || std::is_same_v<U, SampledField<3>>) {
       raw(value.dims.data(), value.dims.size());
       (*this)(value.origin), (*this)(value.cell_size), (*this)(value.band), (*this)(value.smoothing);
@@ -192,7 +196,7 @@ void World<D>::state_fields(F&& f, Worlds&... w) {
   f(w.particles_.position...), f(w.particles_.displacement...);
   f(w.particles_.slow_time...), f(w.particles_.asleep...);
   f(w.constraints_.distance.tension...), f(w.constraints_.shapes.rotation...), f(w.constraints_.shapes.center...);
-  f(w.constraints_.pins.target...);
+  f(w.constraints_.pins.target...), f(w.collider_motion_...);
   f(w.sleepers_...), f(w.sleepers_checksum_...), f(w.island_...);
   f(w.events_.pairs...), f(w.events_.points...), f(w.events_.normals...), f(w.events_.depths...);
   f(w.events_.collider_pairs...), f(w.events_.collider_points...), f(w.events_.collider_normals...);
@@ -305,9 +309,7 @@ template <int D> void World<D>::check_snapshot_layout() const {
     } catch (const std::invalid_argument& error) {
       fail(std::string("a collider is malformed: ") + error.what());
     }
-    if (checked.bounds_min != collider.bounds_min || checked.bounds_max != collider.bounds_max ||
-        checked.normal != collider.normal)
-      fail("a collider's bounds do not match its shape");
+    if (checked.normal != collider.normal) fail("a half-plane's normal is not a unit vector");
   }
   if (!std::isfinite(max_radius_) || max_radius_ < 0.0f) fail("max_radius is out of range");
   if (materials_.empty()) fail("material 0 is missing");
@@ -331,6 +333,15 @@ template <int D> void World<D>::check_snapshot_state(const World& state) const {
   require_all(state.constraints_.shapes.rotation, finite, "rotation"), require_all(state.constraints_.pins.target, finite, "pin target");
   require_all(state.constraints_.distance.tension, finite, "tension");
   if (!(std::isfinite(state.substep_dt_) && state.substep_dt_ > 0.0f)) fail("the substep length is out of range");
+  require_size(state.collider_motion_, colliders_.size(), "collider motion");
+  for (const ColliderMotion<D>& m : state.collider_motion_) {
+    const bool finite = m.pivot.allFinite() && m.position.allFinite() && m.velocity.allFinite() &&
+                        m.angular_velocity.allFinite() && m.target_position.allFinite();
+    auto rotation = [](const Mat<D>& r) {
+      return r.allFinite() && (r.transpose() * r - Mat<D>::Identity()).cwiseAbs().maxCoeff() < 1e-4f && r.determinant() > 0.0f;
+    };
+    if (!finite || !rotation(m.rotation) || !rotation(m.target_rotation)) fail("a collider's motion is malformed");
+  }
   std::size_t asleep = 0;
   for (std::uint8_t a : state.particles_.asleep) asleep += a != 0;
   if (asleep != state.sleepers_) fail("the sleeping count does not match the sleep flags");
@@ -349,7 +360,7 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
   std::uint8_t kind = 0;
   std::uint64_t fingerprint = 0;
   in(version), in(dimension), in(kind);
-  if (version != kVersion) fail("version " + std::to_string(version) + ", this verletpp reads version 1");
+  if (version != kVersion) fail("version " + std::to_string(version) + ", this verletpp reads version " + std::to_string(kVersion));
   if (dimension != D) fail("of a " + std::to_string(dimension) + "D world, this world is " + std::to_string(D) + "D");
   if (kind != kFull && kind != kStateOnly) fail("unknown kind " + std::to_string(kind));
   in(fingerprint);
@@ -385,6 +396,7 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
     state_fields([](auto& mine, const auto& theirs) { mine = theirs; }, *this, loaded);
   } else {
     *this = std::move(loaded);
+    for (Collider<D>& c : colliders_) validate_collider<D>(c);  // checked above: derives the bounds
     rebuild_contact_materials();
     // The multipliers are per-substep scratch (zeroed before use), sized with their tables.
     constraints_.angles.lambda.assign(constraints_.angles.size(), 0.0f);
@@ -393,6 +405,7 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
   }
   settings_.threads = threads;
   settings_.parallel_min_items = parallel_min_items;
+  place_colliders();
   contacts_.clear();
   contacts_.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) contacts_.rows[i] = static_cast<std::uint32_t>(i);

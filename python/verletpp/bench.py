@@ -17,6 +17,7 @@ import platform
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -271,6 +272,47 @@ def batch_comparison(worlds: int, frames: int) -> dict:
             "same_bits": same}
 
 
+def _pile_on_ground(tiles: int, collider_grid: bool):
+    """pile(10k, 2D) poured onto ground 5 m deep: one box, or `tiles` square boxes (100 across)
+    tiling the same block, between two walls."""
+    from .world import World
+
+    scene = pile(10_000, 2, radius=0.1, radius_spread=0.4, friction=0.5, restitution=0.1)
+    world = World(dim=2, collider_grid=collider_grid)
+    material = world.add_material(0.5, 0.1)
+    width = float(np.ptp(scene.positions[:, 0])) + 1.0
+    if tiles <= 1:
+        world.add_box([0.0, -2.5], [width / 2, 2.5], material=material)
+    else:
+        size = width / 100
+        for j in range(tiles // 100):
+            for i in range(100):
+                world.add_box([-width / 2 + (i + 0.5) * size, -(j + 0.5) * size], [size / 2, size / 2],
+                              material=material)
+    for side in (-1, 1):
+        world.add_box([side * (width / 2 + 0.5), 20.0], [0.5, 22.0], material=material)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        world.add_particles(scene.positions, radius=scene.radius, material=material)
+    return world
+
+
+def collider_comparison(tiles: int, warmup: int, frames: int) -> dict:
+    """ms per frame of a 10k pile on ground of one box and on ground of `tiles` boxes (same
+    block), the latter with the colliders' grid and testing every collider; and whether the
+    two ways give the same bits."""
+    out: dict = {"tiles": tiles, "warmup": warmup, "frames": frames}
+    hashes = {}
+    for label, count, grid in (("one_box_ms", 1, True), ("tiles_grid_ms", tiles, True), ("tiles_all_ms", tiles, False)):
+        world = _pile_on_ground(count, grid)
+        times, _ = _time_frames(world, 1 / 60, warmup, frames)
+        out[label] = float(np.median(times))
+        out[label.replace("_ms", "_colliders")] = len(world.colliders)
+        hashes[label] = world.state_hash()
+    out["same_bits"] = hashes["tiles_grid_ms"] == hashes["tiles_all_ms"]
+    return out
+
+
 def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations."""
     from .compare import run_side_by_side
@@ -492,7 +534,7 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
                  structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True,
                  settle: list[dict] | None = None, sleep_cost: dict | None = None,
-                 batches: dict | None = None) -> list[str]:
+                 batches: dict | None = None, many_colliders: dict | None = None) -> list[str]:
     """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
 
     `runs` and `bridge` are empty where pymunk was not there to compare with."""
@@ -568,6 +610,14 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   f"(1 thread each) {b['loop_ms']:.1f} ms/frame, one Batch {b['batch_1_ms']:.1f} ms on 1 thread and "
                   f"{b['batch_2_ms']:.1f} ms on 2 ({b['loop_ms'] / b['batch_2_ms']:.2f}x the loop; state hashes "
                   f"{'equal' if b['same_bits'] else 'DIFFERENT'} to the loop's).", ""]
+    if many_colliders:
+        c = many_colliders
+        lines += ["", f"Many colliders: pile(10k, 2D) after {c['warmup']} frames, median of {c['frames']}: on one ground "
+                  f"box ({c['one_box_colliders']} colliders) {c['one_box_ms']:.2f} ms/frame; on {c['tiles']} tiles "
+                  f"({c['tiles_grid_colliders']} colliders) {c['tiles_grid_ms']:.2f} ms with the colliders' grid "
+                  f"({c['tiles_grid_ms'] / c['one_box_ms']:.2f}x one box) and {c['tiles_all_ms']:.1f} ms testing every "
+                  f"collider ({c['tiles_all_ms'] / c['tiles_grid_ms']:.0f}x the grid; state hashes "
+                  f"{'equal' if c['same_bits'] else 'DIFFERENT'}).", ""]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
@@ -589,12 +639,13 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
         settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
                         dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[],
                         structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000,
-                        batch_worlds=50, batch_frames=3)
+                        batch_worlds=50, batch_frames=3, tiles=500, tile_warmup=5, tile_frames=3)
     else:
         settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
                         sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
                         scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600,
-                        settle_frames=900, settle_every=10, settle_pile=10_000, batch_worlds=1000, batch_frames=10)
+                        settle_frames=900, settle_every=10, settle_pile=10_000, batch_worlds=1000, batch_frames=10,
+                        tiles=5000, tile_warmup=100, tile_frames=10)
     pymunk = available("pymunk", "benchmarking verletpp alone")
     plots = available("matplotlib", "writing the tables without plots")
     runs, bridge = {}, {}
@@ -629,13 +680,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     batches = batch_comparison(settings["batch_worlds"], settings["batch_frames"])
     print(f"  batch of {batches['worlds']} reference worlds: loop {batches['loop_ms']:.1f} ms/frame, batch "
           f"{batches['batch_1_ms']:.1f} (1 thread) / {batches['batch_2_ms']:.1f} (2 threads)", flush=True)
+    many_colliders = collider_comparison(settings["tiles"], settings["tile_warmup"], settings["tile_frames"])
+    print(f"  many colliders: one box {many_colliders['one_box_ms']:.2f} ms/frame, {many_colliders['tiles']} tiles "
+          f"{many_colliders['tiles_grid_ms']:.2f} (grid) / {many_colliders['tiles_all_ms']:.1f} (every collider)", flush=True)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
     files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle,
-                         sleep_cost=sleep_cost, batches=batches)
+                         sleep_cost=sleep_cost, batches=batches, many_colliders=many_colliders)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

@@ -229,12 +229,16 @@ def build_pymunk(scene, iterations: int = 10, **space_options: Any) -> PymunkSce
     distances) as a chain of Segments with a radius of a quarter of the contour's cell, which
     closes the chain's joints but leaves it hollow: a particle pushed through stays inside.
     Every shape gets sqrt(friction) and sqrt(restitution) of its material, as Chipmunk
-    multiplies the two shapes' values.
+    multiplies the two shapes' values. Scenes with moving colliders are refused.
     """
     import pymunk
 
     if scene.dim != 2:
         raise ValueError(f"pymunk is 2D only; scene {scene.name!r} has dim {scene.dim}")
+    if any(c.get("motion") for c in scene.colliders):
+        # pymunk has kinematic bodies, but the quality metrics measure colliders where they
+        # were added: a twin of a moving one would report the wrong penetration.
+        raise ValueError(f"scene {scene.name!r} has moving colliders, which the pymunk twin does not mirror")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
         raise ValueError(f"iterations must be an integer >= 1, got {iterations!r}")
 

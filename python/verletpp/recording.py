@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .metrics import ENGINE_SHAPES
+from .metrics import ENGINE_SHAPES, in_engine
 
 if TYPE_CHECKING:  # pragma: no cover
     from .world import World
@@ -353,6 +353,7 @@ class Recorder:
         self._reported_broken: set[int] = set()
         self._constraint_ids, self._constraint_pairs = self._constraint_table()
         self._collider_count = 0
+        self._moved_colliders: set[int] = set()
         self._plane_extent = plane_extent if plane_extent is not None else self._scene_extent()
         if self._dim == 3:
             self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
@@ -468,21 +469,40 @@ class Recorder:
             self._rec.log(f"world/colliders/{index}", archetype, static=True)
         self._collider_count = len(colliders)
 
+    def _log_collider_poses(self, frame: int) -> None:
+        """Every collider that has left where it was added: its pose this frame, as the transform
+        of its entity (the shape is logged once, in its own frame)."""
+        for index in range(self._collider_count):
+            m = self.world.collider_motion(index)
+            rotation, pivot = np.asarray(m["rotation"], np.float64), np.asarray(m["pivot"], np.float64)
+            translation = np.asarray(m["position"], np.float64) - rotation @ pivot
+            if index not in self._moved_colliders:
+                if np.array_equal(rotation, np.eye(self._dim)) and not np.any(translation):
+                    continue
+                self._moved_colliders.add(index)
+            mat = np.eye(3)
+            mat[:self._dim, :self._dim] = rotation
+            shift = np.zeros(3)
+            shift[:self._dim] = translation
+            self._buffer.add(f"world/colliders/{index}", self._rr.Transform3D, frame, 1,
+                             translation=shift[None].astype(np.float32), mat3x3=mat[None].astype(np.float32))
+
     def _sampled_archetype(self, index: int):
         """A sampled field or a composition, drawn from the engine's own distances: its zero
         contour in 2D, the voxels on its surface in 3D, on a grid over its bounds (a sampled
         field's own nodes where they are few enough)."""
         rr, color = self._rr, [_COLLIDER_COLOR]
-        lo, hi = (np.asarray(b, np.float64) for b in self.world.collider_bounds(index))
+        c = self.world.colliders[index]
+        shape, at = in_engine(c)   # in its own frame: a moving one's pose is its entity's transform
+        lo, hi = (np.asarray(b, np.float64) for b in shape.collider_bounds(at))
         extent = self._plane_extent
         lo, hi = np.clip(lo, -extent, extent), np.clip(hi, -extent, extent)
-        c = self.world.colliders[index]
         limit = _CONTOUR_NODES if self._dim == 2 else _VOXEL_NODES
         counts = (np.minimum(np.asarray(c["values"].shape), limit) if c["type"] == "sampled"
                   else np.full(self._dim, limit))
         axes = [np.linspace(lo[k], hi[k], int(counts[k])) for k in range(self._dim)]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-        d = self.world.collider_distance(grid.reshape(-1, self._dim), index).reshape(grid.shape[:-1])
+        d = shape.collider_distance(grid.reshape(-1, self._dim), at).reshape(grid.shape[:-1])
         if self._dim == 2:
             import contourpy
 
@@ -625,6 +645,7 @@ class Recorder:
         stats = world.stats
         if stats["colliders"] > self._collider_count:
             self._log_new_colliders()
+        self._log_collider_poses(frame)
         penetration = 0.0
         if n and stats["colliders"]:
             r = world.radii

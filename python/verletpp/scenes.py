@@ -232,8 +232,30 @@ def _add_angles(world: World, scene: Scene, ids: np.ndarray) -> None:
 
 
 def _add_collider(world: World, c: dict, material: int) -> int:
-    shape = geometry.from_document({k: v for k, v in c.items() if k not in ("name", "material")})
-    return world.add_collider(shape, material=material)
+    shape = geometry.from_document({k: v for k, v in c.items() if k not in ("name", "material", "motion")})
+    index = world.add_collider(shape, material=material)
+    motion = c.get("motion")
+    if motion:
+        if "pivot" in motion:
+            world.set_collider_pivot(index, motion["pivot"])
+        if "position" in motion or "rotation" in motion:
+            world.set_collider_pose(index, motion.get("position", world.collider_motion(index)["position"]),
+                                    motion.get("rotation"))
+        if "velocity" in motion or "angular_velocity" in motion:
+            world.set_collider_velocity(index, motion.get("velocity"), motion.get("angular_velocity", 0.0))
+    return index
+
+
+def _collider_motion_document(world: World, index: int) -> dict | None:
+    """A collider's motion for its scene entry, or None when it is still where it was added."""
+    m = world.collider_motion(index)
+    dim = len(m["pivot"])
+    home = m["position"] == m["pivot"] and np.array_equal(m["rotation"], np.eye(dim))
+    if home and not any(m["velocity"]) and not any(m["angular_velocity"]):
+        return None
+    spin = m["angular_velocity"][2] if dim == 2 else m["angular_velocity"]
+    return {"pivot": m["pivot"], "position": m["position"], "rotation": m["rotation"], "velocity": m["velocity"],
+            "angular_velocity": spin}
 
 
 # ----------------------------------------------------------------------------- reading
@@ -487,7 +509,7 @@ def _read_colliders(r: _Reader, data: dict, dim: int, materials: dict, default_m
     for k, c in enumerate(raw_colliders):
         where = f"colliders[{k}]"
         kind = r.get(c, "type", where)
-        if kind in _SHAPE_TYPES:   # sampled fields and compositions: the engine checks them
+        if kind in _SHAPE_TYPES or "motion" in c:   # the engine checks these (one home of the rules)
             out = _read_shape(r, c, where, dim)
         elif kind not in _COLLIDER_FIELDS:
             r.fail(f"{where}.type", f"must be one of {', '.join((*_COLLIDER_FIELDS, *_SHAPE_TYPES))}, got {kind!r}")
@@ -504,11 +526,12 @@ def _read_colliders(r: _Reader, data: dict, dim: int, materials: dict, default_m
 
 
 def _read_shape(r: _Reader, c: dict, where: str, dim: int) -> dict:
-    """A sampled field or a composition: read by :func:`geometry.from_document` and checked by
-    adding it to an empty world of the scene's dimension (the one home of those rules)."""
+    """A sampled field, a composition or a moving collider: read by :func:`geometry.from_document`
+    and checked by adding it to an empty world of the scene's dimension (the one home of those
+    rules)."""
     doc = {k: v for k, v in c.items() if k not in ("name", "material")}
     try:
-        World(dim=dim).add_collider(geometry.from_document(doc))
+        _add_collider(World(dim=dim), doc, 0)
     except (ValueError, TypeError, IndexError, KeyError) as error:
         r.fail(where, str(error))
     return doc
@@ -665,9 +688,12 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
     path = np.array([[index_of_id[int(f)], index_of_id[int(l)]] if f >= 0 else [-1, -1] for f, l in c["path"]],
                     np.int64).reshape(-1, 2)
     colliders = []
-    for d in world.colliders:
+    for index, d in enumerate(world.colliders):
         d = geometry.to_document(d)
         d["material"] = material_names[d["material"]]
+        motion = _collider_motion_document(world, index)
+        if motion is not None:
+            d["motion"] = motion
         colliders.append(d)
     masses = world.masses
     velocity = world.displacements.astype(np.float64) / world._core.substep_dt()
@@ -974,7 +1000,38 @@ def level_scene(n: int = 1500, seed: int = 0) -> Scene:
                  radius=radii, group="pour", colliders=[collider])
 
 
+def drum_scene(n: int = 2000, seed: int = 0) -> Scene:
+    """A rotating drum of grains (3D): a closed capsule shell turning about its axis (z) at
+    0.5 turns a second, with six lifters along its wall, a third full of spheres."""
+    radius, half_length, wall = 1.0, 0.35, 0.08
+    lifters = []
+    for k in range(6):
+        a = k * math.pi / 3
+        c, s_ = math.cos(a), math.sin(a)
+        rotation = [[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]   # the lifter's x axis points inward
+        centre = [(radius - 0.1) * c, (radius - 0.1) * s_, 0.0]
+        lifters.append({"type": "oriented_box", "center": centre, "half_extents": [0.12, 0.025, half_length + 0.05],
+                        "rotation": rotation})
+    shell = {"type": "subtraction", "operands": [
+        {"type": "capsule", "start": [0.0, 0.0, -half_length], "end": [0.0, 0.0, half_length], "radius": radius + wall},
+        {"type": "capsule", "start": [0.0, 0.0, -half_length], "end": [0.0, 0.0, half_length], "radius": radius}]}
+    drum = {"type": "union", "name": "drum", "operands": [shell, *lifters], "material": "default",
+            "motion": {"angular_velocity": [0.0, 0.0, math.pi]}}
+    rng = np.random.default_rng(seed)
+    spacing = 0.1
+    grid = np.stack(np.meshgrid(*(np.arange(-0.85, 0.86, spacing),) * 2, np.arange(-0.3, 0.31, spacing),
+                                indexing="ij"), axis=-1).reshape(-1, 3)
+    inside = grid[(np.hypot(grid[:, 0], grid[:, 1]) < 0.8)]
+    inside = inside[np.argsort(inside[:, 1], kind="stable")][:n]   # the lowest first: a drum a third full
+    positions = inside + rng.uniform(-0.005, 0.005, inside.shape)
+    radii = rng.uniform(0.04, 0.048, len(positions))
+    return Scene(name="drum", about=f"{len(positions)} grains in a drum turning at 0.5 turns a second (3D).", dim=3,
+                 gravity=(0.0, -9.81, 0.0), frames=600, materials={"default": (0.6, 0.0)}, positions=positions,
+                 radius=radii, group="grains", colliders=[drum])
+
+
 GENERATORS: dict[str, Callable[[], Scene]] = {
+    "drum": drum_scene,
     "level": level_scene,
     "bridge": bridge_scene,
     "cloth": cloth_scene,

@@ -23,7 +23,7 @@ Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
                   "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio", "broadphase",
-                  "contact_events", "sleep", "sleep_speed", "sleep_time")
+                  "contact_events", "sleep", "sleep_speed", "sleep_time", "collider_grid")
 
 
 class OverlapWarning(UserWarning):
@@ -63,6 +63,8 @@ class World(GameLoop):
             adding particles wakes it (see :attr:`asleep`, :meth:`wake`).
         broadphase: ``"grid"`` or ``"brute_force"`` (the O(n^2) reference).
         contact_events: record :meth:`contact_events` after every frame (in C++; off costs nothing).
+        collider_grid: find each particle's colliders through a grid of their bounds (from 16
+            colliders on); False tests every collider. The same contacts either way.
         parallel_min_items: loops of at least this many items may use several threads; 0
             (default) decides by each loop's cost and OMP_WAIT_POLICY. Results never change.
 
@@ -75,7 +77,7 @@ class World(GameLoop):
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0, contact_hertz: float = 120.0,
                  contact_damping_ratio: float = 10.0, broadphase: str = "grid", contact_events: bool = False,
                  parallel_min_items: int = 0, sleep: bool = True, sleep_speed: float = 0.05,
-                 sleep_time: float = 0.5) -> None:
+                 sleep_time: float = 0.5, collider_grid: bool = True) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim
@@ -86,7 +88,7 @@ class World(GameLoop):
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
             contact_hertz=contact_hertz, contact_damping_ratio=contact_damping_ratio,
             broadphase=broadphase, contact_events=contact_events, sleep=sleep, sleep_speed=sleep_speed,
-            sleep_time=sleep_time))
+            sleep_time=sleep_time, collider_grid=collider_grid))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
         # (what was registered, what step calls): on_events wraps its callback.
         self._callbacks: list[tuple[Callable[..., object], Callable[[World], object]]] = []
@@ -145,14 +147,12 @@ class World(GameLoop):
         s["max_push_speed"] = push
         for name in ("contact_hertz", "contact_damping_ratio", "sleep_speed", "sleep_time"):
             s[name] = float(s[name])
-        if not isinstance(s["sleep"], (bool, np.bool_)):
-            raise TypeError(f"sleep must be a bool, got {s['sleep']!r}")
-        s["sleep"] = bool(s["sleep"])
+        for name in ("sleep", "contact_events", "collider_grid"):
+            if not isinstance(s[name], (bool, np.bool_)):
+                raise TypeError(f"{name} must be a bool, got {s[name]!r}")
+            s[name] = bool(s[name])
         if s["broadphase"] not in ("grid", "brute_force"):
             raise ValueError(f"broadphase must be 'grid' or 'brute_force', got {s['broadphase']!r}")
-        if not isinstance(s["contact_events"], (bool, np.bool_)):
-            raise TypeError(f"contact_events must be a bool, got {s['contact_events']!r}")
-        s["contact_events"] = bool(s["contact_events"])
         return s
 
     # ---------------------------------------------------------------- materials
@@ -683,9 +683,9 @@ class World(GameLoop):
                          rotation: npt.ArrayLike | None = None, *, angle: float | None = None,
                          material: int | None = None) -> int:
         """Adds a static rotated box: ``angle`` (radians, 2D) or a (dim, dim) ``rotation`` matrix."""
-        if angle is not None and self._dim != 2:
-            raise ValueError("angle is only for 2D worlds; give a 3x3 rotation in 3D")
-        return self.add_collider(geometry.oriented_box(center, half_extents, rotation, angle=angle), material)
+        if rotation is None and angle is None:
+            raise ValueError("add_oriented_box needs rotation (a matrix) or angle")
+        return self.add_collider(geometry.oriented_box(center, half_extents, self._rotation(rotation, angle)), material)
 
     def add_sphere(self, center: npt.ArrayLike, radius: float, material: int | None = None) -> int:
         """Adds a static sphere (a circle in 2D)."""
@@ -700,6 +700,57 @@ class World(GameLoop):
     def add_half_plane(self, point: npt.ArrayLike, normal: npt.ArrayLike, material: int | None = None) -> int:
         """Adds a static half-plane (half-space in 3D): solid below `point` along `normal`."""
         return self.add_collider(geometry.half_plane(point, normal), material)
+
+    # A kinematic collider's pose places its pivot (a point of the shape as it was added; by
+    # default the centre of its bounds) at `position`, turned by `rotation` about it.
+    def _rotation(self, rotation: npt.ArrayLike | None, angle: float | None) -> FloatArray:
+        if angle is not None:
+            if self._dim != 2:
+                raise ValueError("angle is only for 2D worlds; give a 3x3 rotation in 3D")
+            c, s = math.cos(float(angle)), math.sin(float(angle))
+            rotation = [[c, -s], [s, c]]
+        if rotation is None:
+            return np.eye(self._dim, dtype=np.float32)
+        return float_array(rotation, "rotation", (self._dim, self._dim))
+
+    def set_collider_velocity(self, index: int, velocity: npt.ArrayLike | None = None,
+                              angular_velocity: float | npt.ArrayLike = 0.0) -> None:
+        """Moves collider `index` every frame from now on: its pivot at `velocity` (m/s) and
+        turning about it at `angular_velocity` (rad/s: a number in 2D, a vector in 3D) — a
+        conveyor, a rotating drum, a paddle. Contacts feel the surface's motion: friction
+        carries what rests on it. Zeros stop it. Wakes the world (it stays awake while a
+        collider moves)."""
+        v = np.zeros(self._dim, np.float32) if velocity is None else float_array(velocity, "velocity", (self._dim,))
+        w = np.asarray(angular_velocity, np.float64)
+        spin = np.array([0.0, 0.0, float(w)]) if self._dim == 2 else float_array(w, "angular_velocity", (3,))
+        self._core.set_collider_velocity(int(index), v, np.asarray(spin, np.float32))
+
+    def move_collider(self, index: int, position: npt.ArrayLike, rotation: npt.ArrayLike | None = None, *,
+                      angle: float | None = None) -> None:
+        """Moves collider `index` during the next frame so that it ends with its pivot at
+        `position` and turned by `rotation` (a matrix, or `angle` in 2D; default: not turned):
+        call it every frame to drive a platform or a paddle from your own code. It then stops
+        there, unless it has a velocity (:meth:`set_collider_velocity`) or a new target."""
+        self._core.move_collider(int(index), float_array(position, "position", (self._dim,)),
+                                 self._rotation(rotation, angle))
+
+    def set_collider_pose(self, index: int, position: npt.ArrayLike, rotation: npt.ArrayLike | None = None, *,
+                          angle: float | None = None) -> None:
+        """Puts collider `index`'s pivot at `position`, turned by `rotation` / `angle`, at once:
+        nothing between is pushed or carried (for setting a scene up; :meth:`move_collider`
+        moves it)."""
+        self._core.set_collider_pose(int(index), float_array(position, "position", (self._dim,)),
+                                     self._rotation(rotation, angle))
+
+    def set_collider_pivot(self, index: int, pivot: npt.ArrayLike) -> None:
+        """Makes `pivot` (a point of the shape as it was added) the point that collider `index`'s
+        pose places and that it turns about; the collider stays where it is."""
+        self._core.set_collider_pivot(int(index), float_array(pivot, "pivot", (self._dim,)))
+
+    def collider_motion(self, index: int) -> dict[str, Any]:
+        """Collider `index`'s pose and velocity: ``pivot``, ``position``, ``rotation``,
+        ``velocity`` and ``angular_velocity`` (always 3 numbers; 2D turns by the last)."""
+        return self._core.collider_motion(int(index))
 
     def edit_collider_mask(self, index: int, lo: npt.ArrayLike, solid: npt.ArrayLike) -> None:
         """Sets the occupancy of a box of nodes of sampled collider `index` (one built with

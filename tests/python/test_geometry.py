@@ -10,6 +10,7 @@ towards the medial axis, 6 degrees at 5 cells from the centre).
 """
 
 import pickle
+import warnings
 
 import numpy as np
 import pytest
@@ -275,3 +276,31 @@ def test_editing_checks_its_arguments():
     with pytest.raises(IndexError, match="index"):
         world.edit_collider_mask(7, [0, 0], np.ones((2, 2), bool))
     assert world.snapshot() == before
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_colliders_grid_gives_the_bits_of_testing_every_collider(dim):
+    """Many colliders, some moving, a sampled one and a half-plane (which no grid bins): the
+    grid only skips colliders, so the contacts, their order and every bit are the same."""
+    hashes = []
+    for grid in (True, False):
+        rng = np.random.default_rng(dim)   # the same scene both times
+        world = vp.World(dim=dim, collider_grid=grid)
+        grip = world.add_material(friction=0.5)
+        world.add_half_plane([0.0] * dim, [0.0, 1.0] + [0.0] * (dim - 2), material=grip)
+        boxes = []
+        for _ in range(120):
+            centre = np.concatenate([[rng.uniform(-3, 3), rng.uniform(0.2, 3)], rng.uniform(-1, 1, dim - 2)])
+            boxes.append(world.add_box(centre, rng.uniform(0.05, 0.3, dim), material=grip))
+        world.add_collider(geometry.sampled(rng.normal(0.5, 0.3, (6,) * dim), [-1.0] + [0.5] * (dim - 1), 0.3))
+        world.set_collider_velocity(boxes[0], [0.3] + [0.0] * (dim - 1))
+        world.set_collider_velocity(boxes[1], angular_velocity=1.0 if dim == 2 else [0.0, 0.0, 1.0])
+        positions = np.column_stack([rng.uniform(-3, 3, 400), rng.uniform(0.5, 5, 400)]
+                                    + [rng.uniform(-1, 1, 400) for _ in range(dim - 2)])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", vp.OverlapWarning)
+            world.add_particles(positions, radius=0.06, material=grip)
+            world.step(1 / 60, 40)
+        assert world.stats["collider_contacts"] > 0
+        hashes.append(world.state_hash())
+    assert hashes[0] == hashes[1]

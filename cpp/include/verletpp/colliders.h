@@ -19,6 +19,14 @@ constexpr ShapeType kLastShapeType = ShapeType::SmoothUnion;
 
 template <int D> struct Composite;
 
+/// Where a collider's shape is: world = rotation * local + translation.
+template <int D> struct Placement {
+  Mat<D> rotation = Mat<D>::Identity();
+  Vec<D> translation = Vec<D>::Zero();
+  Vec<D> to_world(const Vec<D>& local) const { return rotation * local + translation; }
+  Vec<D> to_local(const Vec<D>& world) const { return rotation.transpose() * (world - translation); }
+};
+
 /// One collider. Fields are read according to `type`:
 ///   Box:         center, half_extents (axis aligned)
 ///   OrientedBox: center, half_extents, rotation (columns = box axes in world frame)
@@ -39,9 +47,19 @@ template <int D> struct Collider {
   std::shared_ptr<const SampledField<D>> field;
   std::shared_ptr<const Composite<D>> composite;
   std::uint32_t material = 0;
-  /// World-space bounds of the solid (infinite for a half-plane), used to skip far particles.
+  /// Bounds of the solid in the shape's own frame (infinite for a half-plane); derived by
+  /// validate_collider.
+  Vec<D> shape_min = Vec<D>::Constant(-std::numeric_limits<float>::infinity());
+  Vec<D> shape_max = Vec<D>::Constant(std::numeric_limits<float>::infinity());
+
+  // Where the world has put it, set by the world for every substep (not part of the shape):
+  /// World-space bounds of everywhere the solid is during this frame: far particles skip it.
   Vec<D> bounds_min = Vec<D>::Constant(-std::numeric_limits<float>::infinity());
   Vec<D> bounds_max = Vec<D>::Constant(std::numeric_limits<float>::infinity());
+  bool placed = false;          // false: where it was added, still
+  Placement<D> placement;       // this substep's (placed only)
+  Placement<D> previous;        // the substep before's: their difference is the surface's motion
+  float sweep = 0.0f;           // the longest path any point of the surface takes this frame
 };
 
 /// Two operands and, for a smooth union, the blend radius: the union's surface rounds off
@@ -58,7 +76,7 @@ constexpr int kMaxCompositeDepth = 64;
 /// half-plane's normal, fills the bounds. Throws std::invalid_argument naming the field.
 template <int D> void validate_collider(Collider<D>& c, int depth = 0);
 
-/// True when a sphere at x of radius r may touch collider c (it overlaps c's bounds).
+/// True when a sphere at x of radius r may touch collider c this frame (it overlaps c's bounds).
 template <int D, typename Point> inline bool may_touch(const Collider<D>& c, const Point& x, float r) {
   return !((x.array() < c.bounds_min.array() - r) || (x.array() > c.bounds_max.array() + r)).any();
 }
@@ -103,98 +121,126 @@ template <int D> inline Vec<D> closest_on_segment(const Collider<D>& c, const Ve
   return c.center + t * axis;
 }
 
-template <int D> inline float distance(const Collider<D>& c, const Vec<D>& p);
-template <int D> inline Vec<D> gradient(const Collider<D>& c, const Vec<D>& p);
+template <int D> inline float shape_sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal);
+
+/// How far p (in the shape's frame) lies outside the shape's bounds: a lower bound of its
+/// distance; -infinity inside them, where the distance may be anything below.
+template <int D> inline float bounds_gap(const Collider<D>& c, const Vec<D>& p) {
+  const Vec<D> outside = (c.shape_min - p).cwiseMax(p - c.shape_max).cwiseMax(0.0f);
+  const float gap = outside.norm();
+  return gap > 0.0f ? gap : -std::numeric_limits<float>::infinity();
+}
 
 /// The smooth union's weight of the first operand (1 where it is well inside the second).
 inline float smooth_weight(float a, float b, float blend) {
   return std::clamp(0.5f + 0.5f * (b - a) / blend, 0.0f, 1.0f);
 }
 
-/// Signed distance of a composite. Union and intersection are exact outside / inside;
-/// subtraction and the smooth union are bounds (as every SDF composition is), which is all
-/// a contact needs near the surface.
-template <int D> inline float composite_distance(ShapeType type, const Composite<D>& parts, const Vec<D>& p) {
-  const float a = distance<D>(parts.first, p), b = distance<D>(parts.second, p);
+/// A composite's signed distance, and its normal when asked: the active operand's (negated
+/// for a subtracted one), or for the smooth union the operands' normals weighted as the
+/// smooth minimum weighs them (its exact derivative), normalised. Each operand is sampled
+/// once. Union and intersection are exact outside / inside; subtraction and the smooth union
+/// are bounds (as every SDF composition is), exact at the surface, which a contact reads.
+///
+/// The second operand of a union or a subtraction is skipped where its bounds show it cannot
+/// change the result (a point outside them is at least that far from it), which keeps a level
+/// of many parts at the cost of the parts near each point; the result is the same bits.
+template <int D>
+inline float composite_sample(ShapeType type, const Composite<D>& parts, const Vec<D>& p, Vec<D>* normal) {
+  Vec<D> na, nb;
+  const float a = shape_sample<D>(parts.first, p, normal ? &na : nullptr);
+  if (type == ShapeType::Union || type == ShapeType::Subtraction) {
+    const float gap = bounds_gap<D>(parts.second, p);  // b >= gap
+    if (type == ShapeType::Union ? gap >= a : -gap <= a) {
+      if (normal) *normal = na;
+      return a;
+    }
+  }
+  const float b = shape_sample<D>(parts.second, p, normal ? &nb : nullptr);
   switch (type) {
-    case ShapeType::Union: return std::min(a, b);
-    case ShapeType::Intersection: return std::max(a, b);
-    case ShapeType::Subtraction: return std::max(a, -b);
+    case ShapeType::Union:
+      if (normal) *normal = a <= b ? na : nb;
+      return std::min(a, b);
+    case ShapeType::Intersection:
+      if (normal) *normal = a >= b ? na : nb;
+      return std::max(a, b);
+    case ShapeType::Subtraction:
+      if (normal) *normal = a >= -b ? na : Vec<D>(-nb);
+      return std::max(a, -b);
     default: {
       const float h = smooth_weight(a, b, parts.blend);
+      if (normal) *normal = direction_or_fallback<D>(Vec<D>(h * na + (1.0f - h) * nb));
       return b + h * (a - b) - parts.blend * h * (1.0f - h);
     }
   }
 }
 
-/// Gradient of composite_distance: the active operand's, or for the smooth union the
-/// weighted sum of both (the smooth minimum's exact derivative), normalised.
-template <int D> inline Vec<D> composite_gradient(ShapeType type, const Composite<D>& parts, const Vec<D>& p) {
-  const float a = distance<D>(parts.first, p), b = distance<D>(parts.second, p);
-  switch (type) {
-    case ShapeType::Union: return a <= b ? gradient<D>(parts.first, p) : gradient<D>(parts.second, p);
-    case ShapeType::Intersection: return a >= b ? gradient<D>(parts.first, p) : gradient<D>(parts.second, p);
-    case ShapeType::Subtraction: return a >= -b ? gradient<D>(parts.first, p) : Vec<D>(-gradient<D>(parts.second, p));
-    default: {
-      const float h = smooth_weight(a, b, parts.blend);
-      Vec<D> g = Vec<D>::Zero();
-      if (h > 0.0f) g += h * gradient<D>(parts.first, p);
-      if (h < 1.0f) g += (1.0f - h) * gradient<D>(parts.second, p);
-      const float length = g.norm();
-      return length > 0.0f ? Vec<D>(g / length) : fallback_normal<D>();
-    }
-  }
-}
-
-/// Signed distance from p to the collider's surface.
-template <int D> inline float distance(const Collider<D>& c, const Vec<D>& p) {
+/// Signed distance from p (in the shape's own frame) to the shape's surface, and when asked
+/// its analytic unit normal (the interpolant's for a sampled field), never zero: degenerate
+/// points get a fixed normal.
+template <int D> inline float shape_sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal) {
   switch (c.type) {
     case ShapeType::Box:
+      if (normal) *normal = box_gradient<D>(p - c.center, c.half_extents);
       return box_distance<D>(p - c.center, c.half_extents);
-    case ShapeType::OrientedBox:
-      return box_distance<D>(c.rotation.transpose() * (p - c.center), c.half_extents);
+    case ShapeType::OrientedBox: {
+      const Vec<D> local = c.rotation.transpose() * (p - c.center);
+      if (normal) *normal = c.rotation * box_gradient<D>(local, c.half_extents);
+      return box_distance<D>(local, c.half_extents);
+    }
     case ShapeType::Sphere:
+      if (normal) *normal = direction_or_fallback<D>(Vec<D>(p - c.center));
       return (p - c.center).norm() - c.radius;
-    case ShapeType::Capsule:
-      return (p - closest_on_segment(c, p)).norm() - c.radius;
+    case ShapeType::Capsule: {
+      const Vec<D> away = p - closest_on_segment(c, p);
+      if (normal) *normal = direction_or_fallback<D>(away);
+      return away.norm() - c.radius;
+    }
     case ShapeType::HalfPlane:
+      if (normal) *normal = c.normal;
       return (p - c.center).dot(c.normal);
-    case ShapeType::Sampled:
-      return c.field->sample(p, nullptr);
+    case ShapeType::Sampled: {
+      const float d = c.field->sample(p, normal);
+      if (normal) *normal = direction_or_fallback<D>(*normal);
+      return d;
+    }
     case ShapeType::Union:
     case ShapeType::Intersection:
     case ShapeType::Subtraction:
     case ShapeType::SmoothUnion:
-      return composite_distance<D>(c.type, *c.composite, p);
+      return composite_sample<D>(c.type, *c.composite, p, normal);
   }
+  if (normal) *normal = fallback_normal<D>();
   return std::numeric_limits<float>::infinity();
 }
 
-/// Analytic unit gradient of distance() (of the interpolant for a sampled field); never zero (degenerate points get a fixed normal).
+template <int D> inline float shape_distance(const Collider<D>& c, const Vec<D>& p) {
+  return shape_sample<D>(c, p, nullptr);
+}
+
+/// The world point p's signed distance to the collider where it is now, and its outward unit
+/// normal there when asked.
+template <int D> inline float sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal) {
+  if (!c.placed) return shape_sample<D>(c, p, normal);
+  const float d = shape_sample<D>(c, c.placement.to_local(p), normal);
+  if (normal) *normal = c.placement.rotation * *normal;
+  return d;
+}
+
+/// Signed distance from the world point p to the collider's surface, where it is now.
+template <int D> inline float distance(const Collider<D>& c, const Vec<D>& p) { return sample<D>(c, p, nullptr); }
+
+/// The outward unit normal at the world point p, where the collider is now.
 template <int D> inline Vec<D> gradient(const Collider<D>& c, const Vec<D>& p) {
-  switch (c.type) {
-    case ShapeType::Box:
-      return box_gradient<D>(p - c.center, c.half_extents);
-    case ShapeType::OrientedBox:
-      return c.rotation * box_gradient<D>(c.rotation.transpose() * (p - c.center), c.half_extents);
-    case ShapeType::Sphere:
-      return direction_or_fallback<D>(p - c.center);
-    case ShapeType::Capsule:
-      return direction_or_fallback<D>(p - closest_on_segment(c, p));
-    case ShapeType::HalfPlane:
-      return c.normal;
-    case ShapeType::Sampled: {
-      Vec<D> g;
-      c.field->sample(p, &g);
-      return direction_or_fallback<D>(g);
-    }
-    case ShapeType::Union:
-    case ShapeType::Intersection:
-    case ShapeType::Subtraction:
-    case ShapeType::SmoothUnion:
-      return composite_gradient<D>(c.type, *c.composite, p);
-  }
-  return fallback_normal<D>();
+  Vec<D> normal;
+  sample<D>(c, p, &normal);
+  return normal;
+}
+
+/// How far the collider's material at the world point p moved this substep (zero when still):
+/// a contact works on the particle's displacement relative to it.
+template <int D> inline Vec<D> surface_motion(const Collider<D>& c, const Vec<D>& p) {
+  return c.placed ? Vec<D>(p - c.previous.to_world(c.placement.to_local(p))) : Vec<D>::Zero();
 }
 
 /// Central-difference gradient of any SDF, normalised; the fallback for shapes without an

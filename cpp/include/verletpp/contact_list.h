@@ -55,6 +55,10 @@ template <int D> struct ContactList {
   /// Per-column scratch of the build, kept for its capacity.
   std::vector<std::vector<PairContact<D>>> scratch;
   std::vector<float> row_skin, row_collider_skin;
+  /// The colliders each slot found near it while counting, up to kNearKept a slot (a slot
+  /// with more looks them up again while filling).
+  static constexpr std::uint32_t kNearKept = 4;
+  std::vector<std::uint32_t> near_colliders;
 
   void clear() {
     pairs.clear();

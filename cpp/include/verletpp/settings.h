@@ -48,6 +48,9 @@ struct WorldSettings {
   Broadphase broadphase = Broadphase::Grid;
   /// Fill World::contact_events() after every frame (off: events cost nothing).
   bool contact_events = false;
+  /// Find each particle's colliders through a grid of their bounds (on from 16 colliders);
+  /// off tests every collider. Either gives the same contacts, in the same order.
+  bool collider_grid = true;
 
   /// Throws std::invalid_argument naming the first bad field.
   void validate() const;

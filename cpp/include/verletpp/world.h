@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "verletpp/broadphase_grid.h"
+#include "verletpp/collider_grid.h"
+#include "verletpp/collider_motion.h"
 #include "verletpp/colliders.h"
 #include "verletpp/constraints.h"
 #include "verletpp/contact_events.h"
@@ -126,6 +128,20 @@ template <int D> class World {
   void edit_sampled_collider(std::int64_t index, const std::array<std::int64_t, D>& lo,
                              const std::array<std::int64_t, D>& shape, const std::uint8_t* solid);
 
+  /// Kinematic colliders (collider_motion.cpp). A velocity (m/s of the pivot, rad/s about it;
+  /// 2D reads angular[2]) moves the collider every frame until changed; a target pose puts
+  /// the pivot at `position` with `rotation` at the end of the next frame (then it stops,
+  /// unless it has a velocity or a new target). Both wake the world while it moves.
+  void set_collider_velocity(std::int64_t index, const Vec<D>& velocity, const Vec<3>& angular);
+  void move_collider(std::int64_t index, const Vec<D>& position, const Mat<D>& rotation);
+  /// Where the pivot (a point of the shape's own frame, by default the centre of its bounds)
+  /// is, and the point of the shape's frame it is.
+  void set_collider_pivot(std::int64_t index, const Vec<D>& pivot);
+  /// Puts the pivot at `position` with `rotation` now, without moving through the space
+  /// between (nothing it passes is pushed or carried: for setting a scene up).
+  void set_collider_pose(std::int64_t index, const Vec<D>& position, const Mat<D>& rotation);
+  const std::vector<ColliderMotion<D>>& collider_motions() const { return collider_motion_; }
+
   /// Advances `frames` frames of length dt, each `substeps` substeps of the four stages.
   void step(float dt, int frames = 1);
 
@@ -207,6 +223,13 @@ template <int D> class World {
   void end_sleep_frame(float dt);
   bool frozen() const;
   void compute_islands();
+  // Kinematic colliders (collider_motion.cpp): the frame's motion, each substep's placement,
+  // the pose it ends at; place_colliders puts every collider where its pose says, still.
+  bool begin_collider_frame(float dt);
+  void place_colliders_for_substep(int substep, int substeps);
+  void end_collider_frame();
+  void place_colliders();
+  ColliderMotion<D>& collider_motion_at(std::int64_t index);
   std::uint64_t sleepers_checksum() const;
   /// Finds the candidate pairs for the coming frame (or substep: `substeps` = 1).
   void build_contact_list(float h, int substeps, bool same_frame);
@@ -233,6 +256,9 @@ template <int D> class World {
   Constraints<D> constraints_;
   std::vector<std::uint64_t> excluded_;  // sorted keys (min id << 32 | max id)
   std::vector<Collider<D>> colliders_;
+  std::vector<ColliderMotion<D>> collider_motion_;    // one per collider (state)
+  std::vector<ColliderFrame<D>> collider_frames_;     // this frame's motion of each (derived)
+  ColliderGrid<D> collider_grid_;                     // which colliders are near where (derived)
   std::vector<Material> materials_;
   std::vector<ContactMaterial> contact_materials_;  // materials_.size()^2, row-major
   Grid<D> grid_;
