@@ -78,6 +78,7 @@ add_library(verletpp STATIC
   cpp/src/sampled_field.cpp
   cpp/src/contact_events.cpp
   cpp/src/integrate.cpp
+  cpp/src/queries.cpp
   cpp/src/settings.cpp
   cpp/src/sleeping.cpp
   cpp/src/solve_angles.cpp

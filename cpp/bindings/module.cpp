@@ -276,12 +276,40 @@ template <int D> py::dict collider_dict(const Collider<D>& c, bool with_material
   return d;
 }
 
+/// Rows of an (N, D) array of points, checked for its shape.
+template <int D> std::size_t points_of(const Array<float>& a, const char* name) {
+  if (a.ndim() != 2 || a.shape(1) != D)
+    throw std::invalid_argument(std::string(name) + " must be an (N, " + std::to_string(D) + ") array");
+  return static_cast<std::size_t>(a.shape(0));
+}
+
+py::tuple hits_tuple(const QueryHits& hits) {
+  Array<std::int64_t> offsets(static_cast<py::ssize_t>(hits.offsets.size())), ids(static_cast<py::ssize_t>(hits.ids.size()));
+  std::copy(hits.offsets.begin(), hits.offsets.end(), offsets.mutable_data());
+  std::copy(hits.ids.begin(), hits.ids.end(), ids.mutable_data());
+  return py::make_tuple(offsets, ids);
+}
+
 template <int D> Mat<D> matrix(const Array<float>& a, const char* name) {
   if (a.size() != D * D) throw std::invalid_argument(std::string(name) + " must be a " + std::to_string(D) + "x" + std::to_string(D) + " matrix");
   Mat<D> m;
   for (int i = 0; i < D; ++i)
     for (int j = 0; j < D; ++j) m(i, j) = a.data()[i * D + j];
   return m;
+}
+
+/// A field's grid with no values yet, its node count checked (the engine checks the rest).
+template <int D>
+SampledField<D> empty_field(const Array<float>& origin, float cell_size, const std::array<std::int64_t, D>& shape, float band) {
+  SampledField<D> field;
+  field.dims = shape, field.origin = vec<D>(origin, "origin"), field.cell_size = cell_size, field.band = band;
+  std::int64_t nodes = 1;
+  for (std::int64_t k : shape) {
+    if (k < 2 || k > (std::int64_t{1} << 28)) throw std::invalid_argument("shape must have at least 2 nodes per axis");
+    nodes *= k;
+    if (nodes > (std::int64_t{1} << 28)) throw std::invalid_argument("shape has too many nodes");
+  }
+  return field;
 }
 
 template <int D> Vec<D> vec_of(const py::dict& d, const char* key) {
@@ -681,6 +709,45 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         }
         return out;
       })
+      .def("query_point", [](const W& w, Array<float> points, std::uint32_t group, std::uint32_t mask) { require_idle(w);
+        const std::size_t n = points_of<D>(points, "points");
+        return hits_tuple(w.query_point(points.data(), n, QueryFilter{group, mask}));
+      }, py::arg("points"), py::arg("group"), py::arg("mask"))
+      .def("query_radius", [](const W& w, Array<float> centres, float radius, std::uint32_t group, std::uint32_t mask) { require_idle(w);
+        const std::size_t n = points_of<D>(centres, "centres");
+        return hits_tuple(w.query_radius(centres.data(), n, radius, QueryFilter{group, mask}));
+      }, py::arg("centres"), py::arg("radius"), py::arg("group"), py::arg("mask"))
+      .def("query_box", [](const W& w, Array<float> lo, Array<float> hi, std::uint32_t group, std::uint32_t mask) { require_idle(w);
+        const std::size_t n = points_of<D>(lo, "lo");
+        if (points_of<D>(hi, "hi") != n) throw std::invalid_argument("lo and hi must have as many rows");
+        return hits_tuple(w.query_box(lo.data(), hi.data(), n, QueryFilter{group, mask}));
+      }, py::arg("lo"), py::arg("hi"), py::arg("group"), py::arg("mask"))
+      .def("nearest", [](const W& w, Array<float> points, int k, std::uint32_t group, std::uint32_t mask) { require_idle(w);
+        const std::size_t n = points_of<D>(points, "points");
+        if (k < 1 || k > 4096) throw std::invalid_argument("k must be in [1, 4096], got " + std::to_string(k));
+        Array<std::int64_t> ids({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(k)});
+        Array<float> distances({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(k)});
+        w.nearest(points.data(), n, k, ids.mutable_data(), distances.mutable_data(), QueryFilter{group, mask});
+        return py::make_tuple(ids, distances);
+      }, py::arg("points"), py::arg("k"), py::arg("group"), py::arg("mask"))
+      .def("raycast", [](const W& w, Array<float> origins, Array<float> directions, float max_distance, std::uint32_t group,
+                         std::uint32_t mask) { require_idle(w);
+        const std::size_t n = points_of<D>(origins, "origins");
+        if (points_of<D>(directions, "directions") != n) throw std::invalid_argument("origins and directions must have as many rows");
+        const std::vector<RayHit<D>> hits = w.raycast(origins.data(), directions.data(), n, max_distance, QueryFilter{group, mask});
+        const auto rows = static_cast<py::ssize_t>(n);
+        Array<std::int64_t> particle(rows), collider(rows);
+        Array<float> distance(rows), point({rows, py::ssize_t{D}}), normal({rows, py::ssize_t{D}});
+        for (std::size_t q = 0; q < n; ++q) {
+          particle.mutable_data()[q] = hits[q].particle, collider.mutable_data()[q] = hits[q].collider;
+          distance.mutable_data()[q] = hits[q].distance;
+          row<D>(point.mutable_data(), q) = hits[q].point, row<D>(normal.mutable_data(), q) = hits[q].normal;
+        }
+        py::dict out;
+        out["particle"] = particle, out["collider"] = collider, out["distance"] = distance;
+        out["point"] = point, out["normal"] = normal;
+        return out;
+      }, py::arg("origins"), py::arg("directions"), py::arg("max_distance"), py::arg("group"), py::arg("mask"))
       .def("collider_bounds", [](const W& w, std::int64_t index) { require_idle(w);
         const auto& cs = w.colliders();
         if (index >= static_cast<std::int64_t>(cs.size()) || index < 0) throw std::out_of_range("collider index " + std::to_string(index) + " out of range");
@@ -820,14 +887,7 @@ PYBIND11_MODULE(_core, m) {
      "Signed distances (negative inside) of the nodes of an occupancy mask, clamped to +-band, smoothed.");
   m.def("signed_distance_from_polygon", [](Array<float> xy, std::vector<std::int64_t> ring_sizes, Array<float> origin,
                                            float cell_size, std::array<std::int64_t, 2> shape, float band) {
-    SampledField<2> field;
-    field.dims = shape, field.origin = vec<2>(origin, "origin"), field.cell_size = cell_size, field.band = band;
-    std::int64_t nodes = 1;
-    for (std::int64_t k : shape) {
-      if (k < 2 || k > (std::int64_t{1} << 28)) throw std::invalid_argument("shape must have at least 2 nodes per axis");
-      nodes *= k;
-    }
-    if (nodes > (std::int64_t{1} << 28)) throw std::invalid_argument("shape has too many nodes");
+    SampledField<2> field = empty_field<2>(origin, cell_size, shape, band);
     const std::vector<float> vertices(xy.data(), xy.data() + xy.size());
     {
       py::gil_scoped_release release;
@@ -836,6 +896,18 @@ PYBIND11_MODULE(_core, m) {
     return field_array<2>(field, field.values);
   }, py::arg("xy"), py::arg("ring_sizes"), py::arg("origin"), py::arg("cell_size"), py::arg("shape"), py::arg("band"),
      "Signed distances of a grid of nodes to a polygon (closed rings, even-odd inside).");
+  m.def("signed_distance_from_mesh", [](Array<float> xyz, Array<std::int64_t> triangles, Array<float> origin,
+                                        float cell_size, std::array<std::int64_t, 3> shape, float band) {
+    SampledField<3> field = empty_field<3>(origin, cell_size, shape, band);
+    const std::vector<float> vertices(xyz.data(), xyz.data() + xyz.size());
+    const std::vector<std::int64_t> indices(triangles.data(), triangles.data() + triangles.size());
+    {
+      py::gil_scoped_release release;
+      signed_distance_from_mesh(field, vertices, indices);
+    }
+    return field_array<3>(field, field.values);
+  }, py::arg("xyz"), py::arg("triangles"), py::arg("origin"), py::arg("cell_size"), py::arg("shape"), py::arg("band"),
+     "Signed distances of a grid of nodes to a closed triangle mesh, exact within band, clamped beyond.");
   m.def("snapshot_dimension", [](const py::bytes& data) {
     const std::string_view text = data;
     return snapshot_dimension(reinterpret_cast<const std::uint8_t*>(text.data()), text.size());

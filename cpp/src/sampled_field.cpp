@@ -212,3 +212,123 @@ template void update_signed_distance<3>(SampledField<3>&, const std::array<std::
                                         const std::array<std::int64_t, 3>&);
 
 }  // namespace verletpp
+
+namespace verletpp {
+namespace {
+
+using V3 = Eigen::Vector3d;
+
+/// The point of triangle abc closest to p (Ericson, Real-Time Collision Detection, 5.1.5).
+V3 closest_on_triangle(const V3& p, const V3& a, const V3& b, const V3& c) {
+  const V3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const V3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + d1 / (d1 - d3) * ab;
+  const V3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + d2 / (d2 - d6) * ac;
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b);
+  const double denominator = 1.0 / (va + vb + vc);
+  return a + ab * (vb * denominator) + ac * (vc * denominator);
+}
+
+void require_closed(const std::vector<std::int64_t>& triangles) {
+  std::vector<std::pair<std::int64_t, std::int64_t>> edges;
+  edges.reserve(triangles.size());
+  for (std::size_t t = 0; t < triangles.size(); t += 3)
+    for (int e = 0; e < 3; ++e) {
+      const std::int64_t u = triangles[t + e], v = triangles[t + (e + 1) % 3];
+      edges.emplace_back(std::min(u, v), std::max(u, v));
+    }
+  std::sort(edges.begin(), edges.end());
+  for (std::size_t k = 0; k < edges.size();) {
+    std::size_t same = k;
+    while (same < edges.size() && edges[same] == edges[k]) ++same;
+    if (same - k != 2)
+      throw std::invalid_argument("the mesh must be closed: edge (" + std::to_string(edges[k].first) + ", " +
+                                  std::to_string(edges[k].second) + ") belongs to " + std::to_string(same - k) +
+                                  " triangle(s), not 2");
+    k = same;
+  }
+}
+
+}  // namespace
+
+void signed_distance_from_mesh(SampledField<3>& field, const std::vector<float>& xyz,
+                               const std::vector<std::int64_t>& triangles) {
+  require_grid<3>(field);
+  if (xyz.size() % 3 != 0 || triangles.size() % 3 != 0 || triangles.empty())
+    throw std::invalid_argument("a mesh needs vertices (x, y, z) and triangles of three vertex indices");
+  const std::int64_t vertices = static_cast<std::int64_t>(xyz.size() / 3);
+  for (float v : xyz)
+    if (!std::isfinite(v)) throw std::invalid_argument("mesh vertices must be finite");
+  for (std::int64_t i : triangles)
+    if (i < 0 || i >= vertices) throw std::invalid_argument("triangles must index the vertices (0 .. " + std::to_string(vertices - 1) + "), got " + std::to_string(i));
+  require_closed(triangles);
+  const double h = field.cell_size;
+  const double band = std::min<double>(field.band, kMaxCoordinate);
+  auto vertex = [&](std::int64_t i) { return V3(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]); };
+  const V3 origin = field.origin.cast<double>();
+  const std::array<std::int64_t, 3>& n = field.dims;
+  // Unsigned distances, exact within the band: each triangle visits the nodes of its box
+  // grown by the band (all nodes when the band is unbounded).
+  std::vector<double> nearest(static_cast<std::size_t>(field.node_count()), band);
+  for (std::size_t t = 0; t < triangles.size(); t += 3) {
+    const V3 a = vertex(triangles[t]), b = vertex(triangles[t + 1]), c = vertex(triangles[t + 2]);
+    const V3 lo = a.cwiseMin(b).cwiseMin(c).array() - band, hi = a.cwiseMax(b).cwiseMax(c).array() + band;
+    std::array<std::int64_t, 3> first{}, last{};
+    for (int k = 0; k < 3; ++k) {
+      first[k] = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::ceil((lo[k] - origin[k]) / h)), 0, n[k]);
+      last[k] = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((hi[k] - origin[k]) / h)) + 1, 0, n[k]);
+    }
+    for (std::int64_t i = first[0]; i < last[0]; ++i)
+      for (std::int64_t j = first[1]; j < last[1]; ++j)
+        for (std::int64_t k = first[2]; k < last[2]; ++k) {
+          const V3 p = origin + h * V3(double(i), double(j), double(k));
+          double& best = nearest[static_cast<std::size_t>(field.index({i, j, k}))];
+          best = std::min(best, (p - closest_on_triangle(p, a, b, c)).norm());
+        }
+  }
+  // Inside or out, line by line along x: where the line crosses the surface, parity flips. The
+  // lines are nudged off the grid by a small irrational fraction of a cell, so they miss the
+  // mesh's edges and vertices (which a line through them would count twice).
+  const double dy = 1e-4 * h * std::sqrt(2.0), dz = 1e-4 * h * std::sqrt(3.0);
+  std::vector<std::uint8_t> inside(nearest.size(), 0);
+  std::vector<double> crossings;
+  for (std::int64_t j = 0; j < n[1]; ++j)
+    for (std::int64_t k = 0; k < n[2]; ++k) {
+      const double y = origin[1] + h * j + dy, z = origin[2] + h * k + dz;
+      crossings.clear();
+      for (std::size_t t = 0; t < triangles.size(); t += 3) {
+        const V3 a = vertex(triangles[t]), b = vertex(triangles[t + 1]), c = vertex(triangles[t + 2]);
+        // Barycentric coordinates of (y, z) in the triangle's projection on the yz plane.
+        const double area = (b[1] - a[1]) * (c[2] - a[2]) - (c[1] - a[1]) * (b[2] - a[2]);
+        if (area == 0.0) continue;
+        const double u = ((b[1] - y) * (c[2] - z) - (c[1] - y) * (b[2] - z)) / area;
+        const double v = ((c[1] - y) * (a[2] - z) - (a[1] - y) * (c[2] - z)) / area;
+        const double w = 1.0 - u - v;
+        if (u < 0 || v < 0 || w < 0) continue;
+        crossings.push_back(u * a[0] + v * b[0] + w * c[0]);
+      }
+      std::sort(crossings.begin(), crossings.end());
+      std::size_t passed = 0;
+      for (std::int64_t i = 0; i < n[0]; ++i) {
+        const double x = origin[0] + h * i;
+        while (passed < crossings.size() && crossings[passed] < x) ++passed;
+        inside[static_cast<std::size_t>(field.index({i, j, k}))] = passed % 2;
+      }
+    }
+  field.solid.clear();
+  field.values.resize(nearest.size());
+  for (std::size_t i = 0; i < nearest.size(); ++i)
+    field.values[i] = static_cast<float>(inside[i] ? -nearest[i] : nearest[i]);
+}
+
+}  // namespace verletpp

@@ -41,7 +41,9 @@ def _ids(world, picks: list[int]) -> list[int]:
 
 
 def _call(world, name: str, a: dict[str, Any]) -> None:
-    from . import builders
+    import numpy as np
+
+    from . import builders, geometry
     from .world import World
 
     dim = world.dim
@@ -66,6 +68,24 @@ def _call(world, name: str, a: dict[str, Any]) -> None:
         world.add_box(a["center"], a["half_extents"])
     elif name == "sphere":
         world.add_sphere(a["center"], a["radius"])
+    elif name == "sampled":
+        world.add_collider(geometry.sampled(a["values"], a["origin"], a["cell"]))
+    elif name == "mask":
+        world.add_collider(geometry.from_mask(np.asarray(a["solid"], bool).reshape((a["side"],) * dim), a["origin"],
+                                              a["cell"], band=a["band"], smoothing=a["smoothing"]))
+    elif name == "composite":
+        shape = geometry.sphere(a["origin"], 0.5)
+        for _ in range(a["depth"]):
+            extra = {"blend": a["blend"]} if a["kind"] == "smooth_union" else {}
+            shape = {"type": a["kind"], "operands": [shape, geometry.box(a["origin"], [0.3] * dim)], **extra}
+        world.add_collider(shape)
+    elif name == "edit_mask":
+        world.edit_collider_mask(a["index"], a["lo"][:dim], np.asarray(a["solid"], bool).reshape((2,) * dim))
+    elif name == "collider_motion":
+        spin = a["angular"] if dim == 2 else [0.0, a["angular"], 0.0]
+        world.set_collider_velocity(a["index"], a["velocity"], spin)
+        if a["target"]:
+            world.move_collider(a["index"], a["velocity"], angle=a["angular"] if dim == 2 else None)
     elif name == "velocities":
         ids = _ids(world, a["picks"])
         world.set_velocities([a["velocity"]] * len(ids), ids)
@@ -217,6 +237,23 @@ def cases(dim: int, max_calls: int = 12):
         st.tuples(st.just("pin_targets"), st.fixed_dictionaries({"target": vector})),
         st.tuples(st.just("box"), st.fixed_dictionaries({"center": vector, "half_extents": vector})),
         st.tuples(st.just("sphere"), st.fixed_dictionaries({"center": vector, "radius": positive})),
+        st.tuples(st.just("sampled"), st.fixed_dictionaries(
+            {"values": st.lists(st.lists(number, min_size=1, max_size=4), min_size=1, max_size=4)
+             if dim == 2 else st.lists(st.lists(st.lists(number, min_size=2, max_size=2), min_size=2, max_size=2),
+                                       min_size=1, max_size=3),
+             "origin": vector, "cell": positive})),
+        st.tuples(st.just("mask"), st.fixed_dictionaries(
+            {"side": st.integers(1, 5), "solid": st.lists(st.booleans(), min_size=125, max_size=125), "origin": vector, "cell": positive,
+             "band": st.one_of(st.none(), positive), "smoothing": st.integers(-1, 20)}).map(
+            lambda a: {**a, "solid": a["solid"][:a["side"] ** dim]})),
+        st.tuples(st.just("composite"), st.fixed_dictionaries(
+            {"kind": st.sampled_from(["union", "intersection", "subtraction", "smooth_union"]), "origin": vector,
+             "blend": number, "depth": st.sampled_from([1, 2, 5, 70])})),
+        st.tuples(st.just("edit_mask"), st.fixed_dictionaries(
+            {"index": st.integers(-1, 4), "lo": st.lists(st.integers(-2, 6), min_size=3, max_size=3),
+             "solid": st.lists(st.booleans(), min_size=2 ** dim, max_size=2 ** dim)})),
+        st.tuples(st.just("collider_motion"), st.fixed_dictionaries(
+            {"index": st.integers(-1, 4), "velocity": vector, "angular": number, "target": st.booleans()})),
         st.tuples(st.just("velocities"), st.fixed_dictionaries({"picks": picks, "velocity": vector})),
         st.tuples(st.just("write_position"), st.fixed_dictionaries({"row": st.integers(0, 50), "value": vector})),
         st.tuples(st.just("settings"), setting),

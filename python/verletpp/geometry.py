@@ -28,7 +28,7 @@ from . import _core
 Shape = dict[str, Any]
 
 __all__ = ["Shape", "box", "oriented_box", "sphere", "capsule", "half_plane", "sampled", "from_mask", "from_image",
-           "from_polygon", "union", "intersection", "subtraction", "smooth_union", "to_document", "from_document", "DEFAULT_BAND_CELLS",
+           "from_polygon", "from_mesh", "torus_mesh", "MESH_BAND_CELLS", "union", "intersection", "subtraction", "smooth_union", "to_document", "from_document", "DEFAULT_BAND_CELLS",
            "DEFAULT_SMOOTHING"]
 
 #: Distances of a mask-built field are clamped to this many cells (``band``): deeper than
@@ -133,6 +133,53 @@ def from_polygon(rings: npt.ArrayLike | Sequence[npt.ArrayLike], cell_size: floa
     values = _core.signed_distance_from_polygon(xy.reshape(-1), [len(r) for r in as_rings], lo.astype(np.float32), h,
                                                 [int(s) for s in shape], math.inf if band is None else float(band))
     return {"type": "sampled", "values": values, "origin": _list(lo), "cell_size": h}
+
+
+#: Cells within which :func:`from_mesh` computes exact distances (clamped beyond): its cost
+#: grows with the cube of the band, and contacts read only the first cells.
+MESH_BAND_CELLS = 6
+
+
+def from_mesh(vertices: npt.ArrayLike, triangles: npt.ArrayLike, cell_size: float, margin: float | None = None,
+              band: float | None = None) -> Shape:
+    """The signed distance field of a closed 3D triangle mesh: ``vertices`` (V, 3) and
+    ``triangles`` (T, 3) vertex indices (every edge shared by exactly two triangles). Exact
+    point-triangle distances within `band` (default :data:`MESH_BAND_CELLS` cells) of the
+    surface, clamped beyond; inside where a grid line has crossed the surface an odd number
+    of times. The grid covers the mesh plus `margin` (default the band) on every side."""
+    xyz = np.ascontiguousarray(vertices, np.float32)
+    tri = np.ascontiguousarray(triangles, np.int64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) == 0:
+        raise ValueError(f"vertices must be a (V, 3) array, got shape {xyz.shape}")
+    if tri.ndim != 2 or tri.shape[1] != 3:
+        raise ValueError(f"triangles must be a (T, 3) array of vertex indices, got shape {tri.shape}")
+    h = float(cell_size)
+    if not (math.isfinite(h) and h > 0):
+        raise ValueError(f"cell_size must be finite and > 0, got {cell_size}")
+    band = MESH_BAND_CELLS * h if band is None else float(band)
+    margin = band if margin is None else float(margin)
+    if not np.all(np.isfinite(xyz)):
+        raise ValueError("vertices must be finite")
+    lo = xyz.min(axis=0) - margin
+    shape = np.maximum(np.ceil((xyz.max(axis=0) + margin - lo) / h).astype(np.int64) + 1, 2)
+    values = _core.signed_distance_from_mesh(xyz.reshape(-1), tri.reshape(-1), lo.astype(np.float32), h,
+                                             [int(s) for s in shape], band)
+    return {"type": "sampled", "values": values, "origin": _list(lo), "cell_size": h, "band": band}
+
+
+def torus_mesh(major: float, minor: float, segments: int = 48, sides: int = 24,
+               center: npt.ArrayLike = (0.0, 0.0, 0.0)) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """A closed triangle mesh of a torus lying in the xz plane: (vertices, triangles), outward."""
+    u = np.arange(segments) * 2 * math.pi / segments
+    v = np.arange(sides) * 2 * math.pi / sides
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    ring = major + minor * np.cos(vv)
+    vertices = np.stack([ring * np.cos(uu), minor * np.sin(vv), ring * np.sin(uu)], axis=-1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(segments), np.arange(sides), indexing="ij")
+    a, b = i * sides + j, ((i + 1) % segments) * sides + j
+    c, d = ((i + 1) % segments) * sides + (j + 1) % sides, i * sides + (j + 1) % sides
+    triangles = np.concatenate([np.stack([a, d, c], -1).reshape(-1, 3), np.stack([a, c, b], -1).reshape(-1, 3)])
+    return vertices + np.asarray(center, np.float64), triangles
 
 
 def _rings(rings: npt.ArrayLike | Sequence[npt.ArrayLike]) -> list[npt.NDArray[np.float32]]:

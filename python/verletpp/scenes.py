@@ -1030,7 +1030,29 @@ def drum_scene(n: int = 2000, seed: int = 0) -> Scene:
                  radius=radii, group="grains", colliders=[drum])
 
 
+def mesh_scene(n: int = 1500, seed: int = 0) -> Scene:
+    """Spheres poured onto a torus given as a closed triangle mesh (a sampled collider of its
+    signed distances, 3D), lying on a floor."""
+    vertices, triangles = geometry.torus_mesh(1.0, 0.35, 48, 24, center=(0.0, 0.35, 0.0))
+    torus = {**geometry.to_document(geometry.from_mesh(vertices, triangles, 0.04)), "name": "torus",
+             "material": "default"}
+    floor = {"type": "box", "name": "floor", "center": [0.0, -0.5, 0.0], "half_extents": [3.0, 0.5, 3.0],
+             "material": "default"}
+    rng = np.random.default_rng(seed)
+    side = int(math.ceil(math.sqrt(n / 6)))
+    index = np.arange(n)
+    spacing = 0.13
+    positions = np.column_stack([(index % side - side / 2) * spacing, 1.2 + (index // (side * side)) * spacing,
+                                 ((index // side) % side - side / 2) * spacing])
+    positions += rng.uniform(-0.01, 0.01, positions.shape)
+    radii = rng.uniform(0.04, 0.055, n)
+    return Scene(name="mesh", about=f"{n} spheres poured onto a torus mesh (a sampled SDF collider, 3D).", dim=3,
+                 gravity=(0.0, -9.81, 0.0), frames=600, materials={"default": (0.4, 0.0)}, positions=positions,
+                 radius=radii, group="pour", colliders=[floor, torus])
+
+
 GENERATORS: dict[str, Callable[[], Scene]] = {
+    "mesh": mesh_scene,
     "drum": drum_scene,
     "level": level_scene,
     "bridge": bridge_scene,

@@ -781,6 +781,44 @@ class World(GameLoop):
         p = float_array(points, "points", (None, self._dim)).reshape(-1, self._dim)
         return self._core.collider_gradient(p, int(index))
 
+    # ------------------------------------------------------------------ queries
+    # Batched over numpy arrays and answered from a grid of the particles as they are at the
+    # call; `group` / `mask` filter the particles (a particle is seen when its collision group
+    # shares a bit with `mask` and its collision mask a bit with `group`; default: all).
+    def _points(self, value: npt.ArrayLike, name: str) -> FloatArray:
+        return float_array(value, name, (None, self._dim)).reshape(-1, self._dim)
+
+    def query_point(self, points: npt.ArrayLike, *, group: int = 0xFFFFFFFF,
+                    mask: int = 0xFFFFFFFF) -> tuple[IdArray, IdArray]:
+        """The particles containing each point, as CSR (offsets, ids): point q's ids are
+        ``ids[offsets[q]:offsets[q + 1]]``, ascending."""
+        return self._core.query_point(self._points(points, "points"), int(group), int(mask))
+
+    def query_radius(self, centres: npt.ArrayLike, radius: float, *, group: int = 0xFFFFFFFF,
+                     mask: int = 0xFFFFFFFF) -> tuple[IdArray, IdArray]:
+        """The particles overlapping the ball of `radius` round each centre, as CSR (offsets, ids)."""
+        return self._core.query_radius(self._points(centres, "centres"), float(radius), int(group), int(mask))
+
+    def query_box(self, lo: npt.ArrayLike, hi: npt.ArrayLike, *, group: int = 0xFFFFFFFF,
+                  mask: int = 0xFFFFFFFF) -> tuple[IdArray, IdArray]:
+        """The particles overlapping each box [lo, hi], as CSR (offsets, ids)."""
+        return self._core.query_box(self._points(lo, "lo"), self._points(hi, "hi"), int(group), int(mask))
+
+    def nearest(self, points: npt.ArrayLike, k: int = 1, *, group: int = 0xFFFFFFFF,
+                mask: int = 0xFFFFFFFF) -> tuple[IdArray, FloatArray]:
+        """The `k` particles nearest each point by surface distance (|p - x| - r, negative inside),
+        as (ids, distances), each (N, k), ascending (ties by id); id -1 and distance inf where
+        there are fewer than k particles."""
+        return self._core.nearest(self._points(points, "points"), int(k), int(group), int(mask))
+
+    def raycast(self, origins: npt.ArrayLike, directions: npt.ArrayLike, max_distance: float = 1e6, *,
+                group: int = 0xFFFFFFFF, mask: int = 0xFFFFFFFF) -> dict[str, npt.NDArray[Any]]:
+        """Each ray's first hit within `max_distance` against particles and colliders: a dict of
+        arrays ``particle`` (id, -1 for none), ``collider`` (index, -1), ``distance`` (inf for
+        no hit), ``point`` and ``normal`` (out of what was hit). Directions need not be unit."""
+        return self._core.raycast(self._points(origins, "origins"), self._points(directions, "directions"),
+                                  float(max_distance), int(group), int(mask))
+
     # --------------------------------------------------------------- simulation
     def step(self, dt: float = 1.0 / 60.0, frames: int = 1) -> None:
         """Advances `frames` frames of `dt` seconds. Releases the GIL while the engine runs;

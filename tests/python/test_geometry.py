@@ -304,3 +304,46 @@ def test_the_colliders_grid_gives_the_bits_of_testing_every_collider(dim):
         assert world.stats["collider_contacts"] > 0
         hashes.append(world.state_hash())
     assert hashes[0] == hashes[1]
+
+
+def torus_distance(p, major, minor, centre=(0.0, 0.0, 0.0)):
+    q = np.asarray(p, np.float64) - centre
+    return np.hypot(np.hypot(q[:, 0], q[:, 2]) - major, q[:, 1]) - minor
+
+
+def test_a_torus_mesh_field_matches_the_analytic_torus_within_the_facets_and_half_a_cell():
+    vertices, triangles = geometry.torus_mesh(1.0, 0.35, 48, 24)
+    world = vp.World(dim=3)
+    h = 0.04
+    index = world.add_collider(geometry.from_mesh(vertices, triangles, h))
+    points = np.random.default_rng(5).uniform(-1.5, 1.5, (20_000, 3)).astype(np.float32)
+    points[:, 1] *= 0.4
+    true = torus_distance(points, 1.0, 0.35)
+    # The mesh's chords lie inside the true torus by at most r (1 - cos(pi / sides)) on the
+    # tube and R (1 - cos(pi / segments)) round the ring.
+    facets = 0.35 * (1 - np.cos(np.pi / 24)) + 1.35 * (1 - np.cos(np.pi / 48))
+    near = np.abs(true) < 4 * h
+    assert np.abs(world.collider_distance(points, index) - true)[near].max() < 0.5 * h + facets
+    clear = np.abs(true) > h                    # the sign, everywhere away from the surface
+    assert np.array_equal(world.collider_distance(points, index)[clear] < 0, true[clear] < 0)
+
+
+def test_an_open_or_malformed_mesh_is_refused():
+    vertices, triangles = geometry.torus_mesh(1.0, 0.35, 12, 8)
+    with pytest.raises(ValueError, match="closed"):
+        geometry.from_mesh(vertices, triangles[:-1], 0.1)
+    with pytest.raises(ValueError, match="triangles"):
+        geometry.from_mesh(vertices, triangles + len(vertices), 0.1)
+    with pytest.raises(ValueError, match="vertices"):
+        geometry.from_mesh(np.full_like(vertices, np.nan), triangles, 0.1)
+
+
+def test_a_pour_onto_the_mesh_scene_rests_on_the_torus_and_never_inside_it():
+    scene = read_scene("mesh")
+    world = scene.build()
+    world.step(1 / 60, 240)
+    x, r = world.positions, world.radii
+    d = world.collider_distance(x, 1)
+    assert np.count_nonzero(d < 1.2 * r) > 50           # a heap on the torus
+    assert ((r - d) / r).max() < 0.01
+    assert np.linalg.norm(world.velocities, axis=1).max() < 0.05

@@ -106,4 +106,12 @@ void update_signed_distance(SampledField<D>& field, const std::array<std::int64_
 void signed_distance_from_polygon(SampledField<2>& field, const std::vector<float>& xy,
                                   const std::vector<std::int64_t>& ring_sizes);
 
+/// Signed distances of the nodes to a closed 3D triangle mesh (`xyz` vertex coordinates,
+/// `triangles` three vertex indices each): exact point-triangle distances within `band` of the
+/// surface (clamped to +-band beyond), the sign from the parity of the surface crossings along
+/// each grid line. Throws std::invalid_argument for indices out of range, non-finite
+/// vertices, or a mesh that is not closed (every edge must belong to exactly two triangles).
+void signed_distance_from_mesh(SampledField<3>& field, const std::vector<float>& xyz,
+                               const std::vector<std::int64_t>& triangles);
+
 }  // namespace verletpp

@@ -13,6 +13,7 @@
 #include "verletpp/contact_list.h"
 #include "verletpp/material.h"
 #include "verletpp/particles.h"
+#include "verletpp/queries.h"
 #include "verletpp/settings.h"
 #include "verletpp/stats.h"
 
@@ -141,6 +142,20 @@ template <int D> class World {
   /// between (nothing it passes is pushed or carried: for setting a scene up).
   void set_collider_pose(std::int64_t index, const Vec<D>& position, const Mat<D>& rotation);
   const std::vector<ColliderMotion<D>>& collider_motions() const { return collider_motion_; }
+
+  /// Spatial queries (queries.cpp), `count` of each, arrays row-major: particles containing
+  /// each point; overlapping each ball of `radius` round each centre; overlapping each box
+  /// [lo, hi]; the k nearest to each point by surface distance (|p - x| - r, ascending, ties
+  /// by id; ids -1 and distance inf past the last particle); and each ray's first hit within
+  /// max_distance (directions need not be unit), particles and colliders alike. Bad input
+  /// throws std::invalid_argument naming the argument.
+  QueryHits query_point(const float* points, std::size_t count, QueryFilter filter = {}) const;
+  QueryHits query_radius(const float* centres, std::size_t count, float radius, QueryFilter filter = {}) const;
+  QueryHits query_box(const float* lo, const float* hi, std::size_t count, QueryFilter filter = {}) const;
+  void nearest(const float* points, std::size_t count, int k, std::int64_t* ids, float* distances,
+               QueryFilter filter = {}) const;
+  std::vector<RayHit<D>> raycast(const float* origins, const float* directions, std::size_t count,
+                                 float max_distance, QueryFilter filter = {}) const;
 
   /// Advances `frames` frames of length dt, each `substeps` substeps of the four stages.
   void step(float dt, int frames = 1);

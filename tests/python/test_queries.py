@@ -1,0 +1,138 @@
+"""Spatial queries against brute force on seeded random scenes, 2D and 3D.
+
+Every answer is exact (float32 arithmetic on both sides), so the sets must be equal; ray
+distances agree within 1e-4 m on particles and 1e-3 m on colliders (sphere tracing).
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import verletpp as vp
+from verletpp import geometry
+
+
+def scene(dim, n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    world = vp.World(dim=dim)
+    x = rng.uniform(-3, 3, (n, dim)).astype(np.float32)
+    r = rng.uniform(0.03, 0.2, n).astype(np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ids = world.add_particles(x, radius=r)
+    groups = rng.integers(1, 4, n).astype(np.uint32)
+    world.set_collision_filter(ids[groups == 2], group=2)
+    world.remove_particles(ids[::7])          # ids are not rows
+    return world, rng
+
+
+def csr_sets(offsets, ids):
+    return [set(ids[offsets[q]:offsets[q + 1]].tolist()) for q in range(len(offsets) - 1)]
+
+
+def brute(world):
+    return world.positions.astype(np.float32), world.radii.astype(np.float32), world.ids
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_point_radius_and_box_queries_match_brute_force(dim):
+    world, rng = scene(dim)
+    x, r, ids = brute(world)
+    points = rng.uniform(-3.5, 3.5, (300, dim)).astype(np.float32)
+    inside = np.linalg.norm(points[:, None] - x[None], axis=2) <= r[None]
+    assert csr_sets(*world.query_point(points)) == [set(ids[row].tolist()) for row in inside]
+    near = np.linalg.norm(points[:, None] - x[None], axis=2) <= 0.4 + r[None]
+    assert csr_sets(*world.query_radius(points, 0.4)) == [set(ids[row].tolist()) for row in near]
+    lo = points - rng.uniform(0, 0.5, points.shape).astype(np.float32)
+    hi = points + rng.uniform(0, 0.5, points.shape).astype(np.float32)
+    closest = np.clip(x[None], lo[:, None], hi[:, None])
+    overlap = np.linalg.norm(closest - x[None], axis=2) <= r[None]
+    offsets, found = world.query_box(lo, hi)
+    assert csr_sets(offsets, found) == [set(ids[row].tolist()) for row in overlap]
+    assert all(np.all(np.diff(found[offsets[q]:offsets[q + 1]]) > 0) for q in range(len(points)))   # ascending
+    assert overlap.sum() > 50 and near.sum() > 50
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_filters_keep_to_the_particles_a_filter_sees(dim):
+    world, rng = scene(dim)
+    x, r, ids = brute(world)
+    seen = (world.collision_groups & 2) != 0               # mask=2: particles in group 2 only
+    points = rng.uniform(-3, 3, (200, dim)).astype(np.float32)
+    near = (np.linalg.norm(points[:, None] - x[None], axis=2) <= 0.5 + r[None]) & seen[None]
+    assert csr_sets(*world.query_radius(points, 0.5, mask=2)) == [set(ids[row].tolist()) for row in near]
+    assert 0 < near.sum() < (np.linalg.norm(points[:, None] - x[None], axis=2) <= 0.5 + r[None]).sum()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_nearest_matches_brute_force(dim):
+    world, rng = scene(dim)
+    x, r, ids = brute(world)
+    points = rng.uniform(-5, 5, (200, dim)).astype(np.float32)    # some outside the particles' box
+    k = 5
+    got_ids, got_d = world.nearest(points, k)
+    d = (np.linalg.norm(points[:, None] - x[None], axis=2) - r[None]).astype(np.float32)
+    order = np.lexsort((np.broadcast_to(ids, d.shape), d), axis=1)[:, :k]
+    np.testing.assert_allclose(got_d, np.take_along_axis(d, order, 1), atol=1e-5)
+    np.testing.assert_array_equal(got_ids, ids[order])
+    few = vp.World(dim=dim)
+    few.add_particles([[0.0] * dim, [1.0] * dim], radius=0.1)
+    ids2, d2 = few.nearest([[0.0] * dim], 3)
+    assert ids2[0, 2] == -1 and np.isinf(d2[0, 2])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_rays_hit_what_brute_force_hits_first(dim):
+    world, rng = scene(dim, n=60 if dim == 2 else 200)
+    world.add_sphere([4.0] + [0.0] * (dim - 1), 0.5)
+    world.add_collider(geometry.subtraction(geometry.box([0.0] * dim, [6.0] * dim), geometry.box([0.0] * dim, [5.0] * dim)))
+    x, r, ids = brute(world)
+    origins = rng.uniform(-2, 2, (400, dim)).astype(np.float32)
+    directions = rng.normal(size=(400, dim)).astype(np.float32)
+    hits = world.raycast(origins, directions, 20.0)
+    unit = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    # Spheres, brute force.
+    m = origins[:, None] - x[None]
+    b = np.einsum("qnd,qd->qn", m, unit)
+    c = np.einsum("qnd,qnd->qn", m, m) - r[None] ** 2
+    disc = b * b - c
+    t = np.where((disc >= 0) & ~((c > 0) & (b > 0)), np.maximum(0, -b - np.sqrt(np.maximum(disc, 0))), np.inf)
+    first = np.argmin(t, axis=1)
+    t_particle = t[np.arange(len(origins)), first]
+    # The colliders: the sphere analytically, the hollow box's inner wall (|x|_inf = 5).
+    t_wall = np.min(np.where(unit != 0, (np.sign(unit) * 5.0 - origins) / np.where(unit != 0, unit, 1), np.inf), axis=1)
+    oc = origins - np.array([4.0] + [0.0] * (dim - 1), np.float32)
+    bs = np.sum(oc * unit, axis=1)
+    cs = np.sum(oc * oc, axis=1) - 0.25
+    ds = bs * bs - cs
+    t_sphere = np.where((ds >= 0) & (-bs - np.sqrt(np.maximum(ds, 0)) > 0), -bs - np.sqrt(np.maximum(ds, 0)), np.inf)
+    expected = np.minimum(t_particle, np.minimum(t_wall, t_sphere))
+    by_particle = t_particle <= np.minimum(t_wall, t_sphere)
+    # Spheres are solved exactly; sphere tracing stops within 1e-5 (1 + t) m of a collider's
+    # surface, a little further back along a grazing ray.
+    np.testing.assert_allclose(hits["distance"][by_particle], expected[by_particle], atol=1e-4)
+    np.testing.assert_allclose(hits["distance"][~by_particle], expected[~by_particle], atol=1e-3)
+    np.testing.assert_array_equal(hits["particle"][by_particle], ids[first[by_particle]])
+    assert np.all(hits["collider"][by_particle] == -1) and np.all(hits["collider"][~by_particle] >= 0)
+    np.testing.assert_allclose(hits["point"], origins + unit * hits["distance"][:, None], atol=1e-3)
+    np.testing.assert_allclose(np.linalg.norm(hits["normal"], axis=1), 1.0, atol=1e-4)
+    assert by_particle.sum() > 30 and (~by_particle).sum() > 30
+    short = world.raycast(origins, directions, 0.05)                  # nothing past max_distance
+    assert np.all((short["distance"] <= 0.05) | np.isinf(short["distance"]))
+    assert np.array_equal(np.isinf(short["distance"]), expected > 0.05)
+
+
+@pytest.mark.parametrize("call, field", [
+    (lambda w: w.query_point([[np.nan, 0.0]]), "points"),
+    (lambda w: w.query_radius([[0.0, 0.0]], -1.0), "radius"),
+    (lambda w: w.query_box([[1.0, 1.0]], [[0.0, 0.0]]), "lo"),
+    (lambda w: w.nearest([[0.0, 0.0]], 0), "k"),
+    (lambda w: w.raycast([[0.0, 0.0]], [[0.0, 0.0]]), "directions"),
+    (lambda w: w.raycast([[0.0, 0.0]], [[1.0, 0.0]], np.inf), "max_distance"),
+    (lambda w: w.query_point(np.zeros((3, 3))), "points"),
+])
+def test_bad_queries_raise_naming_the_argument(call, field):
+    world, _ = scene(2, n=50)
+    with pytest.raises(ValueError, match=field):
+        call(world)
