@@ -109,6 +109,7 @@ WorldSettings settings_from(py::dict d) {
   if (d.contains("contact_damping_ratio")) s.contact_damping_ratio = d["contact_damping_ratio"].cast<float>();
   if (d.contains("contact_events")) s.contact_events = d["contact_events"].cast<bool>();
   if (d.contains("collider_grid")) s.collider_grid = d["collider_grid"].cast<bool>();
+  if (d.contains("continuous")) s.continuous = d["continuous"].cast<bool>();
   if (d.contains("sleep")) s.sleep = d["sleep"].cast<bool>();
   if (d.contains("sleep_speed")) s.sleep_speed = d["sleep_speed"].cast<float>();
   if (d.contains("sleep_time")) s.sleep_time = d["sleep_time"].cast<float>();
@@ -138,6 +139,7 @@ template <int D> py::dict settings_dict(const WorldSettings& s) {
   d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
   d["contact_events"] = s.contact_events;
   d["collider_grid"] = s.collider_grid;
+  d["continuous"] = s.continuous;
   d["sleep"] = s.sleep;
   d["sleep_speed"] = s.sleep_speed;
   d["sleep_time"] = s.sleep_time;

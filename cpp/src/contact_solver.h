@@ -31,6 +31,7 @@ struct SoftContact {
   float bias_rate = 0.0f, mass_scale = 1.0f, impulse_scale = 0.0f;
   float push_limit = 0.0f;             // max_push_speed * h
   float restitution_threshold = 0.0f;  // restitution_threshold * h
+  bool continuous = false;             // WorldSettings::continuous
 
   static SoftContact make(float hertz, float damping_ratio, float h) {
     SoftContact soft;

@@ -175,6 +175,52 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
   });
 }
 
+/// Continuous collision (before the substep's contacts): a slot that moved further than its
+/// radius this substep is swept from where it was along its displacement against its
+/// collider contacts (sphere tracing the SDF grown by the radius), and put back where it
+/// first touches one; the contacts then see it there, touching, with its whole approach
+/// speed, and stop it as they stop any landing. One it touches already holds it if it moves
+/// in (the contact stops it there) and lets it go if it moves out.
+constexpr int kSweepSteps = 256;  // sphere-tracing steps: enough for a grazing approach
+
+template <int D>
+void sweep_fast_particles(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
+                          int threads) {
+  if (list.collider_contacts.empty()) return;
+  const std::uint32_t* begin = list.collider_begin.data();
+  const std::int64_t n = static_cast<std::int64_t>(list.collider_begin.size()) - 1;
+  parallel_for(n, threads, [&](std::int64_t k) {
+    if (begin[k] == begin[k + 1] || s.w[k] <= 0.0f) return;
+    auto x = row<D>(s.x, k);
+    const Vec<D> d = row<D>(s.d, k);
+    const float r = s.radius[k], length = d.norm();
+    if (!(length > r)) return;
+    const Vec<D> start = Vec<D>(x) - d, direction = d / length;
+    float first = length;
+    for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
+      const Collider<D>& c = colliders[list.collider_contacts[e].collider];
+      Vec<D> normal;
+      const float touch = 1e-3f * r;  // closer than this counts as touching
+      // Touching already: held there if moving in, free if moving out.
+      if (sample<D>(c, start, &normal) - r <= touch) {
+        if (normal.dot(direction) < 0.0f) first = 0.0f;
+        continue;
+      }
+      float t = 0.0f;
+      int step = 0;
+      for (; step < kSweepSteps && t < first; ++step) {
+        const float gap = distance<D>(c, Vec<D>(start + t * direction)) - r;
+        if (gap <= touch) break;
+        t += gap;
+      }
+      // Reached it, or ran out of steps short of it (a grazing path): stop where it is known
+      // to be clear.
+      if (t < first && (step < kSweepSteps || t < length)) first = t;
+    }
+    if (first < length) x = start + first * direction;
+  });
+}
+
 template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>& c) {
   if (c.normal_impulse <= 0.0f || s.w[c.a] + s.w[c.b] <= 0.0f) return;
   auto xa = row<D>(s.x, c.a);
@@ -301,6 +347,7 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     return found;
   };
   if (phase != ContactPhase::Relax) {
+    if (soft.continuous) timed([&] { sweep_fast_particles<D>(list, s, colliders, nt); return std::int64_t{0}; });
     note_approaches<D>(list, s, colliders, nt);
     warm_start_pairs<D>(list, s, nt);
     counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });

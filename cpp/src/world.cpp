@@ -103,6 +103,7 @@ template <int D> void World<D>::substep(float h, bool last) {
   SoftContact soft = SoftContact::make(hertz, settings_.contact_damping_ratio, h);
   soft.push_limit = context.push_limit;
   soft.restitution_threshold = context.restitution_threshold;
+  soft.continuous = settings_.continuous;
   // Relax after the constraints, so that it sees the positions the substep ends with.
   const bool constrained = constraints_.size() > 0;
   const ContactCounts counts = solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft,

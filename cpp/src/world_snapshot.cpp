@@ -79,7 +79,7 @@ template <bool Reading> class Archive {
       (*this)(value.damping), (*this)(value.cell_size), (*this)(value.restitution_threshold);
       (*this)(value.max_push_speed), (*this)(value.contact_hertz), (*this)(value.contact_damping_ratio);
       (*this)(value.sleep), (*this)(value.sleep_speed), (*this)(value.sleep_time), (*this)(value.broadphase);
-      (*this)(value.contact_events), (*this)(value.collider_grid);
+      (*this)(value.contact_events), (*this)(value.collider_grid), (*this)(value.continuous);
     } else if constexpr (std::is_same_v<U, Material>) {
       (*this)(value.friction), (*this)(value.restitution);
     } else if constexpr (IsCollider<U>::value) {

@@ -985,17 +985,23 @@ def level_scene(n: int = 1500, seed: int = 0) -> Scene:
     height, width = image.shape
     origin = [-width * cell / 2, 0.0]
     rng = np.random.default_rng(seed)
-    spacing = 0.2
-    across = int(0.45 * width * cell / spacing)
-    index = np.arange(n)
-    positions = np.column_stack([origin[0] + 0.6 + (index % across + 0.5) * spacing,
-                                 height * cell - 0.4 - (index // across) * spacing])
-    positions += rng.uniform(-0.03, 0.03, positions.shape)
-    radii = rng.uniform(0.06, 0.09, n)
     rows = ["".join("#" if v else "." for v in row) for row in image]
     collider = {"type": "sampled", "name": "level", "origin": origin, "cell_size": cell, "image": rows,
                 "material": "default"}
-    return Scene(name="level", about=f"{n} spheres poured into a level drawn as an image (a sampled SDF collider).",
+    # A lattice over the left half, from the top down, clear of the level's solid.
+    from .metrics import in_engine
+
+    spacing = 0.2
+    across = int(0.5 * width * cell / spacing)
+    index = np.arange(across * int(height * cell / spacing))
+    lattice = np.column_stack([origin[0] + 0.6 + (index % across + 0.5) * spacing,
+                               height * cell - 0.4 - (index // across) * spacing])
+    lattice += rng.uniform(-0.03, 0.03, lattice.shape)
+    engine, at = in_engine(collider)
+    positions = lattice[engine.collider_distance(lattice, at) > 0.15][:n]
+    radii = rng.uniform(0.06, 0.09, len(positions))
+    return Scene(name="level", about=f"{len(positions)} spheres poured into a level drawn as an image (a sampled SDF "
+                 "collider).",
                  dim=2, gravity=(0.0, -9.81), frames=600, materials={"default": (0.3, 0.0)}, positions=positions,
                  radius=radii, group="pour", colliders=[collider])
 

@@ -23,7 +23,7 @@ Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events
 _DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
                   "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio", "broadphase",
-                  "contact_events", "sleep", "sleep_speed", "sleep_time", "collider_grid")
+                  "contact_events", "sleep", "sleep_speed", "sleep_time", "collider_grid", "continuous")
 
 
 class OverlapWarning(UserWarning):
@@ -65,6 +65,8 @@ class World(GameLoop):
         contact_events: record :meth:`contact_events` after every frame (in C++; off costs nothing).
         collider_grid: find each particle's colliders through a grid of their bounds (from 16
             colliders on); False tests every collider. The same contacts either way.
+        continuous: sweep particles that move further than their radius in a substep against
+            the colliders, so that they stop at a thin wall instead of passing it (True).
         parallel_min_items: loops of at least this many items may use several threads; 0
             (default) decides by each loop's cost and OMP_WAIT_POLICY. Results never change.
 
@@ -77,7 +79,7 @@ class World(GameLoop):
                  restitution_threshold: float = 0.5, max_push_speed: float = 3.0, contact_hertz: float = 120.0,
                  contact_damping_ratio: float = 10.0, broadphase: str = "grid", contact_events: bool = False,
                  parallel_min_items: int = 0, sleep: bool = True, sleep_speed: float = 0.05,
-                 sleep_time: float = 0.5, collider_grid: bool = True) -> None:
+                 sleep_time: float = 0.5, collider_grid: bool = True, continuous: bool = True) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim
@@ -88,7 +90,7 @@ class World(GameLoop):
             restitution_threshold=restitution_threshold, max_push_speed=max_push_speed,
             contact_hertz=contact_hertz, contact_damping_ratio=contact_damping_ratio,
             broadphase=broadphase, contact_events=contact_events, sleep=sleep, sleep_speed=sleep_speed,
-            sleep_time=sleep_time, collider_grid=collider_grid))
+            sleep_time=sleep_time, collider_grid=collider_grid, continuous=continuous))
         self._core = (_core.World2 if dim == 2 else _core.World3)(settings)
         # (what was registered, what step calls): on_events wraps its callback.
         self._callbacks: list[tuple[Callable[..., object], Callable[[World], object]]] = []
@@ -147,7 +149,7 @@ class World(GameLoop):
         s["max_push_speed"] = push
         for name in ("contact_hertz", "contact_damping_ratio", "sleep_speed", "sleep_time"):
             s[name] = float(s[name])
-        for name in ("sleep", "contact_events", "collider_grid"):
+        for name in ("sleep", "contact_events", "collider_grid", "continuous"):
             if not isinstance(s[name], (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {s[name]!r}")
             s[name] = bool(s[name])

@@ -51,6 +51,10 @@ struct WorldSettings {
   /// Find each particle's colliders through a grid of their bounds (on from 16 colliders);
   /// off tests every collider. Either gives the same contacts, in the same order.
   bool collider_grid = true;
+  /// Continuous collision against colliders: a particle that moves further than its radius
+  /// in a substep is swept along its path and stopped where it first touches a collider
+  /// (only such fast particles pay), so it cannot pass through a thin wall.
+  bool continuous = true;
 
   /// Throws std::invalid_argument naming the first bad field.
   void validate() const;
