@@ -91,6 +91,37 @@ template <int D> void update_bounds(Collider<D>& c) {
 
 }  // namespace
 
+template <int D>
+float composite_sample(ShapeType type, const Composite<D>& parts, const Vec<D>& p, Vec<D>* normal) {
+  Vec<D> na, nb;
+  const float a = shape_sample<D>(parts.first, p, normal ? &na : nullptr);
+  if (type == ShapeType::Union || type == ShapeType::Subtraction) {
+    const float gap = bounds_gap<D>(parts.second, p);  // b >= gap
+    if (type == ShapeType::Union ? gap >= a : -gap <= a) {
+      if (normal) *normal = na;
+      return a;
+    }
+  }
+  const float b = shape_sample<D>(parts.second, p, normal ? &nb : nullptr);
+  switch (type) {
+    case ShapeType::Union:
+      if (normal) *normal = a <= b ? na : nb;
+      return std::min(a, b);
+    case ShapeType::Intersection:
+      if (normal) *normal = a >= b ? na : nb;
+      return std::max(a, b);
+    case ShapeType::Subtraction:
+      if (normal) *normal = a >= -b ? na : Vec<D>(-nb);
+      return std::max(a, -b);
+    default: {
+      const float h = smooth_weight(a, b, parts.blend);
+      if (normal) *normal = direction_or_fallback<D>(Vec<D>(h * na + (1.0f - h) * nb));
+      return b + h * (a - b) - parts.blend * h * (1.0f - h);
+    }
+  }
+}
+
+
 template <int D> void validate_collider(Collider<D>& c, int depth) {
   require(static_cast<int>(c.type) <= static_cast<int>(kLastShapeType), "unknown collider type");
   switch (c.type) {
@@ -205,6 +236,8 @@ template void World<2>::edit_sampled_collider(std::int64_t, const std::array<std
                                               const std::array<std::int64_t, 2>&, const std::uint8_t*);
 template void World<3>::edit_sampled_collider(std::int64_t, const std::array<std::int64_t, 3>&,
                                               const std::array<std::int64_t, 3>&, const std::uint8_t*);
+template float composite_sample<2>(ShapeType, const Composite<2>&, const Vec<2>&, Vec<2>*);
+template float composite_sample<3>(ShapeType, const Composite<3>&, const Vec<3>&, Vec<3>*);
 template void validate_collider<2>(Collider<2>&, int);
 template void validate_collider<3>(Collider<3>&, int);
 template std::int64_t World<2>::add_collider(const Collider<2>&);

@@ -188,7 +188,7 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
   // the particle's own reach is enough), or all of them.
   auto each_near = [&](std::size_t k, auto&& visit) {
     if (grid && grid->active) {
-      thread_local std::vector<std::uint32_t> scratch;
+      std::vector<std::uint32_t> scratch;  // allocates only for a query spanning several cells
       grid->for_each_near(Vec<D>(row<D>(x, k)), r[k] + s[k], scratch, [&](std::uint32_t index) {
         if (near(k, colliders[index])) visit(index);
       });

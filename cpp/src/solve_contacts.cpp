@@ -175,50 +175,42 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
   });
 }
 
-/// Continuous collision (before the substep's contacts): a slot that moved further than its
-/// radius this substep is swept from where it was along its displacement against its
-/// collider contacts (sphere tracing the SDF grown by the radius), and put back where it
-/// first touches one; the contacts then see it there, touching, with its whole approach
-/// speed, and stop it as they stop any landing. One it touches already holds it if it moves
-/// in (the contact stops it there) and lets it go if it moves out.
-constexpr int kSweepSteps = 256;  // sphere-tracing steps: enough for a grazing approach
+/// Continuous collision, slot k's part: if it moved further than its radius this substep,
+/// it is swept from where it was along its displacement against its collider contacts
+/// (sphere tracing the SDF grown by the radius; a grazing path that runs out of steps stops
+/// where it is known clear) and put back where it first touches one; the contacts then see
+/// it there, touching, with its whole approach speed, and stop it as they stop any landing.
+/// One it touches already holds it if it moves in and lets it go if it moves out.
+constexpr int kSweepSteps = 256;
 
 template <int D>
-void sweep_fast_particles(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
-                          int threads) {
-  if (list.collider_contacts.empty()) return;
-  const std::uint32_t* begin = list.collider_begin.data();
-  const std::int64_t n = static_cast<std::int64_t>(list.collider_begin.size()) - 1;
-  parallel_for(n, threads, [&](std::int64_t k) {
-    if (begin[k] == begin[k + 1] || s.w[k] <= 0.0f) return;
-    auto x = row<D>(s.x, k);
-    const Vec<D> d = row<D>(s.d, k);
-    const float r = s.radius[k], length = d.norm();
-    if (!(length > r)) return;
-    const Vec<D> start = Vec<D>(x) - d, direction = d / length;
-    float first = length;
-    for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
-      const Collider<D>& c = colliders[list.collider_contacts[e].collider];
-      Vec<D> normal;
-      const float touch = 1e-3f * r;  // closer than this counts as touching
-      // Touching already: held there if moving in, free if moving out.
-      if (sample<D>(c, start, &normal) - r <= touch) {
-        if (normal.dot(direction) < 0.0f) first = 0.0f;
-        continue;
-      }
-      float t = 0.0f;
-      int step = 0;
-      for (; step < kSweepSteps && t < first; ++step) {
-        const float gap = distance<D>(c, Vec<D>(start + t * direction)) - r;
-        if (gap <= touch) break;
-        t += gap;
-      }
-      // Reached it, or ran out of steps short of it (a grazing path): stop where it is known
-      // to be clear.
-      if (t < first && (step < kSweepSteps || t < length)) first = t;
+inline void sweep_slot(std::int64_t k, std::uint32_t first_contact, std::uint32_t end_contact, const ContactList<D>& list,
+                       const SlotArrays& s, const std::vector<Collider<D>>& colliders) {
+  auto x = row<D>(s.x, k);
+  const Vec<D> d = row<D>(s.d, k);
+  const float r = s.radius[k];
+  if (!(d.squaredNorm() > r * r)) return;
+  const float length = d.norm();
+  const Vec<D> start = Vec<D>(x) - d, direction = d / length;
+  const float touch = 1e-3f * r;  // closer than this counts as touching
+  float first = length;
+  for (std::uint32_t e = first_contact; e < end_contact; ++e) {
+    const Collider<D>& c = colliders[list.collider_contacts[e].collider];
+    Vec<D> normal;
+    if (sample<D>(c, start, &normal) - r <= touch) {
+      if (normal.dot(direction) < 0.0f) first = 0.0f;
+      continue;
     }
-    if (first < length) x = start + first * direction;
-  });
+    float t = 0.0f;
+    int step = 0;
+    for (; step < kSweepSteps && t < first; ++step) {
+      const float gap = distance<D>(c, Vec<D>(start + t * direction)) - r;
+      if (gap <= touch) break;
+      t += gap;
+    }
+    if (t < first && (step < kSweepSteps || t < length)) first = t;
+  }
+  if (first < length) x = start + first * direction;
 }
 
 template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>& c) {
@@ -267,13 +259,14 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
 /// motion is given, whatever touches it).
 template <int D, Pass P>
 std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
-                           const SoftContact& soft, int threads) {
+                           const SoftContact& soft, int threads, bool sweep = false) {
   if (list.collider_contacts.empty()) return 0;
   const std::uint32_t* begin = list.collider_begin.data();
   const std::int64_t n = static_cast<std::int64_t>(list.collider_begin.size()) - 1;
   return parallel_count(n, threads, [&](std::int64_t k) {
     std::int64_t found = 0;
     if (s.w[k] <= 0.0f) return found;  // asleep
+    if (sweep && begin[k] < begin[k + 1]) sweep_slot<D>(k, begin[k], begin[k + 1], list, s, colliders);
     for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
       ColliderContact<D>& c = list.collider_contacts[e];
       if constexpr (P == Pass::Restitution)
@@ -347,10 +340,9 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     return found;
   };
   if (phase != ContactPhase::Relax) {
-    if (soft.continuous) timed([&] { sweep_fast_particles<D>(list, s, colliders, nt); return std::int64_t{0}; });
     note_approaches<D>(list, s, colliders, nt);
     warm_start_pairs<D>(list, s, nt);
-    counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });
+    counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous); });
     counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
   }
   if (phase != ContactPhase::Solve) {

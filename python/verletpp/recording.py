@@ -403,6 +403,23 @@ class Recorder:
             self.flush()
         return True
 
+    def log_rays(self, origins: Any, hits: dict, frame: int | None = None) -> None:
+        """Logs rays and what they hit (``world.raycast``'s result) on `frame` (default: the
+        last recorded one): ``world/rays`` from each origin to its hit (rays that hit nothing
+        are left out) and ``world/ray_hits`` at the hit points, coloured by what was hit
+        (particles as contacts, colliders as colliders)."""
+        if self._closed:
+            raise RuntimeError("this Recorder is closed")
+        frame = max(self._next_frame - 1, 0) if frame is None else int(frame)
+        o = np.asarray(origins, np.float32).reshape(-1, self._dim)
+        hit = np.isfinite(hits["distance"])
+        points = np.asarray(hits["point"], np.float32)[hit]
+        strips = np.stack([o[hit], points], axis=1)
+        colors = np.where((hits["particle"][hit] >= 0)[:, None], np.array(_CONTACT_COLOR, np.uint8),
+                          np.array(_COLLIDER_COLOR, np.uint8)).astype(np.uint8)
+        self._buffer.add("world/rays", self._lines, frame, len(strips), strips=strips, colors=colors)
+        self._buffer.add("world/ray_hits", self._points, frame, len(points), positions=points, colors=colors)
+
     def __call__(self, world: "World") -> None:
         """``world.on_frame(recorder)`` hook: records a frame; does nothing once closed."""
         if world is not self.world:

@@ -668,9 +668,6 @@ class World(GameLoop):
         return self._core.broken_constraints()
 
     # ---------------------------------------------------------------- colliders
-    def _vector(self, value: npt.ArrayLike, name: str) -> FloatArray:
-        return float_array(value, name, (self._dim,))
-
     def add_collider(self, shape: geometry.Shape, material: int | None = None) -> int:
         """Adds a static collider described by a shape dict (see :mod:`verletpp.geometry`: boxes,
         spheres, capsules, half-planes, sampled fields and their compositions); returns its

@@ -136,3 +136,17 @@ def test_bad_queries_raise_naming_the_argument(call, field):
     world, _ = scene(2, n=50)
     with pytest.raises(ValueError, match=field):
         call(world)
+
+
+def test_the_recorder_logs_rays_and_their_hits(tmp_path):
+    world, rng = scene(2, n=60)
+    world.add_box([0.0, -4.0], [5.0, 0.5])
+    recorder = vp.Recorder(world, tmp_path / "rays.rrd")
+    recorder.record()
+    origins = rng.uniform(-2, 2, (20, 2)).astype(np.float32)
+    hits = world.raycast(origins, np.tile([[0.0, -1.0]], (20, 1)), 50.0)
+    recorder.log_rays(origins, hits)
+    recorder.close()
+    out = vp.read_recording(tmp_path / "rays.rrd")
+    assert out["counts"]["world/ray_hits"][0] == int(np.isfinite(hits["distance"]).sum()) == 20
+    np.testing.assert_allclose(out["points"]["world/ray_hits"][0], hits["point"], atol=1e-6)

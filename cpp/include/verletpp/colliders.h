@@ -38,6 +38,7 @@ template <int D> struct Placement {
 /// Operands of a composite are colliders themselves (their materials are not used).
 template <int D> struct Collider {
   ShapeType type = ShapeType::Box;
+  bool placed = false;  // false while where it was added, still (the world sets it, as below)
   Vec<D> center = Vec<D>::Zero();
   Vec<D> half_extents = Vec<D>::Zero();
   Vec<D> axis_end = Vec<D>::Zero();
@@ -56,7 +57,6 @@ template <int D> struct Collider {
   /// World-space bounds of everywhere the solid is during this frame: far particles skip it.
   Vec<D> bounds_min = Vec<D>::Constant(-std::numeric_limits<float>::infinity());
   Vec<D> bounds_max = Vec<D>::Constant(std::numeric_limits<float>::infinity());
-  bool placed = false;          // false: where it was added, still
   Placement<D> placement;       // this substep's (placed only)
   Placement<D> previous;        // the substep before's: their difference is the surface's motion
   float sweep = 0.0f;           // the longest path any point of the surface takes this frame
@@ -77,7 +77,7 @@ constexpr int kMaxCompositeDepth = 64;
 template <int D> void validate_collider(Collider<D>& c, int depth = 0);
 
 /// True when a sphere at x of radius r may touch collider c this frame (it overlaps c's bounds).
-template <int D, typename Point> inline bool may_touch(const Collider<D>& c, const Point& x, float r) {
+template <int D, typename Point> VERLETPP_ALWAYS_INLINE bool may_touch(const Collider<D>& c, const Point& x, float r) {
   return !((x.array() < c.bounds_min.array() - r) || (x.array() > c.bounds_max.array() + r)).any();
 }
 
@@ -85,14 +85,14 @@ using Collider2D = Collider<2>;
 using Collider3D = Collider<3>;
 
 /// Box SDF in the box frame: exact outside and inside.
-template <int D> inline float box_distance(const Vec<D>& local, const Vec<D>& half) {
+template <int D> VERLETPP_ALWAYS_INLINE float box_distance(const Vec<D>& local, const Vec<D>& half) {
   const Vec<D> q = local.cwiseAbs() - half;
   return q.cwiseMax(0.0f).norm() + std::min(q.maxCoeff(), 0.0f);
 }
 
 /// Gradient of box_distance. Inside, the nearest face wins (first axis on ties) so the
 /// medial axis gets a deterministic normal instead of a zero vector.
-template <int D> inline Vec<D> box_gradient(const Vec<D>& local, const Vec<D>& half) {
+template <int D> VERLETPP_ALWAYS_INLINE Vec<D> box_gradient(const Vec<D>& local, const Vec<D>& half) {
   const Vec<D> q = local.cwiseAbs() - half;
   Vec<D> sign;
   for (int k = 0; k < D; ++k) sign[k] = local[k] < 0.0f ? -1.0f : 1.0f;
@@ -121,7 +121,7 @@ template <int D> inline Vec<D> closest_on_segment(const Collider<D>& c, const Ve
   return c.center + t * axis;
 }
 
-template <int D> inline float shape_sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal);
+template <int D> VERLETPP_ALWAYS_INLINE float shape_sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal);
 
 /// How far p (in the shape's frame) lies outside the shape's bounds: a lower bound of its
 /// distance; -infinity inside them, where the distance may be anything below.
@@ -145,40 +145,15 @@ inline float smooth_weight(float a, float b, float blend) {
 /// The second operand of a union or a subtraction is skipped where its bounds show it cannot
 /// change the result (a point outside them is at least that far from it), which keeps a level
 /// of many parts at the cost of the parts near each point; the result is the same bits.
-template <int D>
-inline float composite_sample(ShapeType type, const Composite<D>& parts, const Vec<D>& p, Vec<D>* normal) {
-  Vec<D> na, nb;
-  const float a = shape_sample<D>(parts.first, p, normal ? &na : nullptr);
-  if (type == ShapeType::Union || type == ShapeType::Subtraction) {
-    const float gap = bounds_gap<D>(parts.second, p);  // b >= gap
-    if (type == ShapeType::Union ? gap >= a : -gap <= a) {
-      if (normal) *normal = na;
-      return a;
-    }
-  }
-  const float b = shape_sample<D>(parts.second, p, normal ? &nb : nullptr);
-  switch (type) {
-    case ShapeType::Union:
-      if (normal) *normal = a <= b ? na : nb;
-      return std::min(a, b);
-    case ShapeType::Intersection:
-      if (normal) *normal = a >= b ? na : nb;
-      return std::max(a, b);
-    case ShapeType::Subtraction:
-      if (normal) *normal = a >= -b ? na : Vec<D>(-nb);
-      return std::max(a, -b);
-    default: {
-      const float h = smooth_weight(a, b, parts.blend);
-      if (normal) *normal = direction_or_fallback<D>(Vec<D>(h * na + (1.0f - h) * nb));
-      return b + h * (a - b) - parts.blend * h * (1.0f - h);
-    }
-  }
-}
+/// Out of line (colliders.cpp), so that shape_sample has no recursion and inlines into the
+/// contact passes for the primitive shapes (measured: the recursive form cost the reference
+/// frame 20%).
+template <int D> float composite_sample(ShapeType type, const Composite<D>& parts, const Vec<D>& p, Vec<D>* normal);
 
 /// Signed distance from p (in the shape's own frame) to the shape's surface, and when asked
 /// its analytic unit normal (the interpolant's for a sampled field), never zero: degenerate
 /// points get a fixed normal.
-template <int D> inline float shape_sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal) {
+template <int D> VERLETPP_ALWAYS_INLINE float shape_sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal) {
   switch (c.type) {
     case ShapeType::Box:
       if (normal) *normal = box_gradient<D>(p - c.center, c.half_extents);
@@ -220,7 +195,7 @@ template <int D> inline float shape_distance(const Collider<D>& c, const Vec<D>&
 
 /// The world point p's signed distance to the collider where it is now, and its outward unit
 /// normal there when asked.
-template <int D> inline float sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal) {
+template <int D> VERLETPP_ALWAYS_INLINE float sample(const Collider<D>& c, const Vec<D>& p, Vec<D>* normal) {
   if (!c.placed) return shape_sample<D>(c, p, normal);
   const float d = shape_sample<D>(c, c.placement.to_local(p), normal);
   if (normal) *normal = c.placement.rotation * *normal;
@@ -228,10 +203,10 @@ template <int D> inline float sample(const Collider<D>& c, const Vec<D>& p, Vec<
 }
 
 /// Signed distance from the world point p to the collider's surface, where it is now.
-template <int D> inline float distance(const Collider<D>& c, const Vec<D>& p) { return sample<D>(c, p, nullptr); }
+template <int D> VERLETPP_ALWAYS_INLINE float distance(const Collider<D>& c, const Vec<D>& p) { return sample<D>(c, p, nullptr); }
 
 /// The outward unit normal at the world point p, where the collider is now.
-template <int D> inline Vec<D> gradient(const Collider<D>& c, const Vec<D>& p) {
+template <int D> VERLETPP_ALWAYS_INLINE Vec<D> gradient(const Collider<D>& c, const Vec<D>& p) {
   Vec<D> normal;
   sample<D>(c, p, &normal);
   return normal;
@@ -239,7 +214,7 @@ template <int D> inline Vec<D> gradient(const Collider<D>& c, const Vec<D>& p) {
 
 /// How far the collider's material at the world point p moved this substep (zero when still):
 /// a contact works on the particle's displacement relative to it.
-template <int D> inline Vec<D> surface_motion(const Collider<D>& c, const Vec<D>& p) {
+template <int D> VERLETPP_ALWAYS_INLINE Vec<D> surface_motion(const Collider<D>& c, const Vec<D>& p) {
   return c.placed ? Vec<D>(p - c.previous.to_world(c.placement.to_local(p))) : Vec<D>::Zero();
 }
 

@@ -3,6 +3,17 @@
 #include <Eigen/Core>
 #include <cstdint>
 
+/// For the small functions every contact evaluates (a collider's distance, its bounds test):
+/// the inliner otherwise gives up on them inside the larger pass bodies (measured: 20% of the
+/// reference frame).
+#if defined(__GNUC__) || defined(__clang__)
+#define VERLETPP_ALWAYS_INLINE __attribute__((always_inline)) inline
+#elif defined(_MSC_VER)
+#define VERLETPP_ALWAYS_INLINE __forceinline
+#else
+#define VERLETPP_ALWAYS_INLINE inline
+#endif
+
 namespace verletpp {
 
 template <int D> using Vec = Eigen::Matrix<float, D, 1>;
