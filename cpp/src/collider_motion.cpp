@@ -37,13 +37,6 @@ template <int D> Vec<3> spin_of(const Mat<D>& r) {
 
 template <int D> float spin_angle(const Vec<3>& spin) { return D == 2 ? std::abs(spin[2]) : spin.norm(); }
 
-template <int D> void require_rotation(const Mat<D>& r, const char* name) {
-  for (int i = 0; i < D; ++i)
-    for (int j = 0; j < D; ++j) require_finite(r(i, j), name);
-  const float error = (r.transpose() * r - Mat<D>::Identity()).cwiseAbs().maxCoeff();
-  require(error < 1e-4f && r.determinant() > 0.0f, std::string(name) + " must be a proper rotation matrix");
-}
-
 template <int D> void require_point(const Vec<D>& v, const char* name) {
   for (int k = 0; k < D; ++k) require_coordinate(v[k], name);
 }

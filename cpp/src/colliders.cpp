@@ -125,12 +125,8 @@ float composite_sample(ShapeType type, const Composite<D>& parts, const Vec<D>& 
 template <int D> void validate_collider(Collider<D>& c, int depth) {
   require(static_cast<int>(c.type) <= static_cast<int>(kLastShapeType), "unknown collider type");
   switch (c.type) {
-    case ShapeType::OrientedBox: {
-      for (int i = 0; i < D; ++i)
-        for (int j = 0; j < D; ++j) require_finite(c.rotation(i, j), "rotation");
-      const float error = (c.rotation.transpose() * c.rotation - Mat<D>::Identity()).cwiseAbs().maxCoeff();
-      require(error < 1e-4f && c.rotation.determinant() > 0.0f, "rotation must be a proper rotation matrix");
-    }
+    case ShapeType::OrientedBox:
+      require_rotation<D>(c.rotation, "rotation");
       [[fallthrough]];
     case ShapeType::Box:
       require_finite_vector<D>(c.center, "center");

@@ -6,7 +6,10 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/LU>
+
 #include "verletpp/id_map.h"
+#include "verletpp/math.h"
 
 namespace verletpp {
 
@@ -86,6 +89,18 @@ inline std::vector<bool> keep_all_but(const IdMap& ids, const std::int64_t* remo
 template <typename What> void require_positive(float value, const What& what) {
   if (!(std::isfinite(value) && value > 0.0f))
     throw std::invalid_argument(describe(what) + " must be finite and > 0, got " + number(value));
+}
+
+/// A proper rotation: finite, orthonormal within 1e-4, determinant +1 (not a reflection).
+template <int D> bool is_rotation(const Mat<D>& r) {
+  return r.allFinite() && (r.transpose() * r - Mat<D>::Identity()).cwiseAbs().maxCoeff() < 1e-4f &&
+         r.determinant() > 0.0f;
+}
+
+template <int D> void require_rotation(const Mat<D>& r, const char* name) {
+  for (int i = 0; i < D; ++i)
+    for (int j = 0; j < D; ++j) require_finite(r(i, j), name);
+  require(is_rotation<D>(r), std::string(name) + " must be a proper rotation matrix");
 }
 
 }  // namespace verletpp

@@ -9,7 +9,6 @@
 // writing, reading and copying a state into a world of the same layout all walk them.
 // Derived data (grid, contact list order, constraint colouring) is not stored: it is a
 // function of the rest, which is why a restored world's future is the original's bit for bit.
-#include <Eigen/LU>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -17,6 +16,7 @@
 #include <type_traits>
 
 #include "fnv1a.h"
+#include "validate.h"
 #include "verletpp/world.h"
 
 namespace verletpp {
@@ -337,10 +337,7 @@ template <int D> void World<D>::check_snapshot_state(const World& state) const {
   for (const ColliderMotion<D>& m : state.collider_motion_) {
     const bool finite = m.pivot.allFinite() && m.position.allFinite() && m.velocity.allFinite() &&
                         m.angular_velocity.allFinite() && m.target_position.allFinite();
-    auto rotation = [](const Mat<D>& r) {
-      return r.allFinite() && (r.transpose() * r - Mat<D>::Identity()).cwiseAbs().maxCoeff() < 1e-4f && r.determinant() > 0.0f;
-    };
-    if (!finite || !rotation(m.rotation) || !rotation(m.target_rotation)) fail("a collider's motion is malformed");
+    if (!finite || !is_rotation<D>(m.rotation) || !is_rotation<D>(m.target_rotation)) fail("a collider's motion is malformed");
   }
   std::size_t asleep = 0;
   for (std::uint8_t a : state.particles_.asleep) asleep += a != 0;
