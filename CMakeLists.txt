@@ -101,6 +101,11 @@ target_include_directories(verletpp PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(verletpp PUBLIC Eigen3::Eigen)
+# Eigen's small fixed-size operations inline always: GCC's inliner otherwise stops inside the
+# large contact-pass bodies and calls them (a vector max or quotient as a function call).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_definitions(verletpp PUBLIC "EIGEN_STRONG_INLINE=__attribute__((always_inline)) inline")
+endif()
 if(OpenMP_CXX_FOUND)
   target_link_libraries(verletpp PUBLIC OpenMP::OpenMP_CXX)
 endif()

@@ -178,8 +178,9 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
                              const CarriedImpulses<D>& carried, int threads) {
   list.collider_begin.assign(n + 1, 0);
   list.collider_contacts.clear();
+  list.collider_slots.clear();
   if (colliders.empty()) return;
-  auto near = [&](std::size_t k, const Collider<D>& c) {
+  auto near = [&](std::size_t k, const Collider<D>& c) VERLETPP_ALWAYS_INLINE_LAMBDA {
     const float reach = r[k] + s[k] + c.sweep;  // a moving collider comes as far as it sweeps
     const Vec<D> at = row<D>(x, k);
     return may_touch<D>(c, at, reach) && distance<D>(c, at) < reach;
@@ -210,7 +211,10 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
     });
     begin[k + 1] = found;
   });
-  for (std::size_t k = 0; k < n; ++k) begin[k + 1] += begin[k];
+  for (std::size_t k = 0; k < n; ++k) {
+    if (begin[k + 1] > 0) list.collider_slots.push_back(static_cast<std::uint32_t>(k));
+    begin[k + 1] += begin[k];
+  }
   list.collider_contacts.resize(begin[n]);
   parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
     std::uint32_t at = begin[k];

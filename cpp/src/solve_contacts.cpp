@@ -159,8 +159,9 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
     c.approach = relative.dot(slot_normal<D>(s, c));
   });
   const std::uint32_t* begin = list.collider_begin.data();
-  const std::int64_t n = list.collider_contacts.empty() ? 0 : static_cast<std::int64_t>(list.collider_begin.size()) - 1;
-  parallel_for(n, threads, [&](std::int64_t k) {
+  const std::uint32_t* slots = list.collider_slots.data();
+  parallel_for(static_cast<std::int64_t>(list.collider_slots.size()), threads, [&](std::int64_t j) {
+    const std::uint32_t k = slots[j];
     for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
       ColliderContact<D>& c = list.collider_contacts[e];
       // A collider contact starts every substep from zero.
@@ -260,13 +261,13 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
 template <int D, Pass P>
 std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
                            const SoftContact& soft, int threads, bool sweep = false) {
-  if (list.collider_contacts.empty()) return 0;
   const std::uint32_t* begin = list.collider_begin.data();
-  const std::int64_t n = static_cast<std::int64_t>(list.collider_begin.size()) - 1;
-  return parallel_count(n, threads, [&](std::int64_t k) {
+  const std::uint32_t* slots = list.collider_slots.data();
+  return parallel_count(static_cast<std::int64_t>(list.collider_slots.size()), threads, [&](std::int64_t j) {
+    const std::uint32_t k = slots[j];
     std::int64_t found = 0;
     if (s.w[k] <= 0.0f) return found;  // asleep
-    if (sweep && begin[k] < begin[k + 1]) sweep_slot<D>(k, begin[k], begin[k + 1], list, s, colliders);
+    if (sweep) sweep_slot<D>(k, begin[k], begin[k + 1], list, s, colliders);
     for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
       ColliderContact<D>& c = list.collider_contacts[e];
       if constexpr (P == Pass::Restitution)

@@ -45,6 +45,9 @@ template <int D> struct ContactList {
   /// Collider contacts of slot k: collider_contacts[collider_begin[k] .. collider_begin[k + 1]).
   std::vector<ColliderContact<D>> collider_contacts;
   std::vector<std::uint32_t> collider_begin;
+  /// The slots that have collider contacts, ascending: the collider passes visit only these
+  /// (in a pile most slots touch no collider).
+  std::vector<std::uint32_t> collider_slots;
   /// slot -> particle row for this frame (the grid's order; identity for brute force).
   std::vector<std::uint32_t> rows;
   bool identity_order = false;
@@ -65,6 +68,7 @@ template <int D> struct ContactList {
     group_begin.assign(1, 0);
     collider_contacts.clear();
     collider_begin.clear();
+    collider_slots.clear();
     rows.clear();
   }
 };

@@ -6,12 +6,16 @@
 /// For the small functions every contact evaluates (a collider's distance, its bounds test):
 /// the inliner otherwise gives up on them inside the larger pass bodies (measured: 20% of the
 /// reference frame).
+/// The same for a lambda (written after its parameter list).
 #if defined(__GNUC__) || defined(__clang__)
 #define VERLETPP_ALWAYS_INLINE __attribute__((always_inline)) inline
+#define VERLETPP_ALWAYS_INLINE_LAMBDA __attribute__((always_inline))
 #elif defined(_MSC_VER)
 #define VERLETPP_ALWAYS_INLINE __forceinline
+#define VERLETPP_ALWAYS_INLINE_LAMBDA
 #else
 #define VERLETPP_ALWAYS_INLINE inline
+#define VERLETPP_ALWAYS_INLINE_LAMBDA
 #endif
 
 namespace verletpp {
