@@ -79,6 +79,7 @@ add_library(verletpp STATIC
   cpp/src/contact_events.cpp
   cpp/src/integrate.cpp
   cpp/src/queries.cpp
+  cpp/src/sweep_particles.cpp
   cpp/src/settings.cpp
   cpp/src/sleeping.cpp
   cpp/src/solve_angles.cpp

@@ -285,6 +285,22 @@ template <int D> std::size_t points_of(const Array<float>& a, const char* name) 
   return static_cast<std::size_t>(a.shape(0));
 }
 
+/// Ray hits as a dict of arrays, one row per hit (see World.raycast).
+template <int D> py::dict ray_hits_dict(const std::vector<RayHit<D>>& hits) {
+  const auto rows = static_cast<py::ssize_t>(hits.size());
+  Array<std::int64_t> particle(rows), collider(rows);
+  Array<float> distance(rows), point({rows, py::ssize_t{D}}), normal({rows, py::ssize_t{D}});
+  for (std::size_t q = 0; q < hits.size(); ++q) {
+    particle.mutable_data()[q] = hits[q].particle, collider.mutable_data()[q] = hits[q].collider;
+    distance.mutable_data()[q] = hits[q].distance;
+    row<D>(point.mutable_data(), q) = hits[q].point, row<D>(normal.mutable_data(), q) = hits[q].normal;
+  }
+  py::dict out;
+  out["particle"] = particle, out["collider"] = collider, out["distance"] = distance;
+  out["point"] = point, out["normal"] = normal;
+  return out;
+}
+
 py::tuple hits_tuple(const QueryHits& hits) {
   Array<std::int64_t> offsets(static_cast<py::ssize_t>(hits.offsets.size())), ids(static_cast<py::ssize_t>(hits.ids.size()));
   std::copy(hits.offsets.begin(), hits.offsets.end(), offsets.mutable_data());
@@ -455,6 +471,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("particle_materials", particle_view<D>(&Particles<D>::material, 1))
       .def("collision_groups", particle_view<D>(&Particles<D>::collision_group, 1))
       .def("asleep", particle_view<D>(&Particles<D>::asleep, 1))
+      .def("bullets", particle_view<D>(&Particles<D>::bullet, 1))
       .def("slow_times", particle_view<D>(&Particles<D>::slow_time, 1))
       .def("wake_all", [](W& w) { require_idle(w); w.wake_all(); })
       .def("set_sleep_state", [](W& w, Array<std::int64_t> ids, Array<std::uint8_t> asleep, Array<float> slow_time) {
@@ -478,6 +495,10 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(mask, ids.size(), "mask");
         w.set_collision_filter(ids.data(), ids.size(), group.data(), mask.data());
       })
+      .def("set_bullets", [](W& w, Array<std::int64_t> ids, Array<std::uint8_t> bullet) { require_idle(w);
+        require_length(bullet, ids.size(), "bullet");
+        w.set_bullets(ids.data(), ids.size(), bullet.data());
+      }, py::arg("ids"), py::arg("bullet"))
       .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
                                           Array<float> compliance, Array<float> break_strain, Array<float> damping,
                                           Array<std::uint8_t> tether, std::optional<Array<std::int64_t>> path,
@@ -736,18 +757,17 @@ template <int D> void bind_world(py::module_& m, const char* name) {
                          std::uint32_t mask) { require_idle(w);
         const std::size_t n = points_of<D>(origins, "origins");
         if (points_of<D>(directions, "directions") != n) throw std::invalid_argument("origins and directions must have as many rows");
-        const std::vector<RayHit<D>> hits = w.raycast(origins.data(), directions.data(), n, max_distance, QueryFilter{group, mask});
-        const auto rows = static_cast<py::ssize_t>(n);
-        Array<std::int64_t> particle(rows), collider(rows);
-        Array<float> distance(rows), point({rows, py::ssize_t{D}}), normal({rows, py::ssize_t{D}});
-        for (std::size_t q = 0; q < n; ++q) {
-          particle.mutable_data()[q] = hits[q].particle, collider.mutable_data()[q] = hits[q].collider;
-          distance.mutable_data()[q] = hits[q].distance;
-          row<D>(point.mutable_data(), q) = hits[q].point, row<D>(normal.mutable_data(), q) = hits[q].normal;
-        }
-        py::dict out;
-        out["particle"] = particle, out["collider"] = collider, out["distance"] = distance;
-        out["point"] = point, out["normal"] = normal;
+        return ray_hits_dict<D>(w.raycast(origins.data(), directions.data(), n, max_distance, QueryFilter{group, mask}));
+      }, py::arg("origins"), py::arg("directions"), py::arg("max_distance"), py::arg("group"), py::arg("mask"))
+      .def("raycast_all", [](const W& w, Array<float> origins, Array<float> directions, float max_distance,
+                             std::uint32_t group, std::uint32_t mask) { require_idle(w);
+        const std::size_t n = points_of<D>(origins, "origins");
+        if (points_of<D>(directions, "directions") != n) throw std::invalid_argument("origins and directions must have as many rows");
+        const RayHitList<D> list = w.raycast_all(origins.data(), directions.data(), n, max_distance, QueryFilter{group, mask});
+        py::dict out = ray_hits_dict<D>(list.hits);
+        Array<std::int64_t> offsets(static_cast<py::ssize_t>(list.offsets.size()));
+        std::copy(list.offsets.begin(), list.offsets.end(), offsets.mutable_data());
+        out["offsets"] = offsets;
         return out;
       }, py::arg("origins"), py::arg("directions"), py::arg("max_distance"), py::arg("group"), py::arg("mask"))
       .def("collider_bounds", [](const W& w, std::int64_t index) { require_idle(w);

@@ -20,15 +20,6 @@ namespace {
 /// change speeds during the frame, and a pair just outside the list would overlap unseen.
 constexpr float kSkinMargin = 0.1f;
 
-/// True when rows ra, rb may collide: filter bits, not an excluded pair, at least one dynamic.
-template <int D>
-inline bool may_collide(const Particles<D>& p, std::uint64_t ra, std::uint64_t rb, const ContactContext& context) {
-  if (!((p.collision_group[ra] & p.collision_mask[rb]) && (p.collision_group[rb] & p.collision_mask[ra]) &&
-        p.inverse_mass[ra] + p.inverse_mass[rb] > 0.0f))
-    return false;
-  return !(p.has_exclusions[ra] && p.has_exclusions[rb] && context.is_excluded(ra, rb));
-}
-
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
 template <int D>
 inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i, std::uint32_t j, std::uint64_t ri,

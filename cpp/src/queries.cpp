@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "parallel.h"
+#include "particle_index.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -14,64 +15,6 @@ namespace verletpp {
 namespace {
 
 constexpr int kMaxTraceSteps = 256;
-
-template <int D> class ParticleIndex {
- public:
-  ParticleIndex(const Particles<D>& p, float max_radius, QueryFilter filter, int threads) : p_(p), filter_(filter) {
-    reach_ = max_radius;
-    build_grid<D>(grid_, p.position.data(), p.size(), std::max(2.0f * max_radius, 1e-6f), 0.0f, threads);
-  }
-
-  bool sees(std::size_t row) const {
-    return (p_.collision_group[row] & filter_.mask) && (filter_.group & p_.collision_mask[row]);
-  }
-  float reach() const { return reach_; }
-  float cell() const { return grid_.cell_size; }
-  const Grid<D>& grid() const { return grid_; }
-
-  /// Cell coordinates of x (unclamped).
-  std::array<std::int64_t, D> coords(const Vec<D>& x) const {
-    std::array<std::int64_t, D> c{};
-    for (int k = 0; k < D; ++k) c[k] = static_cast<std::int64_t>(std::floor((double(x[k]) - grid_.origin[k]) * grid_.inverse_cell));
-    return c;
-  }
-
-  /// visit(row) for the particles of every cell in [a, b] (clamped), cell by cell.
-  template <typename Visit>
-  void each_in_cells(std::array<std::int64_t, D> a, std::array<std::int64_t, D> b, Visit&& visit) const {
-    if (p_.size() == 0) return;
-    for (int k = 0; k < D; ++k) {
-      a[k] = std::max<std::int64_t>(a[k], 0), b[k] = std::min<std::int64_t>(b[k], grid_.dims[k] - 1);
-      if (a[k] > b[k]) return;
-    }
-    std::array<std::int64_t, D> c = a;
-    for (;;) {
-      std::int64_t at = 0;
-      for (int k = 0; k < D; ++k) at = at * grid_.dims[k] + c[k];
-      for (std::uint32_t s = grid_.cell_begin[at]; s < grid_.cell_begin[at + 1]; ++s) {
-        const std::uint32_t row = grid_.sorted[s];
-        if (sees(row)) visit(row);
-      }
-      int k = D - 1;
-      for (; k >= 0; --k) {
-        if (++c[k] <= b[k]) break;
-        c[k] = a[k];
-      }
-      if (k < 0) return;
-    }
-  }
-
-  /// visit(row) for the particles whose centre may lie in the box [lo, hi].
-  template <typename Visit> void each_in_box(const Vec<D>& lo, const Vec<D>& hi, Visit&& visit) const {
-    each_in_cells(coords(lo), coords(hi), visit);
-  }
-
- private:
-  const Particles<D>& p_;
-  QueryFilter filter_;
-  Grid<D> grid_;
-  float reach_ = 0.0f;
-};
 
 template <int D> Vec<D> point_at(const float* data, std::size_t q, const char* name) {
   Vec<D> v = row<D>(data, q);
@@ -100,19 +43,48 @@ QueryHits collect(const Particles<D>& p, std::size_t count, int threads, Test&& 
   return hits;
 }
 
-/// Where the ray o + t d (d unit) is inside the box [lo, hi]: [enter, leave], empty if enter > leave.
-template <int D> std::pair<float, float> slab(const Vec<D>& o, const Vec<D>& d, const Vec<D>& lo, const Vec<D>& hi) {
-  float enter = -std::numeric_limits<float>::infinity(), leave = std::numeric_limits<float>::infinity();
-  for (int k = 0; k < D; ++k) {
-    if (d[k] == 0.0f) {
-      if (o[k] < lo[k] || o[k] > hi[k]) return {1.0f, 0.0f};
-      continue;
-    }
-    float a = (lo[k] - o[k]) / d[k], b = (hi[k] - o[k]) / d[k];
-    if (a > b) std::swap(a, b);
-    enter = std::max(enter, a), leave = std::min(leave, b);
+/// Where the ray o + t d (d unit) first reaches collider c within [0, limit] (infinity if
+/// it does not): sphere tracing inside its bounds (an SDF never overestimates the distance
+/// to its surface, so a step of that length never passes it).
+template <int D> float trace_collider(const Collider<D>& c, const Vec<D>& o, const Vec<D>& d, float limit) {
+  auto [enter, leave] = slab<D>(o, d, c.bounds_min, c.bounds_max);
+  float t = std::max(enter, 0.0f);
+  leave = std::min(leave, limit);
+  for (int i = 0; i < kMaxTraceSteps && t <= leave; ++i) {
+    const float gap = distance<D>(c, Vec<D>(o + t * d));
+    if (gap <= 1e-5f * (1.0f + t)) return t;
+    t += gap;
   }
-  return {enter, leave};
+  return std::numeric_limits<float>::infinity();
+}
+
+template <int D> RayHit<D> collider_hit(const Collider<D>& c, std::size_t index, const Vec<D>& o, const Vec<D>& d, float t) {
+  RayHit<D> hit;
+  hit.collider = static_cast<std::int64_t>(index);
+  hit.distance = t;
+  hit.point = o + t * d;
+  hit.normal = gradient<D>(c, hit.point);
+  return hit;
+}
+
+template <int D> RayHit<D> particle_hit(const Particles<D>& p, std::uint32_t r, const Vec<D>& o, const Vec<D>& d, float t) {
+  RayHit<D> hit;
+  hit.particle = p.ids.id_of(r);
+  hit.distance = t;
+  hit.point = o + t * d;
+  hit.normal = direction_or_fallback<D>(Vec<D>(hit.point - row<D>(p.position.data(), r)));
+  return hit;
+}
+
+/// Checks rays as raycast and raycast_all take them.
+template <int D> void require_rays(const float* origins, const float* directions, std::size_t count, float max_distance) {
+  require(std::isfinite(max_distance) && max_distance >= 0.0f && max_distance <= kMaxCoordinate,
+          "max_distance must be finite and in [0, " + number(kMaxCoordinate) + "], got " + number(max_distance));
+  for (std::size_t q = 0; q < count; ++q) {
+    point_at<D>(origins, q, "origins");
+    const Vec<D> d = point_at<D>(directions, q, "directions");
+    require(d.squaredNorm() > 0.0f, element("directions", q) + " must not be zero");
+  }
 }
 
 }  // namespace
@@ -214,96 +186,69 @@ void World<D>::nearest(const float* points, std::size_t count, int k, std::int64
 template <int D>
 std::vector<RayHit<D>> World<D>::raycast(const float* origins, const float* directions, std::size_t count,
                                          float max_distance, QueryFilter filter) const {
-  require(std::isfinite(max_distance) && max_distance >= 0.0f && max_distance <= kMaxCoordinate,
-          "max_distance must be finite and in [0, " + number(kMaxCoordinate) + "], got " + number(max_distance));
-  for (std::size_t q = 0; q < count; ++q) {
-    point_at<D>(origins, q, "origins");
-    const Vec<D> d = point_at<D>(directions, q, "directions");
-    require(d.squaredNorm() > 0.0f, element("directions", q) + " must not be zero");
-  }
+  require_rays<D>(origins, directions, count, max_distance);
   const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
-  const Grid<D>& grid = index.grid();
   std::vector<RayHit<D>> hits(count);
   parallel_for(static_cast<std::int64_t>(count), thread_count(), [&](std::int64_t q) {
     const Vec<D> o = row<D>(origins, q);
     const Vec<D> d = Vec<D>(row<D>(directions, q)).normalized();
     RayHit<D>& hit = hits[q];
     float best = max_distance;
-    // Particles: walk the cells of the grid grown by one cell (every sphere lies inside it),
-    // testing each cell's neighbours, until the best hit is closer than the cell's exit.
-    if (particles_.size() > 0) {
-      const float cell = grid.cell_size;
-      Vec<D> lo, hi;
-      for (int a = 0; a < D; ++a) lo[a] = grid.origin[a] - cell, hi[a] = grid.origin[a] + (grid.dims[a] + 1) * cell;
-      auto [enter, leave] = slab<D>(o, d, lo, hi);
-      enter = std::max(enter, 0.0f), leave = std::min(leave, max_distance);
-      if (enter <= leave) {
-        const Vec<D> start = o + enter * d;
-        std::array<std::int64_t, D> c = index.coords(start), step{};
-        Vec<D> next, delta;
-        for (int a = 0; a < D; ++a) {
-          c[a] = std::clamp<std::int64_t>(c[a], -1, grid.dims[a]);
-          step[a] = d[a] > 0.0f ? 1 : -1;
-          const float boundary = grid.origin[a] + (c[a] + (d[a] > 0.0f ? 1 : 0)) * cell;
-          next[a] = d[a] != 0.0f ? enter + (boundary - start[a]) / d[a] : std::numeric_limits<float>::infinity();
-          delta[a] = d[a] != 0.0f ? cell / std::abs(d[a]) : std::numeric_limits<float>::infinity();
-        }
-        for (int guard = 0; guard < 1 << 24; ++guard) {
-          std::array<std::int64_t, D> a0{}, b0{};
-          for (int a = 0; a < D; ++a) a0[a] = c[a] - 1, b0[a] = c[a] + 1;
-          index.each_in_cells(a0, b0, [&](std::uint32_t r) {
-            const Vec<D> m = o - row<D>(particles_.position.data(), r);
-            const float radius = particles_.radius[r];
-            const float b = m.dot(d), cc = m.squaredNorm() - radius * radius;
-            if (cc > 0.0f && b > 0.0f) return;
-            const float disc = b * b - cc;
-            if (disc < 0.0f) return;
-            const float t = std::max(0.0f, -b - std::sqrt(disc));
-            const std::int64_t id = particles_.ids.id_of(r);
-            if (t > best || (t == best && hit.particle >= 0 && id > hit.particle)) return;  // ties: lower id
-            best = t;
-            hit.particle = id;
-            hit.distance = t;
-            hit.point = o + t * d;
-            hit.normal = direction_or_fallback<D>(Vec<D>(m + t * d));
-          });
-          int axis = 0;
-          for (int a = 1; a < D; ++a)
-            if (next[a] < next[axis]) axis = a;
-          const float exit = next[axis];
-          if ((hit.particle >= 0 && best <= exit) || exit > leave) break;
-          c[axis] += step[axis];
-          next[axis] += delta[axis];
-          if (c[axis] < -1 || c[axis] > grid.dims[axis]) break;
-        }
+    index.walk_ray(o, d, max_distance, 0.0f, [&](std::uint32_t r, float t) {
+      const std::int64_t id = particles_.ids.id_of(r);
+      if (t < best || (t == best && (hit.particle < 0 || id < hit.particle))) {  // ties: lower id
+        best = t;
+        hit = particle_hit<D>(particles_, r, o, d, t);
       }
-    }
-    // Colliders: sphere tracing along the ray inside each one's bounds (an SDF never
-    // overestimates the distance to its surface, so a step of that length never passes it).
+      return best;
+    });
     for (std::size_t ci = 0; ci < colliders_.size(); ++ci) {
-      const Collider<D>& c = colliders_[ci];
-      auto [enter, leave] = slab<D>(o, d, c.bounds_min, c.bounds_max);
-      float t = std::max(enter, 0.0f);
-      leave = std::min(leave, best);
-      for (int i = 0; i < kMaxTraceSteps && t <= leave; ++i) {
-        const Vec<D> at = o + t * d;
-        const float gap = distance<D>(c, at);
-        if (gap <= 1e-5f * (1.0f + t)) {
-          if (t < best || (t == best && hit.particle < 0 && hit.collider < 0)) {
-            best = t;
-            hit.particle = -1;
-            hit.collider = static_cast<std::int64_t>(ci);
-            hit.distance = t;
-            hit.point = at;
-            hit.normal = gradient<D>(c, at);
-          }
-          break;
-        }
-        t += gap;
+      const float t = trace_collider<D>(colliders_[ci], o, d, best);
+      if (t < best || (t == best && hit.particle < 0 && hit.collider < 0)) {
+        best = t;
+        hit = collider_hit<D>(colliders_[ci], ci, o, d, t);
       }
     }
   }, Work::Heavy);
   return hits;
+}
+
+template <int D>
+RayHitList<D> World<D>::raycast_all(const float* origins, const float* directions, std::size_t count,
+                                    float max_distance, QueryFilter filter) const {
+  require_rays<D>(origins, directions, count, max_distance);
+  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  std::vector<std::vector<RayHit<D>>> per_ray(count);
+  parallel_for(static_cast<std::int64_t>(count), thread_count(), [&](std::int64_t q) {
+    const Vec<D> o = row<D>(origins, q);
+    const Vec<D> d = Vec<D>(row<D>(directions, q)).normalized();
+    std::vector<std::pair<std::uint32_t, float>> rows;  // a particle may come more than once
+    index.walk_ray(o, d, max_distance, 0.0f, [&](std::uint32_t r, float t) {
+      rows.emplace_back(r, t);
+      return max_distance;
+    });
+    std::sort(rows.begin(), rows.end());
+    rows.erase(std::unique(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first == b.first; }),
+               rows.end());
+    std::vector<RayHit<D>>& hits = per_ray[q];
+    for (const auto& [r, t] : rows) hits.push_back(particle_hit<D>(particles_, r, o, d, t));
+    for (std::size_t ci = 0; ci < colliders_.size(); ++ci) {
+      const float t = trace_collider<D>(colliders_[ci], o, d, max_distance);
+      if (t <= max_distance) hits.push_back(collider_hit<D>(colliders_[ci], ci, o, d, t));
+    }
+    // Nearest first; ties: particles by id, then colliders by index.
+    std::sort(hits.begin(), hits.end(), [](const RayHit<D>& a, const RayHit<D>& b) {
+      if (a.distance != b.distance) return a.distance < b.distance;
+      if ((a.particle >= 0) != (b.particle >= 0)) return a.particle >= 0;
+      return a.particle >= 0 ? a.particle < b.particle : a.collider < b.collider;
+    });
+  }, Work::Heavy);
+  RayHitList<D> list;
+  list.offsets.assign(count + 1, 0);
+  for (std::size_t q = 0; q < count; ++q) list.offsets[q + 1] = list.offsets[q] + static_cast<std::int64_t>(per_ray[q].size());
+  list.hits.reserve(static_cast<std::size_t>(list.offsets[count]));
+  for (const std::vector<RayHit<D>>& hits : per_ray) list.hits.insert(list.hits.end(), hits.begin(), hits.end());
+  return list;
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                \
@@ -311,7 +256,8 @@ std::vector<RayHit<D>> World<D>::raycast(const float* origins, const float* dire
   template QueryHits World<D>::query_radius(const float*, std::size_t, float, QueryFilter) const;              \
   template QueryHits World<D>::query_box(const float*, const float*, std::size_t, QueryFilter) const;          \
   template void World<D>::nearest(const float*, std::size_t, int, std::int64_t*, float*, QueryFilter) const;   \
-  template std::vector<RayHit<D>> World<D>::raycast(const float*, const float*, std::size_t, float, QueryFilter) const;
+  template std::vector<RayHit<D>> World<D>::raycast(const float*, const float*, std::size_t, float, QueryFilter) const; \
+  template RayHitList<D> World<D>::raycast_all(const float*, const float*, std::size_t, float, QueryFilter) const;
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

@@ -37,9 +37,26 @@ struct ContactContext {
   }
 };
 
+/// True when rows ra, rb may collide: filter bits, not an excluded pair, at least one dynamic.
+template <int D>
+inline bool may_collide(const Particles<D>& p, std::uint64_t ra, std::uint64_t rb, const ContactContext& context) {
+  if (!((p.collision_group[ra] & p.collision_mask[rb]) && (p.collision_group[rb] & p.collision_mask[ra]) &&
+        p.inverse_mass[ra] + p.inverse_mass[rb] > 0.0f))
+    return false;
+  return !(p.has_exclusions[ra] && p.has_exclusions[rb] && context.is_excluded(ra, rb));
+}
+
 /// Stage 1: d = damping * d + g h^2; x += d for dynamic particles, x += d for kinematic ones.
 template <int D>
 void integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_factor, int threads);
+
+/// Stage 1b: continuous collision between particles (sweep_particles.cpp). Each dynamic
+/// particle that moved further than its radius this substep (every one when `all`, else
+/// those flagged bullet) is put back where its path first touches another particle, and the
+/// two share their approach. Returns how many hit.
+template <int D>
+std::int64_t sweep_fast_particles(Particles<D>& particles, const ContactContext& context, float max_radius, bool all,
+                                  int threads);
 
 /// Stage 2 (particle pairs) is declared in contact_solver.h.
 

@@ -99,6 +99,9 @@ template <int D> void World<D>::substep(float h, bool last) {
   integrate<D>(particles_, gravity * (h * h), std::exp(-settings_.damping * h), threads);
   stats_.time.integrate_ms += elapsed_ms(t);
 
+  sweep_fast_particles<D>(particles_, context, max_radius_, settings_.continuous, threads);
+  stats_.time.collide_particles_ms += elapsed_ms(t);
+
   const float hertz = std::min(settings_.contact_hertz, 0.25f / h);
   SoftContact soft = SoftContact::make(hertz, settings_.contact_damping_ratio, h);
   soft.push_limit = context.push_limit;

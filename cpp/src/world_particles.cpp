@@ -39,6 +39,7 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   p.collision_group.resize(p.radius.size(), 1u);
   p.collision_mask.resize(p.radius.size(), ~0u);
   p.has_exclusions.resize(p.radius.size(), 0);
+  p.bullet.resize(p.radius.size(), 0);
   p.slow_time.resize(p.radius.size(), 0.0f);
   p.asleep.resize(p.radius.size(), 0);
   for (std::size_t i = 0; i < count; ++i) max_radius_ = std::max(max_radius_, radii[i]);
@@ -71,6 +72,7 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   compact_rows(p.collision_group, remap);
   compact_rows(p.collision_mask, remap);
   compact_rows(p.has_exclusions, remap);
+  compact_rows(p.bullet, remap);
   compact_rows(p.slow_time, remap);
   compact_rows(p.asleep, remap);
   wake_all();
@@ -105,6 +107,12 @@ void World<D>::set_collision_filter(const std::int64_t* ids, std::size_t count, 
     particles_.collision_mask[rows[k]] = mask[k];
   }
   wake_all();  // an edit may move what sleeps
+}
+
+template <int D> void World<D>::set_bullets(const std::int64_t* ids, std::size_t count, const std::uint8_t* bullet) {
+  std::vector<std::size_t> rows(count);
+  for (std::size_t k = 0; k < count; ++k) rows[k] = particle_row(ids[k], "ids", k);
+  for (std::size_t k = 0; k < count; ++k) particles_.bullet[rows[k]] = bullet[k] ? 1 : 0;
 }
 
 template <int D> void World<D>::refresh_previous_positions() {
@@ -151,6 +159,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broad
   template void World<D>::set_velocities(const std::int64_t*, std::size_t, const double*);                      \
   template void World<D>::set_collision_filter(const std::int64_t*, std::size_t, const std::uint32_t*,          \
                                                const std::uint32_t*);                                           \
+  template void World<D>::set_bullets(const std::int64_t*, std::size_t, const std::uint8_t*);                   \
   template void World<D>::refresh_previous_positions();                                                         \
   template void World<D>::require_finite_motion() const;                                                        \
   template std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase);

@@ -23,7 +23,7 @@ namespace verletpp {
 namespace {
 
 constexpr char kMagic[8] = {'V', 'P', 'P', 'S', 'N', 'A', 'P', '\0'};
-constexpr std::uint32_t kVersion = 2;  // 2: sampled and composite colliders, collider motion
+constexpr std::uint32_t kVersion = 3;  // 2: sampled and composite colliders, collider motion; 3: bullets
 constexpr std::uint8_t kFull = 0, kStateOnly = 1;
 constexpr std::size_t kHeader = sizeof kMagic + 4 + 4 + 1 + 8;
 
@@ -170,6 +170,7 @@ template <typename F, typename... Worlds>
 void World<D>::layout_fields(F&& f, Worlds&... w) {
   f(w.particles_.radius...), f(w.particles_.inverse_mass...), f(w.particles_.material...);
   f(w.particles_.collision_group...), f(w.particles_.collision_mask...), f(w.particles_.has_exclusions...);
+  f(w.particles_.bullet...);
   f(w.particles_.ids...), f(w.max_radius_...);
   f(w.constraints_.distance.a...), f(w.constraints_.distance.b...), f(w.constraints_.distance.rest_length...);
   f(w.constraints_.distance.compliance...), f(w.constraints_.distance.break_strain...);
@@ -243,7 +244,7 @@ template <int D> void World<D>::check_snapshot_layout() const {
   const std::size_t n = p.radius.size();
   require_size(p.inverse_mass, n, "inverse_mass"), require_size(p.material, n, "material");
   require_size(p.collision_group, n, "collision_group"), require_size(p.collision_mask, n, "collision_mask");
-  require_size(p.has_exclusions, n, "has_exclusions");
+  require_size(p.has_exclusions, n, "has_exclusions"), require_size(p.bullet, n, "bullet");
   require_ids(p.ids, n, "particles");
   for (std::uint32_t m : p.material)
     if (m >= materials_.size()) fail("a particle's material is out of range");

@@ -100,6 +100,14 @@ def _call(world, name: str, a: dict[str, Any]) -> None:
         world.step(a["dt"], a["frames"])
     elif name == "filter":
         world.set_collision_filter(_ids(world, a["picks"]), group=a["group"], mask=a["mask"])
+    elif name == "bullet":
+        world.set_bullet(_ids(world, a["picks"]), a["flag"])
+    elif name == "rays":
+        origins, directions = np.array([a["origin"]] * 3), np.array([a["direction"]] * 3)
+        world.raycast(origins, directions, a["reach"])
+        world.raycast_all(origins, directions, a["reach"])
+        world.query_radius(origins, a["reach"])
+        world.nearest(origins, 2)
     elif name == "exclude":
         ids = _ids(world, a["picks"])
         world.exclude_collisions([ids[k:k + 2] for k in range(0, len(ids) - 1, 2)])
@@ -261,6 +269,8 @@ def cases(dim: int, max_calls: int = 12):
             {"dt": st.one_of(st.just(1 / 60), number), "frames": st.integers(-1, 4)})),
         st.tuples(st.just("filter"), st.fixed_dictionaries(
             {"picks": picks, "group": st.integers(-1, 2**32), "mask": st.integers(0, 7)})),
+        st.tuples(st.just("bullet"), st.fixed_dictionaries({"picks": picks, "flag": st.booleans()})),
+        st.tuples(st.just("rays"), st.fixed_dictionaries({"origin": vector, "direction": vector, "reach": number})),
         st.tuples(st.just("exclude"), st.fixed_dictionaries({"picks": picks})),
         st.tuples(st.just("rope"), st.fixed_dictionaries({"x": normal, "segments": st.integers(-1, 8)})),
         st.tuples(st.just("blob"), st.fixed_dictionaries({"x": normal, "segments": st.integers(-1, 12)})),

@@ -71,6 +71,7 @@ class Scene:
     slow_time: np.ndarray | None = None   # s per particle (World.slow_times), or None: all 0
     collision_group: np.ndarray = None   # uint32 bits, default 1 (see World.set_collision_filter)
     collision_mask: np.ndarray = None    # uint32 bits, default all
+    bullet: np.ndarray | None = None      # bool per particle (World.bullets), or None: none
     pairs: np.ndarray = None             # (M, 2) particle indices in this scene
     rest_length: np.ndarray = None       # NaN = the distance at build time
     compliance: np.ndarray = None
@@ -156,6 +157,8 @@ class Scene:
         filtered = (self.collision_group != 1) | (self.collision_mask != ALL_BITS)
         if np.any(filtered):
             world.set_collision_filter(ids[filtered], self.collision_group[filtered], self.collision_mask[filtered])
+        if self.bullet is not None and np.any(self.bullet):
+            world.set_bullet(ids[np.asarray(self.bullet, bool)])
         if len(self.pairs):
             rest = self.rest_length.copy()
             current = np.linalg.norm(self.positions[self.pairs[:, 0]] - self.positions[self.pairs[:, 1]], axis=1)
@@ -415,7 +418,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     group, material = np.empty(n, object), np.empty(n, object)
     velocity = np.zeros((n, dim))
     collision_group, collision_mask = np.ones(n, np.int64), np.full(n, ALL_BITS, np.int64)
-    asleep, slow_time = np.zeros(n, bool), np.zeros(n)
+    asleep, slow_time, bullet = np.zeros(n, bool), np.zeros(n), np.zeros(n, bool)
     for i, p in enumerate(particles):
         where = f"particles[{i}]"
         positions[i] = r.vector(r.get(p, "position", where), f"{where}.position", dim)
@@ -442,6 +445,10 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         if not isinstance(a, bool):
             r.fail(f"{where}.asleep", f"must be true or false, got {a!r}")
         asleep[i] = a
+        fast = r.get(p, "bullet", where, False)
+        if not isinstance(fast, bool):
+            r.fail(f"{where}.bullet", f"must be true or false, got {fast!r}")
+        bullet[i] = fast
         if "slow_time" in p:
             slow_time[i] = r.number(p["slow_time"], f"{where}.slow_time", 0)
 
@@ -495,6 +502,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                  mass=mass, kinematic=kinematic, group=group, material=material,
                  velocity=velocity if np.any(velocity) else None, collision_group=collision_group,
                  collision_mask=collision_mask, asleep=asleep if asleep.any() else None,
+                 bullet=bullet if bullet.any() else None,
                  slow_time=slow_time if slow_time.any() else None, pairs=pairs, rest_length=rest,
                  compliance=compliance, break_strain=break_strain, break_force=break_force, damping=damping, rope=rope, long_range=long_range,
                  path=path, colliders=colliders,
@@ -732,6 +740,7 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  material=np.array([material_names[int(m)] for m in world.particle_materials], object),
                  velocity=velocity if np.any(velocity) else None, pairs=pairs,
                  asleep=world.asleep.copy() if world.asleep.any() else None,
+                 bullet=world.bullets.copy() if world.bullets.any() else None,
                  slow_time=world.slow_times.astype(np.float64) if world.slow_times.any() else None,
                  collision_group=world.collision_groups.astype(np.int64),
                  collision_mask=world.collision_masks.astype(np.int64),
@@ -759,6 +768,8 @@ def scene_to_dict(scene: Scene) -> dict:
             p["collision_group"], p["collision_mask"] = int(scene.collision_group[i]), int(scene.collision_mask[i])
         if scene.asleep is not None and scene.asleep[i]:
             p["asleep"] = True
+        if scene.bullet is not None and scene.bullet[i]:
+            p["bullet"] = True
         if scene.slow_time is not None and scene.slow_time[i]:
             p["slow_time"] = f(scene.slow_time[i])
         particles.append(p)

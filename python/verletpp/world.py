@@ -191,7 +191,7 @@ class World(GameLoop):
     def add_particles(self, positions: npt.ArrayLike, radius: float | npt.ArrayLike = 0.25,
                       mass: float | npt.ArrayLike | None = None, *, density: float = 1.0,
                       kinematic: bool | npt.ArrayLike = False, material: int | npt.ArrayLike | None = None,
-                      velocities: npt.ArrayLike | None = None) -> IdArray:
+                      velocities: npt.ArrayLike | None = None, bullet: bool | npt.ArrayLike = False) -> IdArray:
         """Adds particles and returns their ids (int64, consecutive).
 
         Args:
@@ -203,6 +203,7 @@ class World(GameLoop):
                 constraints and move by their own velocity (set with :meth:`set_velocities`).
             material: material index, scalar or (N,).
             velocities: (N, dim) initial velocities in m/s; None for rest.
+            bullet: bool or (N,) bools; see :meth:`set_bullet`.
 
         Nothing is added if any argument is invalid. The next :meth:`step` warns (an
         :class:`OverlapWarning`, once per world) if new particles overlap others by more than
@@ -217,6 +218,7 @@ class World(GameLoop):
         if kin.dtype != bool:
             raise TypeError(f"kinematic must be a bool or an array of bools, got dtype {kin.dtype}")
         kin = np.broadcast_to(kin, (n,)) if kin.shape != (n,) else kin
+        fast = _bools(bullet, "bullet", n)
         if mass is None:
             density = float(density)
             require(math.isfinite(density) and density > 0, "density", "be finite and > 0", density)
@@ -233,9 +235,12 @@ class World(GameLoop):
         mat = self._material_index(material, "material", (n,))
         v = None if velocities is None else float_array(velocities, "velocities", (n, self._dim), dtype=np.float64)
         first = self._core.add_particles(x, r, inverse_mass, mat, v)
+        ids = np.arange(first, first + n, dtype=np.int64)
+        if fast.any():
+            self._core.set_bullets(ids, fast.astype(np.uint8))
         if n and not self._overlap_warned and self._first_unchecked_id is None:
             self._first_unchecked_id = int(first)
-        return np.arange(first, first + n, dtype=np.int64)
+        return ids
 
     def remove_particles(self, ids: npt.ArrayLike) -> None:
         """Removes particles (and their constraints). Other ids stay valid; rows shift up."""
@@ -329,6 +334,18 @@ class World(GameLoop):
         g = int_array(group, "group", (len(ids),), dtype=np.uint32)
         m = int_array(mask, "mask", (len(ids),), dtype=np.uint32)
         self._core.set_collision_filter(ids, g, m)
+
+    def set_bullet(self, ids: npt.ArrayLike, bullet: bool | npt.ArrayLike = True) -> None:
+        """Marks particles as bullets (or not): a bullet that moves further than its radius in a
+        substep is swept along its path against particles and colliders even with the world's
+        ``continuous`` setting off (with it on, every particle is)."""
+        ids = int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
+        self._core.set_bullets(ids, _bools(bullet, "bullet", len(ids)).astype(np.uint8))
+
+    @property
+    def bullets(self) -> npt.NDArray[np.bool_]:
+        """(N,) read-only bool view: True where the particle is a bullet (see :meth:`set_bullet`)."""
+        return self._core.bullets().view(np.bool_)
 
     @property
     def asleep(self) -> npt.NDArray[np.bool_]:
@@ -818,6 +835,15 @@ class World(GameLoop):
         return self._core.raycast(self._points(origins, "origins"), self._points(directions, "directions"),
                                   float(max_distance), int(group), int(mask))
 
+    def raycast_all(self, origins: npt.ArrayLike, directions: npt.ArrayLike, max_distance: float = 1e6, *,
+                    group: int = 0xFFFFFFFF, mask: int = 0xFFFFFFFF) -> dict[str, npt.NDArray[Any]]:
+        """Every particle and collider each ray meets within `max_distance`, nearest first (ties:
+        particles by id, then colliders by index; a collider once, where the ray first reaches
+        it): the arrays of :meth:`raycast`, one row per hit, and ``offsets``: ray q's hits are
+        rows ``offsets[q]:offsets[q + 1]``."""
+        return self._core.raycast_all(self._points(origins, "origins"), self._points(directions, "directions"),
+                                      float(max_distance), int(group), int(mask))
+
     # --------------------------------------------------------------- simulation
     def step(self, dt: float = 1.0 / 60.0, frames: int = 1) -> None:
         """Advances `frames` frames of `dt` seconds. Releases the GIL while the engine runs;
@@ -1040,3 +1066,14 @@ def _snapshot_bytes(data: Any) -> bytes:
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"data must be bytes (from World.snapshot), got {type(data).__name__}")
     return bytes(data)
+
+
+def _bools(value: bool | npt.ArrayLike, name: str, n: int) -> npt.NDArray[np.bool_]:
+    """`value` as (n,) bools: one bool for all, or one each."""
+    flags = np.asarray(value)
+    if flags.dtype != np.bool_:
+        raise TypeError(f"{name} must be a bool or an array of bools, got dtype {flags.dtype}")
+    try:
+        return np.ascontiguousarray(np.broadcast_to(flags, (n,)))
+    except ValueError:
+        raise ValueError(f"{name} must have shape ({n},), got {flags.shape}") from None

@@ -123,6 +123,47 @@ def test_rays_hit_what_brute_force_hits_first(dim):
     assert np.array_equal(np.isinf(short["distance"]), expected > 0.05)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_all_hits_along_a_ray_match_brute_force(dim):
+    """raycast_all: every sphere a ray meets within max_distance (the set and entry distances
+    by brute force, within 1e-4 (1 + t) m), every collider once where the ray first reaches
+    it, nearest first; its first row is raycast's hit."""
+    world, rng = scene(dim, n=400 if dim == 2 else 2000, seed=3)
+    world.add_collider(geometry.sphere([3.0] + [0.0] * (dim - 1), 1.5))
+    x, r, ids = brute(world)
+    origins = rng.uniform(-3.5, 3.5, (150, dim)).astype(np.float32)
+    directions = rng.normal(size=(150, dim)).astype(np.float32)
+    unit = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    limit = 6.0
+    hits = world.raycast_all(origins, directions, limit)
+    offsets = hits["offsets"]
+    assert offsets[0] == 0 and offsets[-1] == len(hits["distance"]) and np.all(np.diff(offsets) >= 0)
+    m = origins[:, None] - x[None]
+    b = np.einsum("qnd,qd->qn", m, unit)
+    c = np.einsum("qnd,qnd->qn", m, m) - r[None] ** 2
+    disc = b * b - c
+    t = np.where((disc >= 0) & ~((c > 0) & (b > 0)), np.maximum(0, -b - np.sqrt(np.maximum(disc, 0))), np.inf)
+    first = world.raycast(origins, directions, limit)
+    for q in range(len(origins)):
+        rows = slice(offsets[q], offsets[q + 1])
+        particle, collider, distance = hits["particle"][rows], hits["collider"][rows], hits["distance"][rows]
+        assert np.all(np.diff(distance) >= 0)
+        expected = {int(ids[k]): t[q, k] for k in np.nonzero(t[q] <= limit)[0]}
+        got = {int(p): d for p, d in zip(particle, distance) if p >= 0}
+        assert set(got) == set(expected), q
+        for pid, d in got.items():        # float32 on both sides, in different orders
+            assert abs(d - expected[pid]) < 1e-4 * (1 + d)
+        assert len(set(collider[collider >= 0].tolist())) == int(np.sum(collider >= 0))   # each once
+        np.testing.assert_allclose(hits["point"][rows], origins[q] + unit[q] * distance[:, None], atol=1e-3)
+        if len(distance):
+            assert (particle[0], collider[0]) == (first["particle"][q], first["collider"][q])
+            assert abs(distance[0] - first["distance"][q]) < 1e-6
+        else:
+            assert np.isinf(first["distance"][q])
+    assert np.sum(np.diff(offsets) > 1) > 20       # rays that pass several spheres
+    assert np.sum(hits["collider"] == 0) > 3       # and some that reach the collider
+
+
 @pytest.mark.parametrize("call, field", [
     (lambda w: w.query_point([[np.nan, 0.0]]), "points"),
     (lambda w: w.query_radius([[0.0, 0.0]], -1.0), "radius"),
@@ -130,6 +171,8 @@ def test_rays_hit_what_brute_force_hits_first(dim):
     (lambda w: w.nearest([[0.0, 0.0]], 0), "k"),
     (lambda w: w.raycast([[0.0, 0.0]], [[0.0, 0.0]]), "directions"),
     (lambda w: w.raycast([[0.0, 0.0]], [[1.0, 0.0]], np.inf), "max_distance"),
+    (lambda w: w.raycast_all([[0.0, 0.0]], [[0.0, 0.0]]), "directions"),
+    (lambda w: w.raycast_all([[0.0, 0.0]], [[1.0, 0.0]], -1.0), "max_distance"),
     (lambda w: w.query_point(np.zeros((3, 3))), "points"),
 ])
 def test_bad_queries_raise_naming_the_argument(call, field):

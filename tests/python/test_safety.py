@@ -190,11 +190,12 @@ def test_values_past_float32_range_are_refused(dim):
 def test_conflicting_angle_constraints_stay_bounded(dim):
     """Two targets on one joint have no solution; their corrections used to lengthen the arms
     every pass (a straight-line step turns an arm and stretches it) and reached 1e20 m in four
-    frames. The arms now keep their length, so the pair stays near where it was."""
+    frames. Now the pair flails, chaotically, within tens of metres (a hundred and more once
+    continuous collision sweeps its fast arms against each other), never running away."""
     world = vp.World(dim=dim, gravity=(0.0,) * dim)
     z = (0.0,) * (dim - 2)
     a, b, c = world.add_particles([[1.0, 0.0, *z], [0.0, 0.0, *z], [0.0, 1.0, *z]], radius=0.1)
     world.add_angle_constraints([[a, b, c], [a, b, c]], angle=[0.5, 2.5])
     for _ in range(10):
         world.step(1 / 60, 30)
-        assert np.isfinite(world.positions).all() and np.abs(world.positions).max() < 100.0
+        assert np.isfinite(world.positions).all() and np.abs(world.positions).max() < 1000.0

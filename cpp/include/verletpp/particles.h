@@ -32,6 +32,9 @@ template <int D> struct Particles {
   std::vector<std::uint32_t> collision_mask;
   /// 1 when the particle appears in an excluded pair: only then is the exclusion list searched.
   std::vector<std::uint8_t> has_exclusions;
+  /// 1: swept against particles and colliders whenever it moves further than its radius in
+  /// a substep, even with WorldSettings::continuous off (Box2D's bullet).
+  std::vector<std::uint8_t> bullet;
   /// Sleeping (see sleeping.cpp): seconds the particle has been slower than the sleep speed,
   /// and 1 while its island sleeps (it then does not move and costs next to nothing).
   std::vector<float> slow_time;

@@ -34,4 +34,12 @@ template <int D> struct RayHit {
   Vec<D> normal = Vec<D>::Zero();
 };
 
+/// Every hit along each ray, as CSR: ray q's are hits[offsets[q] .. offsets[q + 1]), nearest
+/// first (ties: particles by id, then colliders by index); a collider once, where the ray
+/// first reaches it.
+template <int D> struct RayHitList {
+  std::vector<std::int64_t> offsets{0};
+  std::vector<RayHit<D>> hits;
+};
+
 }  // namespace verletpp

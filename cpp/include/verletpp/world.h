@@ -62,6 +62,8 @@ template <int D> class World {
   void set_velocities(const std::int64_t* ids, std::size_t count, const double* velocities);
   void set_collision_filter(const std::int64_t* ids, std::size_t count, const std::uint32_t* group,
                             const std::uint32_t* mask);
+  /// Marks particles as bullets (1) or not (0): see Particles::bullet.
+  void set_bullets(const std::int64_t* ids, std::size_t count, const std::uint8_t* bullet);
 
   /// Adds distance constraints between particle ids a[k], b[k]. rest_lengths null = current
   /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
@@ -146,7 +148,7 @@ template <int D> class World {
   /// Spatial queries (queries.cpp), `count` of each, arrays row-major: particles containing
   /// each point; overlapping each ball of `radius` round each centre; overlapping each box
   /// [lo, hi]; the k nearest to each point by surface distance (|p - x| - r, ascending, ties
-  /// by id; ids -1 and distance inf past the last particle); and each ray's first hit within
+  /// by id; ids -1 and distance inf past the last particle); and each ray's first hit (or all hits) within
   /// max_distance (directions need not be unit), particles and colliders alike. Bad input
   /// throws std::invalid_argument naming the argument.
   QueryHits query_point(const float* points, std::size_t count, QueryFilter filter = {}) const;
@@ -156,6 +158,9 @@ template <int D> class World {
                QueryFilter filter = {}) const;
   std::vector<RayHit<D>> raycast(const float* origins, const float* directions, std::size_t count,
                                  float max_distance, QueryFilter filter = {}) const;
+  /// Every particle and collider each ray meets within max_distance (see RayHitList).
+  RayHitList<D> raycast_all(const float* origins, const float* directions, std::size_t count, float max_distance,
+                            QueryFilter filter = {}) const;
 
   /// Advances `frames` frames of length dt, each `substeps` substeps of the four stages.
   void step(float dt, int frames = 1);
