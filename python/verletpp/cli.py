@@ -182,6 +182,8 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_demo(args) -> int:
+    if args.realtime:
+        return _realtime(args)
     out = Path(args.out)
     if not out.is_dir():
         raise UsageError(f"--out {out}: folder does not exist")
@@ -204,6 +206,27 @@ def _cmd_demo(args) -> int:
         print(f"  {faster} is {ratio:.1f}x faster per frame (median, same run)")
     if record:
         print(f"\nrecording: {record}\nopen it with: rerun {record}")
+    return 0
+
+
+def _realtime(args) -> int:
+    if not available("matplotlib", "no realtime window"):
+        return 2
+    if not (args.seconds > 0 and np.isfinite(args.seconds)):
+        raise UsageError(f"--seconds must be > 0, got {args.seconds}")
+    from .realtime import run
+
+    try:
+        result = run(args.scene, args.seconds)
+    except (OSError, ValueError) as error:
+        raise UsageError(str(error)) from None
+    alphas = result["alphas"]
+    where = "in a window" if result["interactive"] else "offscreen (no display)"
+    print(f"{args.scene}: drew {result['drawings']} times in {result['elapsed']:.1f} s "
+          f"({result['drawings'] / result['elapsed']:.0f} per second) {where}; ran {result['frames']} physics "
+          f"frames ({result['frames'] / result['elapsed']:.1f} per second, fixed dt); each drawing blended "
+          f"alpha {alphas.min():.2f}-{alphas.max():.2f} of a frame past the last one" if len(alphas) else
+          f"{args.scene}: nothing drawn")
     return 0
 
 
@@ -282,6 +305,10 @@ def _parser() -> _Parser:
     commands = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="command")
     demo = commands.add_parser("demo", help="run the reference scene, record it, compare with pymunk")
     demo.add_argument("--out", default=".", help="folder for reference.rrd (default: here)")
+    demo.add_argument("--realtime", action="store_true",
+                      help="draw a scene live instead (World.advance + interpolated_positions; offscreen without a display)")
+    demo.add_argument("--scene", default="reference", help="with --realtime: the scene (default: reference)")
+    demo.add_argument("--seconds", type=float, default=10.0, help="with --realtime: how long (default: 10)")
     demo.set_defaults(run=_cmd_demo)
     run = commands.add_parser("run", help="run a scene file or a packaged scene")
     run.add_argument("scene", help="a scene file or a packaged name (see: verletpp scenes)")

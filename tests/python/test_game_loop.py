@@ -88,3 +88,26 @@ def test_bad_arguments_raise():
             world.advance(bad)
     with pytest.raises(ValueError, match="max_frames"):
         world.advance(0.1, max_frames=0)
+
+
+def test_the_realtime_demo_runs_fixed_frames_between_drawings():
+    """The demo's loop on a clock that moves 1/120 s a reading (it reads it twice a drawing):
+    physics frames are the clock time over dt (within one), every drawing's alpha in [0, 1)."""
+    from verletpp import realtime
+
+    ticks = iter(np.arange(0, 10_000) / 120.0)
+    result = realtime.run("reference", seconds=1.0, clock=lambda: float(next(ticks)), display=False)
+    assert not result["interactive"] and result["drawings"] >= 50
+    assert abs(result["frames"] - result["elapsed"] * 60) <= 1.0
+    assert np.all((result["alphas"] >= 0) & (result["alphas"] < 1))
+
+
+def test_demo_realtime_from_the_command_line(capsys, monkeypatch):
+    from verletpp.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["demo", "--realtime", "--seconds", "0.3"]) == 0
+    out = capsys.readouterr().out
+    assert "physics frames" in out and "offscreen" in out
+    assert main(["demo", "--realtime", "--seconds", "-1"]) == 2
