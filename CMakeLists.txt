@@ -91,6 +91,7 @@ add_library(verletpp STATIC
   cpp/src/world.cpp
   cpp/src/world_constraints.cpp
   cpp/src/world_contacts.cpp
+  cpp/src/world_game_loop.cpp
   cpp/src/world_particles.cpp
   cpp/src/world_setup.cpp
   cpp/src/world_snapshot.cpp

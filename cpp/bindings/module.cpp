@@ -285,6 +285,20 @@ template <int D> std::size_t points_of(const Array<float>& a, const char* name) 
   return static_cast<std::size_t>(a.shape(0));
 }
 
+/// An output array the engine writes into: exactly dtype T, C-contiguous, writeable, of `shape`
+/// (a converted copy would take the values and leave the caller's array as it was).
+template <typename T> void require_output(const py::array& out, std::vector<py::ssize_t> shape) {
+  std::string expected = "(";
+  for (std::size_t k = 0; k < shape.size(); ++k) expected += std::to_string(shape[k]) + (k + 1 < shape.size() ? ", " : "");
+  expected += shape.size() == 1 ? ",)" : ")";
+  bool ok = out.dtype().is(py::dtype::of<T>()) && (out.flags() & py::array::c_style) && out.writeable() &&
+            out.ndim() == static_cast<py::ssize_t>(shape.size());
+  for (std::size_t k = 0; ok && k < shape.size(); ++k) ok = out.shape(k) == shape[k];
+  if (!ok)
+    throw std::invalid_argument("out must be a writeable C-contiguous " + std::string(py::str(py::dtype::of<T>())) +
+                                " array of shape " + expected);
+}
+
 /// Ray hits as a dict of arrays, one row per hit (see World.raycast).
 template <int D> py::dict ray_hits_dict(const std::vector<RayHit<D>>& hits) {
   const auto rows = static_cast<py::ssize_t>(hits.size());
@@ -796,6 +810,21 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         py::gil_scoped_release release;
         w.step(dt, frames);
       }, py::arg("dt"), py::arg("frames"))
+      .def("take_frames", [](W& w, double real_seconds, double dt, int max_frames) { require_idle(w);
+        return w.take_frames(real_seconds, dt, max_frames);
+      }, py::arg("real_seconds"), py::arg("dt"), py::arg("max_frames"))
+      .def("note_frame_start", [](W& w) { require_idle(w); w.note_frame_start(); })
+      .def("frame_fraction", [](const W& w, double dt) { require_idle(w); return w.frame_fraction(dt); }, py::arg("dt"))
+      .def("interpolated_positions", [](const W& w, float alpha, py::array out) { require_idle(w);
+        require_output<float>(out, {static_cast<py::ssize_t>(w.particles().size()), py::ssize_t{D}});
+        w.interpolated_positions(alpha, static_cast<float*>(out.mutable_data()));
+      }, py::arg("alpha"), py::arg("out"))
+      .def("interpolated_rotations", [](const W& w, float alpha, py::array out) { require_idle(w);
+        const auto groups = static_cast<py::ssize_t>(w.constraints().shapes.size());
+        if constexpr (D == 2) require_output<float>(out, {groups});
+        else require_output<float>(out, {groups, py::ssize_t{4}});
+        w.interpolated_rotations(alpha, static_cast<float*>(out.mutable_data()));
+      }, py::arg("alpha"), py::arg("out"))
       .def("state_hash", [](const W& w) { require_idle(w); return w.state_hash(); })
       .def("snapshot", [](const W& w, bool state_only) { require_idle(w);
         const std::vector<std::uint8_t> bytes = w.snapshot(state_only);

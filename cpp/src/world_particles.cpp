@@ -43,6 +43,7 @@ std::int64_t World<D>::add_particles(std::size_t count, const float* positions, 
   p.slow_time.resize(p.radius.size(), 0.0f);
   p.asleep.resize(p.radius.size(), 0);
   for (std::size_t i = 0; i < count; ++i) max_radius_ = std::max(max_radius_, radii[i]);
+  forget_frame_start();
   return p.ids.append(count);
 }
 
@@ -75,6 +76,7 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   compact_rows(p.bullet, remap);
   compact_rows(p.slow_time, remap);
   compact_rows(p.asleep, remap);
+  forget_frame_start();
   wake_all();
   max_radius_ = p.radius.empty() ? 0.0f : *std::max_element(p.radius.begin(), p.radius.end());
   remap_constraints(remap);

@@ -348,6 +348,7 @@ template <int D> void World<D>::remove_angle_constraints(const std::int64_t* ids
 template <int D> void World<D>::remove_shape_groups(const std::int64_t* ids, std::size_t count) {
   remove_shape_rows(keep_all_but(constraints_.shapes.ids, ids, count, "ids", "shape group"),
                     std::vector<std::int64_t>(constraints_.shapes.members.size(), 0));
+  forget_frame_start();
   wake_all();  // an edit may move what sleeps
 }
 template <int D> void World<D>::remove_volume_constraints(const std::int64_t* ids, std::size_t count) {

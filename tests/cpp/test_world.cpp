@@ -87,3 +87,35 @@ TEST(a_snapshot_restores_the_moment_and_its_future) {
   CHECK(thrown == 2);
   CHECK(other.state_hash() == before && other.particles().size() == 10);
 }
+
+TEST(advance_runs_whole_frames_and_interpolates_the_last) {
+  WorldSettings s;
+  World<2> world(s), twin(s);
+  const std::vector<float> x{0.0f, 10.0f};
+  test::add<2>(world, x, 0.1f);
+  test::add<2>(twin, x, 0.1f);
+  // 2.5 frames: two run, half a frame left; a 10 s stall then runs the cap of 5 frames.
+  CHECK_NEAR(world.advance(2.5 / 60.0), 0.5, 1e-9);
+  twin.step(1.0f / 60.0f, 1);
+  const float start = twin.particles().position[1];
+  twin.step(1.0f / 60.0f, 1);
+  CHECK(world.state_hash() == twin.state_hash());
+  const float end = world.particles().position[1];
+  float out[2];
+  world.interpolated_positions(0.0f, out);
+  CHECK(out[1] == start);
+  world.interpolated_positions(1.0f, out);
+  CHECK(out[1] == end);
+  world.interpolated_positions(0.25f, out);
+  CHECK_NEAR(out[1], start + 0.25f * (end - start), 1e-6);
+  world.advance(10.0, 1.0 / 60.0, 5);
+  twin.step(1.0f / 60.0f, 5);
+  CHECK(world.state_hash() == twin.state_hash());
+  bool refused = false;
+  try {
+    world.advance(-1.0);
+  } catch (const std::invalid_argument&) {
+    refused = true;
+  }
+  CHECK(refused);
+}

@@ -35,9 +35,10 @@ def test_a_stall_runs_at_most_max_frames_and_drops_the_rest():
 
 
 def test_interpolation_is_exact_at_0_and_1_and_linear_between():
-    world = falling()
+    world, twin = falling(), falling()
     world.advance(1 / 60 * 2.5)
-    start, end = world._frame_start.copy(), world.positions.copy()
+    twin.step(1 / 60, 1)                                       # where the last frame began
+    start, end = twin.positions.copy(), world.positions.copy()
     assert not np.array_equal(start, end)
     np.testing.assert_array_equal(world.interpolated_positions(0.0), start)
     np.testing.assert_array_equal(world.interpolated_positions(1.0), end)
@@ -62,14 +63,19 @@ def test_before_any_frame_or_after_adding_particles_it_draws_the_current_state()
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_body_rotations_interpolate_between_frames(dim):
-    world = vp.World(dim=dim, gravity=(0.0,) * dim)
-    z = (0.0,) * (dim - 2)
-    ids = world.add_particles([[0.0, 0.0, *z], [1.0, 0.0, *z], [0.0, 0.5, *z]], radius=0.1)
-    world.add_shape_group(ids)
-    spin = np.array([[0.0, -1.0, *z], [0.0, 1.0, *z], [-1.0, 0.0, *z]]) * 3.0   # about the z axis
-    world.set_velocities(spin, ids)
+    def spinning():
+        world = vp.World(dim=dim, gravity=(0.0,) * dim)
+        z = (0.0,) * (dim - 2)
+        ids = world.add_particles([[0.0, 0.0, *z], [1.0, 0.0, *z], [0.0, 0.5, *z]], radius=0.1)
+        world.add_shape_group(ids)
+        spin = np.array([[0.0, -1.0, *z], [0.0, 1.0, *z], [-1.0, 0.0, *z]]) * 3.0   # about the z axis
+        world.set_velocities(spin, ids)
+        return world
+
+    world, twin = spinning(), spinning()
     world.advance(1 / 60 * 3.5)
-    start, end = world._frame_start_rotations, np.asarray(world.shape_groups["rotations"])
+    twin.step(1 / 60, 2)                                       # where the last frame began
+    start, end = np.asarray(twin.shape_groups["rotations"]), np.asarray(world.shape_groups["rotations"])
     np.testing.assert_allclose(world.interpolated_rotations(0.0), start, atol=1e-6)
     np.testing.assert_allclose(world.interpolated_rotations(1.0), end, atol=1e-6)
     middle = world.interpolated_rotations(0.5)
@@ -88,6 +94,13 @@ def test_bad_arguments_raise():
             world.advance(bad)
     with pytest.raises(ValueError, match="max_frames"):
         world.advance(0.1, max_frames=0)
+    with pytest.raises(ValueError, match="dt"):
+        world.advance(0.1, dt=0.0)
+    before = world.state_hash()
+    assert world.advance(0.001) == pytest.approx(0.06) and world.state_hash() == before
+    for bad in (np.empty((5, 2)), np.empty((5, 3), np.float32), np.empty((2, 5), np.float32).T):
+        with pytest.raises(ValueError, match="out"):
+            world.interpolated_positions(0.5, out=bad)
 
 
 def test_the_realtime_demo_runs_fixed_frames_between_drawings():

@@ -165,6 +165,25 @@ template <int D> class World {
   /// Advances `frames` frames of length dt, each `substeps` substeps of the four stages.
   void step(float dt, int frames = 1);
 
+  /// Game loops (world_game_loop.cpp). advance runs as many whole frames of dt as the time
+  /// accumulated so far holds (this call's real_seconds added), at most max_frames (the rest
+  /// of a stall is dropped, so a slow frame cannot snowball), and returns alpha in [0, 1): the
+  /// time left over, in frames. For drawing between frames, interpolated_positions writes
+  /// x_start + alpha (x_end - x_start) over the last frame advance ran (N x D; exactly x_start
+  /// at 0 and x_end at 1) and interpolated_rotations each shape group's rotation as far (2D:
+  /// angle the shorter way round; 3D: quaternion x y z w, normalised blend on the nearer
+  /// sign). Before any such frame, or once particles or groups were added or removed, they
+  /// give the current state. Bad values throw std::invalid_argument naming the argument.
+  double advance(double real_seconds, double dt = 1.0 / 60.0, int max_frames = 5);
+  /// advance's parts, for a caller that steps the frames itself: take_frames adds the time
+  /// and returns the frames due (and keeps the rest), note_frame_start goes before the last
+  /// of them, frame_fraction(dt) is alpha after them.
+  int take_frames(double real_seconds, double dt, int max_frames);
+  void note_frame_start();
+  double frame_fraction(double dt) const;
+  void interpolated_positions(float alpha, float* out) const;
+  void interpolated_rotations(float alpha, float* out) const;
+
   /// Overlapping pairs (rows, a < b, sorted) at the current positions, without solving,
   /// found with the grid or by brute force; the two must agree.
   std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts(Broadphase method);
@@ -293,6 +312,11 @@ template <int D> class World {
   std::uint64_t sleepers_checksum_ = 0;
   std::vector<std::uint32_t> island_;  // row -> island root, from the last frame
   std::vector<std::pair<std::uint32_t, float>> stashed_inverse_mass_;
+  // The game loop's (not physics state: snapshots and hashes leave it out). Adding or
+  // removing particles or groups forgets the frame start: it would blend other rows.
+  double accumulated_seconds_ = 0.0;
+  std::vector<float> frame_start_positions_, frame_start_rotations_;
+  void forget_frame_start() { frame_start_positions_.clear(), frame_start_rotations_.clear(); }
 };
 
 /// A snapshot's header, read without checking the rest: the dimension of its world and its
