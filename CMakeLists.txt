@@ -65,6 +65,8 @@ endif()
 if(_verletpp_sanitize)
   add_compile_options(${_verletpp_sanitize})
   add_link_options(${_verletpp_sanitize})
+  # Forced inlining (math.h, Eigen below) is for speed; instrumented, it takes minutes a file.
+  add_compile_definitions(VERLETPP_NO_FORCED_INLINE)
 endif()
 
 add_library(verletpp STATIC
@@ -105,7 +107,8 @@ target_include_directories(verletpp PUBLIC
 target_link_libraries(verletpp PUBLIC Eigen3::Eigen)
 # Eigen's small fixed-size operations inline always: GCC's inliner otherwise stops inside the
 # large contact-pass bodies and calls them (a vector max or quotient as a function call).
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+# Not in sanitized builds (see above).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT _verletpp_sanitize)
   target_compile_definitions(verletpp PUBLIC "EIGEN_STRONG_INLINE=__attribute__((always_inline)) inline")
 endif()
 if(OpenMP_CXX_FOUND)

@@ -313,6 +313,35 @@ def collider_comparison(tiles: int, warmup: int, frames: int) -> dict:
     return out
 
 
+def query_comparison(n: int, settle: int, repetitions: int) -> dict:
+    """Spatial queries against the substep of the pile they query: pile(n, 2D) after `settle`
+    frames; n rays from above its top aimed down and sideways (first hit; all hits), n
+    radius queries and n nearest(4); medians of `repetitions`, and the median frame / substeps."""
+    world = pile(n, 2, radius_spread=0.4).build()
+    world.step(1 / 60, settle)
+    frames, _ = _time_frames(world, 1 / 60, 0, repetitions)
+    substep_ms = float(np.median(frames)) / world.settings["substeps"]
+    rng = np.random.default_rng(0)
+    x = np.array(world.positions)
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    origins = np.c_[rng.uniform(lo[0], hi[0], n), np.full(n, hi[1] + 1.0)].astype(np.float32)
+    directions = np.c_[rng.uniform(-0.5, 0.5, n), -np.ones(n)].astype(np.float32)
+    centres = rng.uniform(lo, hi, (n, 2)).astype(np.float32)
+    calls = {"raycast": lambda: world.raycast(origins, directions),
+             "raycast_all": lambda: world.raycast_all(origins, directions, 3.0),
+             "query_radius": lambda: world.query_radius(centres, 0.3),
+             "nearest": lambda: world.nearest(centres, 4)}
+    out: dict = {"n": n, "substep_ms": substep_ms}
+    for name, call in calls.items():
+        times = []
+        for _ in range(repetitions):
+            start = time.perf_counter()
+            call()
+            times.append((time.perf_counter() - start) * 1e3)
+        out[f"{name}_ms"] = float(np.median(times))
+    return out
+
+
 def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations."""
     from .compare import run_side_by_side
@@ -534,7 +563,8 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
 def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: dict, settings: dict,
                  structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True,
                  settle: list[dict] | None = None, sleep_cost: dict | None = None,
-                 batches: dict | None = None, many_colliders: dict | None = None) -> list[str]:
+                 batches: dict | None = None, many_colliders: dict | None = None,
+                 queries: dict | None = None) -> list[str]:
     """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
 
     `runs` and `bridge` are empty where pymunk was not there to compare with."""
@@ -618,6 +648,13 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   f"({c['tiles_grid_ms'] / c['one_box_ms']:.2f}x one box) and {c['tiles_all_ms']:.1f} ms testing every "
                   f"collider ({c['tiles_all_ms'] / c['tiles_grid_ms']:.0f}x the grid; state hashes "
                   f"{'equal' if c['same_bits'] else 'DIFFERENT'}).", ""]
+    if queries:
+        q = queries
+        lines += ["", f"Queries: {q['n']:,} of each into pile({q['n']:,}, 2D), median ms (and in substeps of that pile, "
+                  f"{q['substep_ms']:.2f} ms): " + "; ".join(
+                      f"{name} {q[name + '_ms']:.1f} ({q[name + '_ms'] / q['substep_ms']:.1f})"
+                      for name in ("raycast", "raycast_all", "query_radius", "nearest"))
+                  + " (rays start 1 m above the top; raycast_all up to 3 m, query_radius 0.3 m, nearest k = 4).", ""]
     if memory:
         lines += ["", "## Memory", "", "| scene | bytes per particle, resident (RSS growth) | live (after malloc_trim) |",
                   "|---|---|---|"]
@@ -639,13 +676,15 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
         settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
                         dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[],
                         structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000,
-                        batch_worlds=50, batch_frames=3, tiles=500, tile_warmup=5, tile_frames=3)
+                        batch_worlds=50, batch_frames=3, tiles=500, tile_warmup=5, tile_frames=3,
+                        queries=10_000, query_settle=30, query_repetitions=1)
     else:
         settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
                         sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
                         scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600,
                         settle_frames=900, settle_every=10, settle_pile=10_000, batch_worlds=1000, batch_frames=10,
-                        tiles=5000, tile_warmup=100, tile_frames=10)
+                        tiles=5000, tile_warmup=100, tile_frames=10,
+                        queries=100_000, query_settle=150, query_repetitions=3)
     pymunk = available("pymunk", "benchmarking verletpp alone")
     plots = available("matplotlib", "writing the tables without plots")
     runs, bridge = {}, {}
@@ -683,13 +722,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     many_colliders = collider_comparison(settings["tiles"], settings["tile_warmup"], settings["tile_frames"])
     print(f"  many colliders: one box {many_colliders['one_box_ms']:.2f} ms/frame, {many_colliders['tiles']} tiles "
           f"{many_colliders['tiles_grid_ms']:.2f} (grid) / {many_colliders['tiles_all_ms']:.1f} (every collider)", flush=True)
+    queries = query_comparison(settings["queries"], settings["query_settle"], settings["query_repetitions"])
+    print(f"  queries into pile({queries['n']}): raycast {queries['raycast_ms']:.1f} ms = "
+          f"{queries['raycast_ms'] / queries['substep_ms']:.1f} substeps", flush=True)
     memory = {}
     for n, dim in settings["memory"]:
         memory[f"pile({n}, {dim}D)"] = memory_per_particle(n, dim)
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
     files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle,
-                         sleep_cost=sleep_cost, batches=batches, many_colliders=many_colliders)
+                         sleep_cost=sleep_cost, batches=batches, many_colliders=many_colliders, queries=queries)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

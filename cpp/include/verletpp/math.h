@@ -6,8 +6,13 @@
 /// For the small functions every contact evaluates (a collider's distance, its bounds test):
 /// the inliner otherwise gives up on them inside the larger pass bodies (measured: 20% of the
 /// reference frame).
-/// The same for a lambda (written after its parameter list).
-#if defined(__GNUC__) || defined(__clang__)
+/// The same for a lambda (written after its parameter list). Sanitized builds define
+/// VERLETPP_NO_FORCED_INLINE: their speed does not matter and forced inlining of instrumented
+/// code makes them compile for minutes a file.
+#if defined(VERLETPP_NO_FORCED_INLINE)
+#define VERLETPP_ALWAYS_INLINE inline
+#define VERLETPP_ALWAYS_INLINE_LAMBDA
+#elif defined(__GNUC__) || defined(__clang__)
 #define VERLETPP_ALWAYS_INLINE __attribute__((always_inline)) inline
 #define VERLETPP_ALWAYS_INLINE_LAMBDA __attribute__((always_inline))
 #elif defined(_MSC_VER)
