@@ -15,7 +15,6 @@
 #include <cmath>
 #include <vector>
 
-#include "contact_solver.h"
 #include "particle_index.h"
 #include "stages.h"
 
