@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
 import sys
 import time
@@ -225,9 +226,14 @@ def _realtime(args) -> int:
     print(f"{args.scene}: drew {result['drawings']} times in {result['elapsed']:.1f} s "
           f"({result['drawings'] / result['elapsed']:.0f} per second) {where}; ran {result['frames']} physics "
           f"frames ({result['frames'] / result['elapsed']:.1f} per second, fixed dt); each drawing blended "
-          f"alpha {alphas.min():.2f}-{alphas.max():.2f} of a frame past the last one" if len(alphas) else
+          f"alpha {_floor2(alphas.min())}-{_floor2(alphas.max())} of a frame past the last one" if len(alphas) else
           f"{args.scene}: nothing drawn")
     return 0
+
+
+def _floor2(alpha: float) -> str:
+    """alpha < 1 to two places, rounded down (0.996 is not a whole frame)."""
+    return f"{math.floor(alpha * 100) / 100:.2f}"
 
 
 def _cmd_bench(args) -> int:
