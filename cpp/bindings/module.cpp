@@ -285,9 +285,12 @@ template <int D> std::size_t points_of(const Array<float>& a, const char* name) 
   return static_cast<std::size_t>(a.shape(0));
 }
 
-/// An output array the engine writes into: exactly dtype T, C-contiguous, writeable, of `shape`
-/// (a converted copy would take the values and leave the caller's array as it was).
-template <typename T> void require_output(const py::array& out, std::vector<py::ssize_t> shape) {
+/// The array the engine writes into: the caller's `out`, which must be exactly dtype T,
+/// C-contiguous, writeable, of `shape` (a converted copy would take the values and leave the
+/// caller's array as it was), or a new one.
+template <typename T> py::array output_array(const std::optional<py::array>& given, std::vector<py::ssize_t> shape) {
+  if (!given) return Array<T>(shape);
+  const py::array& out = *given;
   std::string expected = "(";
   for (std::size_t k = 0; k < shape.size(); ++k) expected += std::to_string(shape[k]) + (k + 1 < shape.size() ? ", " : "");
   expected += shape.size() == 1 ? ",)" : ")";
@@ -297,6 +300,14 @@ template <typename T> void require_output(const py::array& out, std::vector<py::
   if (!ok)
     throw std::invalid_argument("out must be a writeable C-contiguous " + std::string(py::str(py::dtype::of<T>())) +
                                 " array of shape " + expected);
+  return out;
+}
+
+/// Rows of matching (N, D) origins and directions.
+template <int D> std::size_t rays_of(const Array<float>& origins, const Array<float>& directions) {
+  const std::size_t n = points_of<D>(origins, "origins");
+  if (points_of<D>(directions, "directions") != n) throw std::invalid_argument("origins and directions must have as many rows");
+  return n;
 }
 
 /// Ray hits as a dict of arrays, one row per hit (see World.raycast).
@@ -769,14 +780,12 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       }, py::arg("points"), py::arg("k"), py::arg("group"), py::arg("mask"))
       .def("raycast", [](const W& w, Array<float> origins, Array<float> directions, float max_distance, std::uint32_t group,
                          std::uint32_t mask) { require_idle(w);
-        const std::size_t n = points_of<D>(origins, "origins");
-        if (points_of<D>(directions, "directions") != n) throw std::invalid_argument("origins and directions must have as many rows");
+        const std::size_t n = rays_of<D>(origins, directions);
         return ray_hits_dict<D>(w.raycast(origins.data(), directions.data(), n, max_distance, QueryFilter{group, mask}));
       }, py::arg("origins"), py::arg("directions"), py::arg("max_distance"), py::arg("group"), py::arg("mask"))
       .def("raycast_all", [](const W& w, Array<float> origins, Array<float> directions, float max_distance,
                              std::uint32_t group, std::uint32_t mask) { require_idle(w);
-        const std::size_t n = points_of<D>(origins, "origins");
-        if (points_of<D>(directions, "directions") != n) throw std::invalid_argument("origins and directions must have as many rows");
+        const std::size_t n = rays_of<D>(origins, directions);
         const RayHitList<D> list = w.raycast_all(origins.data(), directions.data(), n, max_distance, QueryFilter{group, mask});
         py::dict out = ray_hits_dict<D>(list.hits);
         Array<std::int64_t> offsets(static_cast<py::ssize_t>(list.offsets.size()));
@@ -815,15 +824,16 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       }, py::arg("real_seconds"), py::arg("dt"), py::arg("max_frames"))
       .def("note_frame_start", [](W& w) { require_idle(w); w.note_frame_start(); })
       .def("frame_fraction", [](const W& w, double dt) { require_idle(w); return w.frame_fraction(dt); }, py::arg("dt"))
-      .def("interpolated_positions", [](const W& w, float alpha, py::array out) { require_idle(w);
-        require_output<float>(out, {static_cast<py::ssize_t>(w.particles().size()), py::ssize_t{D}});
-        w.interpolated_positions(alpha, static_cast<float*>(out.mutable_data()));
+      .def("interpolated_positions", [](const W& w, float alpha, std::optional<py::array> out) { require_idle(w);
+        py::array into = output_array<float>(out, {static_cast<py::ssize_t>(w.particles().size()), py::ssize_t{D}});
+        w.interpolated_positions(alpha, static_cast<float*>(into.mutable_data()));
+        return into;
       }, py::arg("alpha"), py::arg("out"))
-      .def("interpolated_rotations", [](const W& w, float alpha, py::array out) { require_idle(w);
+      .def("interpolated_rotations", [](const W& w, float alpha, std::optional<py::array> out) { require_idle(w);
         const auto groups = static_cast<py::ssize_t>(w.constraints().shapes.size());
-        if constexpr (D == 2) require_output<float>(out, {groups});
-        else require_output<float>(out, {groups, py::ssize_t{4}});
-        w.interpolated_rotations(alpha, static_cast<float*>(out.mutable_data()));
+        py::array into = D == 2 ? output_array<float>(out, {groups}) : output_array<float>(out, {groups, py::ssize_t{4}});
+        w.interpolated_rotations(alpha, static_cast<float*>(into.mutable_data()));
+        return into;
       }, py::arg("alpha"), py::arg("out"))
       .def("state_hash", [](const W& w) { require_idle(w); return w.state_hash(); })
       .def("snapshot", [](const W& w, bool state_only) { require_idle(w);

@@ -51,6 +51,12 @@ inline constexpr float kMaxSpeed = 1e9f;        // m/s
 inline constexpr float kMaxCompliance = 1e20f;  // m/N, rad/(N m), ...
 inline constexpr float kMinFrameDt = 1e-6f, kMaxFrameDt = 1e3f;  // s (h^2 and 1 / h^2 stay normal floats)
 
+/// A frame length as step and advance take it.
+inline void require_frame_dt(double dt) {
+  if (!(dt >= kMinFrameDt && dt <= kMaxFrameDt))
+    throw std::invalid_argument("dt must be in [" + number(kMinFrameDt) + ", " + number(kMaxFrameDt) + "] s, got " + number(dt));
+}
+
 template <typename What> void require_bounded(float value, float bound, const What& what, const char* unit) {
   if (!(std::isfinite(value) && std::abs(value) <= bound))
     throw std::invalid_argument(describe(what) + " must be finite and within +-" + number(bound) + " " + unit +

@@ -26,8 +26,7 @@ double elapsed_ms(Clock::time_point& since) {
 }  // namespace
 
 template <int D> void World<D>::step(float dt, int frames) {
-  if (!(dt >= kMinFrameDt && dt <= kMaxFrameDt))
-    throw std::invalid_argument("dt must be in [" + number(kMinFrameDt) + ", " + number(kMaxFrameDt) + "] s, got " + number(dt));
+  require_frame_dt(dt);
   if (frames < 0) throw std::invalid_argument("frames must be >= 0, got " + std::to_string(frames));
   require_finite_motion();
   const float h = dt / static_cast<float>(settings_.substeps);

@@ -25,8 +25,7 @@ void require_alpha(float alpha) {
 template <int D> int World<D>::take_frames(double real_seconds, double dt, int max_frames) {
   if (!(std::isfinite(real_seconds) && real_seconds >= 0.0))
     throw std::invalid_argument("real_seconds must be finite and >= 0, got " + number(real_seconds));
-  if (!(dt >= kMinFrameDt && dt <= kMaxFrameDt))
-    throw std::invalid_argument("dt must be in [" + number(kMinFrameDt) + ", " + number(kMaxFrameDt) + "] s, got " + number(dt));
+  require_frame_dt(dt);
   if (max_frames < 1 || max_frames > 1000)
     throw std::invalid_argument("max_frames must be in [1, 1000], got " + std::to_string(max_frames));
   const double frame = dt;  // double: a frame's time, not a float32 of it, accumulates

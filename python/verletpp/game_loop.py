@@ -38,19 +38,12 @@ class GameLoop:
         x_start + alpha (x_end - x_start), exactly x_start at 0 and x_end at 1. Written into `out` (an (N, dim)
         float32 array) when given, without allocating. Before any frame of :meth:`advance`, or
         when particles were added or removed since, it is the current positions."""
-        core = self._core                                                # type: ignore[attr-defined]
-        if out is None:
-            out = np.empty((int(core.count()), self.dim), np.float32)    # type: ignore[attr-defined]
-        core.interpolated_positions(_number(alpha, "alpha"), out)
-        return out
+        return self._core.interpolated_positions(_number(alpha, "alpha"), out)  # type: ignore[attr-defined]
 
     def interpolated_rotations(self, alpha: float) -> npt.NDArray[np.float32]:
         """Shape-group rotations blended the same way: 2D angles along the shorter way round,
         3D quaternions (x, y, z, w) by normalised linear interpolation on the nearer sign."""
-        current = np.asarray(self.shape_groups["rotations"], np.float32)  # type: ignore[attr-defined]
-        out = np.empty_like(current)
-        self._core.interpolated_rotations(_number(alpha, "alpha"), out)  # type: ignore[attr-defined]
-        return out
+        return self._core.interpolated_rotations(_number(alpha, "alpha"), None)  # type: ignore[attr-defined]
 
 
 def _number(value: float, name: str) -> float:
