@@ -90,6 +90,31 @@ template <int D> struct CarriedImpulses {
     }
   }
 
+  /// Two sleepers do not move: the pairs between them that carry an impulse are the old
+  /// list's, as they were (in the last group, where no pass visits them). The grid search
+  /// skips such pairs; those that carry nothing are found again once one of them wakes.
+  void append_resting(ContactList<D>& list, const std::vector<std::uint8_t>& asleep, bool same_frame) const {
+    const std::size_t rows = begin.size() - 1;
+    std::vector<std::uint32_t> slot_of_row;
+    for (std::uint32_t ra = 0; ra < rows; ++ra) {
+      if (!asleep[ra]) continue;
+      for (std::uint32_t k = begin[ra]; k < begin[ra + 1]; ++k) {
+        const std::uint32_t rb = entries[k].first;
+        if (!asleep[rb]) continue;
+        if (slot_of_row.empty()) {
+          slot_of_row.resize(rows);
+          for (std::uint32_t slot = 0; slot < list.rows.size(); ++slot) slot_of_row[list.rows[slot]] = slot;
+        }
+        PairContact<D> c = entries[k].second;
+        c.a = slot_of_row[ra];
+        c.b = slot_of_row[rb];
+        if (!same_frame) c.approach = c.max_normal_impulse = 0.0f;  // what a new entry starts with
+        list.pairs.push_back(c);
+      }
+    }
+    list.group_begin.back() = static_cast<std::uint32_t>(list.pairs.size());
+  }
+
   /// Restitution's data for collider contact c of row `row`, from earlier in the frame.
   void apply(std::uint32_t row, ColliderContact<D>& c) const {
     auto at = std::lower_bound(collider_entries.begin(), collider_entries.end(), row,
@@ -152,6 +177,8 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
 /// Lays the per-group scratch lists out one after the other.
 template <int D> void concatenate(ContactList<D>& list, std::size_t groups) {
   list.group_begin.assign(groups + 1, 0);
+  list.group_awake_end.clear();  // a new list: hold_sleepers sets these again
+  list.awake_slots.clear();
   for (std::size_t g = 0; g < groups; ++g)
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
   list.pairs.resize(list.group_begin[groups]);
@@ -194,7 +221,8 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
   list.near_colliders.resize(n * kept);
   std::uint32_t* kept_near = list.near_colliders.data();
   parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
-    if (w[k] <= 0.0f) return;
+    // Sleepers are held still: they need collider contacts only once woken (a new list).
+    if (w[k] <= 0.0f || p.asleep[list.rows[k]]) return;
     std::uint32_t found = 0;
     each_near(k, [&](std::uint32_t index) {
       if (found < kept) kept_near[k * kept + found] = index;
@@ -260,6 +288,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     std::vector<PairContact<D>>& out = list.scratch[column];
     out.clear();
     for_each_pair_in_column<D>(grid, column, [&](std::uint32_t i, std::uint32_t j) {
+      if (p.asleep[rows[i]] && p.asleep[rows[j]]) return;  // carried below
       const float within = r[i] + r[j] + s[i] + s[j];
       if ((row<D>(x, i) - row<D>(x, j)).squaredNorm() >= within * within) return;
       if (!may_collide<D>(p, rows[i], rows[j], context)) return;
@@ -269,6 +298,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     });
   });
   concatenate(list, static_cast<std::size_t>(columns));
+  carried.append_resting(list, p.asleep, reach.same_frame);
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
                              reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
@@ -304,6 +334,30 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   concatenate(list, 1);
   build_collider_contacts<D>(list, x, p.radius.data(), list.row_collider_skin.data(), p.inverse_mass.data(), n,
                              colliders, nullptr, p, context, carried, 1);
+}
+
+template <int D>
+void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, const std::uint8_t* asleep) {
+  const std::size_t groups = list.group_begin.size() - 1;
+  list.group_awake_end.resize(groups);
+  std::vector<PairContact<D>> resting;
+  for (std::size_t g = 0; g < groups; ++g) {
+    // Stable, so the awake pairs are solved in the order they were found.
+    std::uint32_t end = list.group_begin[g];
+    resting.clear();
+    for (std::uint32_t p = list.group_begin[g]; p < list.group_begin[g + 1]; ++p) {
+      const PairContact<D>& c = list.pairs[p];
+      if (slot_inverse_mass[c.a] + slot_inverse_mass[c.b] > 0.0f)
+        list.pairs[end++] = c;
+      else
+        resting.push_back(c);
+    }
+    std::copy(resting.begin(), resting.end(), list.pairs.begin() + end);
+    list.group_awake_end[g] = end;
+  }
+  list.awake_slots.clear();
+  for (std::uint32_t k = 0; k < list.rows.size(); ++k)
+    if (!asleep[list.rows[k]]) list.awake_slots.push_back(k);
 }
 
 template <int D>
@@ -348,6 +402,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
   template void build_contact_list_brute_force<D>(ContactList<D>&, const Particles<D>&,                      \
                                                   const std::vector<Collider<D>>&, const ContactContext&,    \
                                                   const ListReach&);                                         \
+  template void keep_awake_first<D>(ContactList<D>&, const float*, const std::uint8_t*);                     \
   template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_grid<D>(                         \
       const Particles<D>&, const Grid<D>&, const ContactContext&);                                           \
   template std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force<D>(                  \

@@ -65,6 +65,12 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& pa
                                     const std::vector<Collider<D>>& colliders, const ContactContext& context,
                                     const ListReach& reach);
 
+/// Moves each group's pairs of two sleepers (zero inverse masses, by slot) behind its
+/// others, where the passes do not visit them (`ContactList::group_awake_end`), and lists
+/// the slots not `asleep` (by row) for the substeps' copies (`ContactList::awake_slots`).
+template <int D>
+void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, const std::uint8_t* asleep);
+
 /// Which passes of a substep's contact solve to run: the first half (warm start, solve)
 /// comes before the constraints, the second (relax, and restitution in the frame's last
 /// substep) after them; `Whole` runs both when there are no constraints in between.

@@ -52,8 +52,8 @@ template <int D> std::uint64_t World<D>::sleepers_checksum() const {
   std::uint64_t hash = kFnv1aBasis;
   for (std::size_t i = 0; i < particles_.size(); ++i)
     if (particles_.asleep[i]) {
-      fnv1a(hash, &particles_.position[i * D], D * sizeof(float));
-      fnv1a(hash, &particles_.displacement[i * D], D * sizeof(float));
+      fnv1a_words(hash, &particles_.position[i * D], D);
+      fnv1a_words(hash, &particles_.displacement[i * D], D);
     }
   return hash;
 }
@@ -77,8 +77,8 @@ template <int D> void World<D>::begin_sleep_frame() {
   if (sleepers_ > 0 && sleepers_checksum() != sleepers_checksum_) wake_all();
 }
 
-template <int D> void World<D>::wake_touched_islands(int substeps) {
-  if (sleepers_ == 0) return;
+template <int D> bool World<D>::wake_touched_islands(int substeps) {
+  if (sleepers_ == 0) return false;
   const Particles<D>& p = particles_;
   std::vector<std::uint8_t> wake(p.size(), 0);  // by island root
   bool any = false;
@@ -102,13 +102,14 @@ template <int D> void World<D>::wake_touched_islands(int substeps) {
       any = true;
     }
   }
-  if (!any) return;
+  if (!any) return false;
   for (std::size_t i = 0; i < p.size(); ++i)
     if (p.asleep[i] && wake[island_[i]]) {
       particles_.asleep[i] = 0;
       particles_.slow_time[i] = 0.0f;
       --sleepers_;
     }
+  return true;
 }
 
 template <int D> void World<D>::hold_sleepers() {
@@ -123,6 +124,8 @@ template <int D> void World<D>::hold_sleepers() {
   if (!contacts_.identity_order)
     for (std::size_t k = 0; k < contacts_.rows.size() && k < sorted_.inverse_mass.size(); ++k)
       if (particles_.asleep[contacts_.rows[k]]) sorted_.inverse_mass[k] = 0.0f;
+  keep_awake_first<D>(contacts_, contacts_.identity_order ? particles_.inverse_mass.data() : sorted_.inverse_mass.data(),
+                      particles_.asleep.data());
 }
 
 template <int D> void World<D>::release_sleepers() {
@@ -211,7 +214,7 @@ template <int D> void World<D>::end_sleep_frame(float dt) {
   template std::uint64_t World<D>::sleepers_checksum() const;    \
   template bool World<D>::frozen() const;                        \
   template void World<D>::begin_sleep_frame();                   \
-  template void World<D>::wake_touched_islands(int);             \
+  template bool World<D>::wake_touched_islands(int);             \
   template void World<D>::hold_sleepers();                       \
   template void World<D>::release_sleepers();                    \
   template void World<D>::end_sleep_frame(float);                \

@@ -149,14 +149,18 @@ template <int D> inline Vec<D> slot_normal(const SlotArrays& s, const PairContac
 template <int D>
 void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
                      int threads) {
-  parallel_for(static_cast<std::int64_t>(list.pairs.size()), threads, [&](std::int64_t p) {
-    PairContact<D>& c = list.pairs[p];
-    if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) return;
-    // A pair that cannot touch this substep notes its approach in a later one.
-    const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
-    const float reach = s.radius[c.a] + s.radius[c.b] + relative.cwiseAbs().sum();
-    if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) return;
-    c.approach = relative.dot(slot_normal<D>(s, c));
+  // Pairs of two sleepers need no note: both keep zero displacements all frame, so their
+  // approach is the zero the list gave them.
+  parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
+    for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
+      PairContact<D>& c = list.pairs[p];
+      if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
+      // A pair that cannot touch this substep notes its approach in a later one.
+      const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
+      const float reach = s.radius[c.a] + s.radius[c.b] + relative.cwiseAbs().sum();
+      if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) continue;
+      c.approach = relative.dot(slot_normal<D>(s, c));
+    }
   });
   const std::uint32_t* begin = list.collider_begin.data();
   const std::uint32_t* slots = list.collider_slots.data();
@@ -237,7 +241,7 @@ std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftCont
     contacts += parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
       std::int64_t found = 0;
-      for (std::uint32_t p = list.group_begin[g]; p < list.group_begin[g + 1]; ++p) {
+      for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
         found += solve_pair<D, P>(s, list.pairs[p], soft);
       }
       return found;
@@ -251,7 +255,7 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
   for (int parity = 0; parity < 2; ++parity)
     parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
-      for (std::uint32_t p = list.group_begin[g]; p < list.group_begin[g + 1]; ++p) warm_start_pair<D>(s, list.pairs[p]);
+      for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) warm_start_pair<D>(s, list.pairs[p]);
       return std::int64_t{0};
     }, /*min_items=*/2);
 }
@@ -323,10 +327,13 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
   const std::int64_t n = static_cast<std::int64_t>(p.size());
   const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
   SlotArrays s{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()};
+  // Motion into slot order (neighbours adjacent in memory), and back after the passes;
+  // sleepers' stays as the list found it.
+  const bool all = list.awake_slots.empty();
+  const std::int64_t copied = all ? n : static_cast<std::int64_t>(list.awake_slots.size());
   if (!list.identity_order) {
-    // Motion into slot order (neighbours adjacent in memory), and back after the passes.
-    parallel_for(n, nt, [&](std::int64_t k) {
-      const std::size_t i = list.rows[k];
+    parallel_for(copied, nt, [&](std::int64_t j) {
+      const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
       row<D>(sorted.position.data(), k) = row<D>(p.position.data(), i);
       row<D>(sorted.displacement.data(), k) = row<D>(p.displacement.data(), i);
     });
@@ -357,8 +364,8 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     }
   }
   if (!list.identity_order) {
-    parallel_for(n, nt, [&](std::int64_t k) {
-      const std::size_t i = list.rows[k];
+    parallel_for(copied, nt, [&](std::int64_t j) {
+      const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
       row<D>(p.position.data(), i) = row<D>(sorted.position.data(), k);
       row<D>(p.displacement.data(), i) = row<D>(sorted.displacement.data(), k);
     });

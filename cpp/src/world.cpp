@@ -54,7 +54,9 @@ template <int D> void World<D>::step(float dt, int frames) {
         if (s == rebuild) {
           if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
           build_contact_list(h, settings_.substeps - s, s > 0);
-          wake_touched_islands(contacts_.lifetime);
+          // The list leaves out what sleepers need only awake (their pairs with each other
+          // that carry nothing, their collider contacts): the woken get a list of their own.
+          if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
           hold_sleepers();
           rebuild = s + contacts_.lifetime;
         }

@@ -105,3 +105,32 @@ def test_bad_sleep_state_is_refused_and_changes_nothing():
     with pytest.raises(ValueError, match="kinematic particle cannot sleep"):
         kinematic.set_sleep_state([True], [1.0])
     assert world.state_hash() == before
+
+
+def test_a_sleeping_island_keeps_its_carried_impulses_while_another_moves():
+    # The list leaves pairs of two sleepers out of its search and carries their impulses
+    # as they were: a pile asleep beside something moving keeps exactly the forces it
+    # rested with, and waking it keeps it where it is.
+    world = settled_pile()
+    resting = world.contact_impulses()
+    assert len(resting["normal"]) > 500
+    mover = world.add_particles([[100.0, 100.0]], radius=0.1, kinematic=True)
+    world.set_velocities([[1.0, 0.0]], mover)   # an API edit: wakes the pile for a frame
+    world.step(1 / 60, 60)
+    assert world.asleep[:-1].all() and world.stats["contacts"] == 0
+    asleep = world.contact_impulses()
+    before = world.state_hash()
+    world.step(1 / 60, 30)
+    assert world.asleep[:-1].all()
+    after = world.contact_impulses()
+    np.testing.assert_array_equal(after["ids"], asleep["ids"])
+    np.testing.assert_array_equal(after["normal"], asleep["normal"])
+    np.testing.assert_array_equal(after["tangent"], asleep["tangent"])
+    pile = world.positions[:-1].copy()
+    world.step(1 / 60, 30)
+    assert world.state_hash() != before                      # the mover moved...
+    np.testing.assert_array_equal(world.positions[:-1], pile)  # ...the pile did not
+    # Woken by an edit, the pile starts from those impulses and holds: within 0.5% of r.
+    world.set_velocities(np.zeros((1, 2)), mover)
+    world.step(1 / 60)
+    assert np.abs(world.positions[:-1] - pile).max() < 0.005 * world.radii.min()

@@ -42,6 +42,15 @@ template <int D> struct ContactList {
   /// pairs of colour group g are [group_begin[g], group_begin[g + 1]); groups 0, 2, 4, ...
   /// are one parity, 1, 3, ... the other. Brute force has a single group.
   std::vector<std::uint32_t> group_begin;
+  /// The passes solve [group_begin[g], group_awake_end[g]): a group's pairs of two sleepers
+  /// come after, kept only for the impulses they carry (empty: every pair is solved).
+  std::vector<std::uint32_t> group_awake_end;
+  /// The slots the substeps copy in and out of slot order, ascending: a sleeper's motion
+  /// does not change during a frame (empty: every slot).
+  std::vector<std::uint32_t> awake_slots;
+  std::uint32_t awake_end(std::size_t g) const {
+    return group_awake_end.empty() ? group_begin[g + 1] : group_awake_end[g];
+  }
   /// Collider contacts of slot k: collider_contacts[collider_begin[k] .. collider_begin[k + 1]).
   std::vector<ColliderContact<D>> collider_contacts;
   std::vector<std::uint32_t> collider_begin;
@@ -66,6 +75,8 @@ template <int D> struct ContactList {
   void clear() {
     pairs.clear();
     group_begin.assign(1, 0);
+    group_awake_end.clear();
+    awake_slots.clear();
     collider_contacts.clear();
     collider_begin.clear();
     collider_slots.clear();

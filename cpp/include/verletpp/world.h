@@ -256,7 +256,7 @@ template <int D> class World {
   // Sleeping (sleeping.cpp): checks at the frame's start, sleepers held still during it,
   // timers and islands after it.
   void begin_sleep_frame();
-  void wake_touched_islands(int substeps);
+  bool wake_touched_islands(int substeps);  // true if any woke
   void hold_sleepers();
   void release_sleepers();
   void end_sleep_frame(float dt);
