@@ -47,16 +47,19 @@ inline bool may_collide(const Particles<D>& p, std::uint64_t ra, std::uint64_t r
 }
 
 /// Stage 1: d = damping * d + g h^2; x += d for dynamic particles, x += d for kinematic ones.
+/// Returns how many dynamic particles now move further than their radius in a substep (the
+/// particle sweep's candidates), counted on the way.
 template <int D>
-void integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_factor, int threads);
+std::int64_t integrate(Particles<D>& particles, const Vec<D>& gravity_h2, float damping_factor, int threads);
 
 /// Stage 1b: continuous collision between particles (sweep_particles.cpp). Each dynamic
 /// particle that moved further than its radius this substep (every one when `all`, else
 /// those flagged bullet) is put back where its path first touches another particle, and the
-/// two share their approach. Returns how many hit.
+/// two share their approach. `fast` is integrate's count (none: nothing to scan). Returns
+/// how many hit.
 template <int D>
-std::int64_t sweep_fast_particles(Particles<D>& particles, const ContactContext& context, float max_radius, bool all,
-                                  int threads);
+std::int64_t sweep_fast_particles(Particles<D>& particles, std::int64_t fast, const ContactContext& context,
+                                  float max_radius, bool all, int threads);
 
 /// Stage 2 (particle pairs) is declared in contact_solver.h.
 

@@ -21,8 +21,9 @@
 namespace verletpp {
 
 template <int D>
-std::int64_t sweep_fast_particles(Particles<D>& p, const ContactContext& context, float max_radius, bool all,
-                                  int threads) {
+std::int64_t sweep_fast_particles(Particles<D>& p, std::int64_t fast_count, const ContactContext& context,
+                                  float max_radius, bool all, int threads) {
+  if (fast_count == 0) return 0;
   const std::size_t n = p.size();
   std::vector<std::uint32_t> fast;
   for (std::size_t i = 0; i < n; ++i) {
@@ -71,7 +72,7 @@ std::int64_t sweep_fast_particles(Particles<D>& p, const ContactContext& context
   return hits;
 }
 
-template std::int64_t sweep_fast_particles<2>(Particles<2>&, const ContactContext&, float, bool, int);
-template std::int64_t sweep_fast_particles<3>(Particles<3>&, const ContactContext&, float, bool, int);
+template std::int64_t sweep_fast_particles<2>(Particles<2>&, std::int64_t, const ContactContext&, float, bool, int);
+template std::int64_t sweep_fast_particles<3>(Particles<3>&, std::int64_t, const ContactContext&, float, bool, int);
 
 }  // namespace verletpp

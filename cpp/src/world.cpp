@@ -97,10 +97,10 @@ template <int D> void World<D>::substep(float h, bool last) {
   for (int k = 0; k < D; ++k) gravity[k] = settings_.gravity[k];
   Clock::time_point t = Clock::now();
 
-  integrate<D>(particles_, gravity * (h * h), std::exp(-settings_.damping * h), threads);
+  const std::int64_t fast = integrate<D>(particles_, gravity * (h * h), std::exp(-settings_.damping * h), threads);
   stats_.time.integrate_ms += elapsed_ms(t);
 
-  sweep_fast_particles<D>(particles_, context, max_radius_, settings_.continuous, threads);
+  sweep_fast_particles<D>(particles_, fast, context, max_radius_, settings_.continuous, threads);
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
   const float hertz = std::min(settings_.contact_hertz, 0.25f / h);
