@@ -35,12 +35,8 @@ void World<D>::set_contact_impulses(std::size_t count, const std::int64_t* a, co
     for (int c = 0; c < D; ++c)
       if (!std::isfinite(tangent[k * D + c])) throw std::invalid_argument(element("tangent", k) + " must be finite");
   }
-  // Stored as a list in row order, which the next frame's build reads as the old list.
   const double h2 = double(substep_dt_) * double(substep_dt_);
-  contacts_.clear();
-  contacts_.rows.resize(particles_.size());
-  for (std::size_t i = 0; i < particles_.size(); ++i) contacts_.rows[i] = static_cast<std::uint32_t>(i);
-  contacts_.identity_order = true;
+  std::vector<PairContact<D>> carried;
   for (std::size_t k = 0; k < count; ++k) {
     PairContact<D> c{};
     const bool flip = rows_a[k] > rows_b[k];
@@ -48,9 +44,9 @@ void World<D>::set_contact_impulses(std::size_t count, const std::int64_t* a, co
     c.b = flip ? rows_a[k] : rows_b[k];
     c.normal_impulse = static_cast<float>(normal[k] * h2);
     for (int i = 0; i < D; ++i) c.tangent_impulse[i] = static_cast<float>((flip ? -1.0 : 1.0) * tangent[k * D + i] * h2);
-    contacts_.pairs.push_back(c);
+    carried.push_back(c);
   }
-  contacts_.group_begin = {0, static_cast<std::uint32_t>(contacts_.pairs.size())};
+  contacts_.carry(particles_.size(), std::move(carried));
   wake_all();  // an edit may move what sleeps
 }
 

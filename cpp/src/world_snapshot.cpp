@@ -404,19 +404,15 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
   settings_.threads = threads;
   settings_.parallel_min_items = parallel_min_items;
   place_colliders();
-  contacts_.clear();
-  contacts_.rows.resize(n);
-  for (std::size_t i = 0; i < n; ++i) contacts_.rows[i] = static_cast<std::uint32_t>(i);
-  contacts_.identity_order = true;
+  std::vector<PairContact<D>> carried(a.size());
   for (std::size_t k = 0; k < a.size(); ++k) {
-    PairContact<D> c{};
+    PairContact<D>& c = carried[k];
     c.a = a[k];
     c.b = b[k];
     c.normal_impulse = normal[k];
     for (int i = 0; i < D; ++i) c.tangent_impulse[i] = tangent[k * D + i];
-    contacts_.pairs.push_back(c);
   }
-  contacts_.group_begin = {0, static_cast<std::uint32_t>(contacts_.pairs.size())};
+  contacts_.carry(n, std::move(carried));
   stats_ = FrameStats{};
   broken_.clear();
 }

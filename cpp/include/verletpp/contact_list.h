@@ -72,6 +72,17 @@ template <int D> struct ContactList {
   static constexpr std::uint32_t kNearKept = 4;
   std::vector<std::uint32_t> near_colliders;
 
+  /// A list in row order of only carried impulses (a restored or edited world's): the next
+  /// frame's build reads it as the old list. `carried` pairs are by row, lower row as a.
+  void carry(std::size_t row_count, std::vector<PairContact<D>> carried) {
+    clear();
+    rows.resize(row_count);
+    for (std::size_t i = 0; i < row_count; ++i) rows[i] = static_cast<std::uint32_t>(i);
+    identity_order = true;
+    pairs = std::move(carried);
+    group_begin = {0, static_cast<std::uint32_t>(pairs.size())};
+  }
+
   void clear() {
     pairs.clear();
     group_begin.assign(1, 0);
