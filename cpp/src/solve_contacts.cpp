@@ -151,7 +151,7 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
                      int threads) {
   // Pairs of two sleepers need no note: both keep zero displacements all frame, so their
   // approach is the zero the list gave them.
-  parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
+  parallel_count(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
     for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
       PairContact<D>& c = list.pairs[p];
       if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
@@ -161,7 +161,8 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
       if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) continue;
       c.approach = relative.dot(slot_normal<D>(s, c));
     }
-  });
+    return std::int64_t{0};
+  }, /*min_items=*/2);  // a group is a column of cells: big items
   const std::uint32_t* begin = list.collider_begin.data();
   const std::uint32_t* slots = list.collider_slots.data();
   parallel_for(static_cast<std::int64_t>(list.collider_slots.size()), threads, [&](std::int64_t j) {
