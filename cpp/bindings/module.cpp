@@ -438,6 +438,10 @@ template <int D> Collider<D> collider_of(const py::handle& spec, int depth = 0) 
 
 template <int D> void bind_world(py::module_& m, const char* name) {
   using W = PyWorld<D>;
+  // The removals by id: one shape, World's method the only difference.
+  auto removal = [](void (World<D>::*remove)(const std::int64_t*, std::size_t)) {
+    return [remove](W& w, Array<std::int64_t> ids) { require_idle(w); (w.*remove)(ids.data(), ids.size()); };
+  };
   py::class_<W> cls(m, name, "The C++ world; use verletpp.World, which validates and documents every argument.");
   cls.def(py::init([](py::dict settings) { return new W(settings_from(settings)); }), py::arg("settings"))
       .def_property_readonly_static("dim", [](py::object) { return D; })
@@ -446,11 +450,13 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         py::dict merged = settings_dict<D>(w.settings());
         for (auto item : d) merged[item.first] = item.second;
         w.set_settings(settings_from(merged));
-      })
-      .def("add_material", [](W& w, float friction, float restitution) { require_idle(w); return w.add_material(Material{friction, restitution}); })
+      }, py::arg("settings"))
+      .def("add_material", [](W& w, float friction, float restitution) { require_idle(w);
+        return w.add_material(Material{friction, restitution});
+      }, py::arg("friction"), py::arg("restitution"))
       .def("set_material", [](W& w, std::size_t index, float friction, float restitution) { require_idle(w);
         w.set_material(index, Material{friction, restitution});
-      })
+      }, py::arg("index"), py::arg("friction"), py::arg("restitution"))
       .def("materials", [](const W& w) { require_idle(w);
         std::vector<std::pair<float, float>> out;
         for (const Material& mat : w.materials()) out.emplace_back(mat.friction, mat.restitution);
@@ -466,18 +472,18 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(mat, n, "material");
         if (v) require_length(*v, n * D, "velocities");
         return w.add_particles(n, x.data(), r.data(), inv_m.data(), mat.data(), v ? v->data() : nullptr);
-      })
+      }, py::arg("positions"), py::arg("radii"), py::arg("inverse_mass"), py::arg("material"), py::arg("velocities"))
       .def("remove_particles", [](W& w, Array<std::int64_t> ids) {
         require_idle(w);
         require_no_views(w, "remove particles");
         w.remove_particles(ids.data(), ids.size());
-      })
+      }, py::arg("ids"))
       .def("rows", [](const W& w, Array<std::int64_t> ids, const char* argument) { require_idle(w);
         Array<std::int64_t> out(ids.size());
         for (py::ssize_t k = 0; k < ids.size(); ++k)
           out.mutable_data()[k] = static_cast<std::int64_t>(w.particle_row(ids.data()[k], argument));
         return out;
-      })
+      }, py::arg("ids"), py::arg("argument"))
       .def("ids", [](const W& w) { require_idle(w); return ids_of(w.particles().ids); })
       .def("count", [](const W& w) { require_idle(w); return w.particles().size(); })
       .def("positions", [](py::object self) {
@@ -504,7 +510,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(asleep, ids.size(), "asleep");
         require_length(slow_time, ids.size(), "slow_time");
         w.set_sleep_state(ids.data(), ids.size(), asleep.data(), slow_time.data());
-      })
+      }, py::arg("ids"), py::arg("asleep"), py::arg("slow_time"))
       .def("collision_masks", particle_view<D>(&Particles<D>::collision_mask, 1))
       .def("velocities", [](const W& w) { require_idle(w);
         Array<float> out({static_cast<py::ssize_t>(w.particles().size()), static_cast<py::ssize_t>(D)});
@@ -514,12 +520,12 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("set_velocities", [](W& w, Array<std::int64_t> ids, Array<double> v) { require_idle(w);
         require_length(v, ids.size() * D, "velocities");
         w.set_velocities(ids.data(), ids.size(), v.data());
-      })
+      }, py::arg("ids"), py::arg("velocities"))
       .def("set_collision_filter", [](W& w, Array<std::int64_t> ids, Array<std::uint32_t> group, Array<std::uint32_t> mask) { require_idle(w);
         require_length(group, ids.size(), "group");
         require_length(mask, ids.size(), "mask");
         w.set_collision_filter(ids.data(), ids.size(), group.data(), mask.data());
-      })
+      }, py::arg("ids"), py::arg("group"), py::arg("mask"))
       .def("set_bullets", [](W& w, Array<std::int64_t> ids, Array<std::uint8_t> bullet) { require_idle(w);
         require_length(bullet, ids.size(), "bullet");
         w.set_bullets(ids.data(), ids.size(), bullet.data());
@@ -552,16 +558,16 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(targets, ids.size() * D, "targets");
         require_length(compliance, ids.size(), "compliance");
         return w.add_pins(ids.size(), ids.data(), targets.data(), compliance.data());
-      })
+      }, py::arg("ids"), py::arg("targets"), py::arg("compliance"))
       .def("set_pin_targets", [](W& w, Array<std::int64_t> ids, Array<float> targets) { require_idle(w);
         require_length(targets, ids.size() * D, "targets");
         w.set_pin_targets(ids.data(), ids.size(), targets.data());
-      })
-      .def("remove_pins", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_pins(ids.data(), ids.size()); })
-      .def("remove_distance_constraints", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_distance_constraints(ids.data(), ids.size()); })
-      .def("remove_angle_constraints", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_angle_constraints(ids.data(), ids.size()); })
-      .def("remove_shape_groups", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_shape_groups(ids.data(), ids.size()); })
-      .def("remove_volume_constraints", [](W& w, Array<std::int64_t> ids) { require_idle(w); w.remove_volume_constraints(ids.data(), ids.size()); })
+      }, py::arg("ids"), py::arg("targets"))
+      .def("remove_pins", removal(&World<D>::remove_pins), py::arg("ids"))
+      .def("remove_distance_constraints", removal(&World<D>::remove_distance_constraints), py::arg("ids"))
+      .def("remove_angle_constraints", removal(&World<D>::remove_angle_constraints), py::arg("ids"))
+      .def("remove_shape_groups", removal(&World<D>::remove_shape_groups), py::arg("ids"))
+      .def("remove_volume_constraints", removal(&World<D>::remove_volume_constraints), py::arg("ids"))
       .def("pins", [](const W& w) { require_idle(w);
         const Pins<D>& p = w.pins();
         const std::size_t n = p.size();
@@ -578,11 +584,11 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("exclude_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) { require_idle(w);
         require_length(b, a.size(), "b");
         w.exclude_collisions(a.data(), b.data(), a.size());
-      })
+      }, py::arg("a"), py::arg("b"))
       .def("include_collisions", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b) { require_idle(w);
         require_length(b, a.size(), "b");
         w.include_collisions(a.data(), b.data(), a.size());
-      })
+      }, py::arg("a"), py::arg("b"))
       .def("distance_constraints", [](const W& w) { require_idle(w);
         // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2, path) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();
@@ -632,7 +638,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(compliance, n, "compliance");
         return w.add_angle_constraints(n, a.data(), b.data(), c.data(), min ? min->data() : nullptr,
                                        max ? max->data() : nullptr, compliance.data());
-      })
+      }, py::arg("a"), py::arg("b"), py::arg("c"), py::arg("min_angle"), py::arg("max_angle"), py::arg("compliance"))
       .def("angle_constraints", [](const W& w) { require_idle(w);
         const AngleConstraints& c = w.angle_constraints();
         return py::make_tuple(ids_of(c.ids), ids_of_rows(w, c.a), ids_of_rows(w, c.b), ids_of_rows(w, c.c),
@@ -648,7 +654,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         if (rotations) require_length(*rotations, sizes.size() * ShapeGroups<D>::rotation_width, "rotations");
         return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data(),
                                   rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr);
-      })
+      }, py::arg("sizes"), py::arg("ids"), py::arg("stiffness"), py::arg("rest_offsets"), py::arg("rotations"))
       .def("shape_groups", [](const W& w) { require_idle(w);
         // (ids, sizes, member ids, stiffness, rest offsets, centres, rotations)
         const ShapeGroups<D>& g = w.shape_groups();
@@ -661,7 +667,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         if (faces.size() % D) throw std::invalid_argument("faces must have " + std::to_string(D) + " particle ids per face");
         return w.add_volume_constraint(faces.size() / D, faces.data(), pressure, compliance,
                                        rest_volume ? &*rest_volume : nullptr);
-      })
+      }, py::arg("faces"), py::arg("pressure"), py::arg("compliance"), py::arg("rest_volume"))
       .def("excluded_pairs", [](const W& w) { require_idle(w);
         // (K, 2) particle ids that never collide with each other.
         const auto& keys = w.excluded_pairs();
@@ -756,7 +762,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           out.mutable_data()[i] = best;
         }
         return out;
-      })
+      }, py::arg("points"), py::arg("index"))
       .def("query_point", [](const W& w, Array<float> points, std::uint32_t group, std::uint32_t mask) { require_idle(w);
         const std::size_t n = points_of<D>(points, "points");
         return hits_tuple(w.query_point(points.data(), n, QueryFilter{group, mask}));
@@ -808,7 +814,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         Array<float> out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(D)});
         for (std::size_t i = 0; i < n; ++i) row<D>(out.mutable_data(), i) = gradient<D>(cs[index], row<D>(points.data(), i));
         return out;
-      })
+      }, py::arg("points"), py::arg("index"))
       .def("step", [](W& w, float dt, int frames) {
         require_idle(w);
         w.stepping = true;
@@ -855,7 +861,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         Array<std::int64_t> out({static_cast<py::ssize_t>(pairs.size()), py::ssize_t{2}});
         for (std::size_t k = 0; k < pairs.size(); ++k) out.mutable_data()[2 * k] = pairs[k].first, out.mutable_data()[2 * k + 1] = pairs[k].second;
         return out;
-      })
+      }, py::arg("method"))
       .def("contact_impulses", [](const W& w) { require_idle(w);
         const auto c = w.contact_impulses();
         const py::ssize_t n = static_cast<py::ssize_t>(c.a.size());
@@ -874,7 +880,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(normal, a.size(), "normal");
         require_length(tangent, a.size() * D, "tangent");
         w.set_contact_impulses(a.size(), a.data(), b.data(), normal.data(), tangent.data());
-      })
+      }, py::arg("a"), py::arg("b"), py::arg("normal"), py::arg("tangent"))
       .def("stats", [](const W& w) { require_idle(w); return stats_dict(w.stats()); });
 
   // Batches (verletpp.Batch): distinct worlds of one particle count, stepped with the GIL
