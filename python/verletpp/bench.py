@@ -343,14 +343,19 @@ def query_comparison(n: int, settle: int, repetitions: int) -> dict:
 
 
 def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
-    """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations."""
+    """The reference scene in both engines at pymunk's defaults and at 4 substeps x 10 iterations,
+    and once more at pymunk's defaults with verletpp's sleeping off: pymunk does not sleep by
+    default, and resting spheres that sleep cost little (most of the scene rests after frame 360),
+    so that run shows what the solver itself costs."""
     from .compare import run_side_by_side
 
     scene = read_scene("reference")
     runs = {}
-    for label, substeps in (("pymunk defaults (1 step x 10 iterations)", 1), ("pymunk 4 substeps x 10 iterations", 4)):
-        runs[label] = run_side_by_side(scene, frames=frames, pymunk_substeps=substeps, pymunk_iterations=10,
-                                       warmup=warmup, repetitions=repetitions)
+    for label, substeps, settings in (("pymunk defaults (1 step x 10 iterations)", 1, {}),
+                                      ("pymunk 4 substeps x 10 iterations", 4, {}),
+                                      ("pymunk defaults, verletpp sleep=False", 1, {"sleep": False})):
+        runs[label] = run_side_by_side(scene, frames=frames, verletpp_settings=settings, pymunk_substeps=substeps,
+                                       pymunk_iterations=10, warmup=warmup, repetitions=repetitions)
     return runs
 
 
