@@ -135,43 +135,77 @@ template <int D> struct CarriedImpulses {
 /// as one, needs no more than a pile at rest); gravity, which both feel, cancels, except
 /// against kinematic particles, whose skins carry it. Collider skins are absolute
 /// (colliders are still) and uncapped: a collider contact costs no grid cell. Each adds a
-/// margin for the speeds the frame's contacts change. Returns the substeps the list lasts
-/// (a fast landing front rebuilds it every few substeps, not every one); `largest` is the
-/// largest pair skin, and skins that still exceed `cap` over one substep are capped.
+/// margin for the speeds the frame's contacts change. A skin is computed where it is read
+/// (in slot order), so no array holds them by row.
+template <int D> struct Skins {
+  Vec<D> mean = Vec<D>::Zero();  // of the dynamic particles' displacements
+  float substeps = 1.0f;         // the list's lifetime, as a factor
+  float fall = 0.0f;             // a free fall from rest over the lifetime
+  float cap = 0.0f;
+  float largest = 0.0f;          // the largest pair skin
+
+  float pair(const Particles<D>& p, std::size_t i) const {
+    const bool kinematic = p.inverse_mass[i] <= 0.0f;
+    const float relative = (row<D>(p.displacement.data(), i) - mean).norm();
+    return std::min(substeps * relative + (kinematic ? fall : 0.0f) + kSkinMargin * p.radius[i], cap);
+  }
+  float collider(const Particles<D>& p, std::size_t i) const {
+    const bool kinematic = p.inverse_mass[i] <= 0.0f;
+    return substeps * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + kSkinMargin * p.radius[i];
+  }
+};
+
+/// The skins of a list that lasts as many substeps as keep every pair skin under `cap` (a
+/// fast landing front rebuilds it every few substeps, not every one); skins that still
+/// exceed `cap` over one substep are capped. Returns the substeps the list lasts.
 template <int D>
-int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap,
-                  std::vector<float>& skin, std::vector<float>& collider_skin, float& largest) {
-  skin.resize(n);
-  collider_skin.resize(n);
+int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, Skins<D>& skins) {
   Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
   std::size_t dynamic = 0;
   for (std::size_t i = 0; i < n; ++i)
     if (p.inverse_mass[i] > 0.0f) sum += row<D>(p.displacement.data(), i).template cast<double>(), ++dynamic;
-  const Vec<D> mean = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+  skins.mean = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+  skins.cap = cap;
   // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
   // kinematic ones) + margin, must stay under the cap.
   float lifetime = static_cast<float>(substeps);
   for (std::size_t i = 0; i < n; ++i) {
-    const float relative = (row<D>(p.displacement.data(), i) - mean).norm();
+    const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
     const float room = cap - kSkinMargin * p.radius[i];
     const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
-    skin[i] = relative;
     if (fall > 0.0f)
       lifetime = std::min(lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
     else if (relative * lifetime > room)
       lifetime = room / relative;
   }
   const int k = std::clamp(static_cast<int>(lifetime), 1, substeps);
-  const float kf = static_cast<float>(k), fall = 0.5f * kf * kf * gravity_h2;
-  largest = 0.0f;
-  for (std::size_t i = 0; i < n; ++i) {
-    const float margin = kSkinMargin * p.radius[i];
-    const bool kinematic = p.inverse_mass[i] <= 0.0f;
-    collider_skin[i] = kf * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + margin;
-    skin[i] = std::min(kf * skin[i] + (kinematic ? fall : 0.0f) + margin, cap);
-    largest = std::max(largest, skin[i]);
-  }
+  skins.substeps = static_cast<float>(k);
+  skins.fall = 0.5f * skins.substeps * skins.substeps * gravity_h2;
+  skins.largest = 0.0f;
+  for (std::size_t i = 0; i < n; ++i) skins.largest = std::max(skins.largest, skins.pair(p, i));
   return k;
+}
+
+/// Copies motion, radius and inverse mass into slot order and computes the skins there.
+template <int D>
+void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std::vector<std::uint32_t>& rows,
+                         SortedParticles<D>& s, int threads) {
+  const std::int64_t n = static_cast<std::int64_t>(p.size());
+  s.position.resize(n * D);
+  s.displacement.resize(n * D);
+  s.radius.resize(n);
+  s.inverse_mass.resize(n);
+  s.skin.resize(n);
+  s.collider_skin.resize(n);
+  parallel_for(n, threads, [&](std::int64_t k) {
+    const std::size_t i = rows[k];
+    row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
+    row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
+    s.radius[k] = p.radius[i];
+    s.inverse_mass[k] = p.inverse_mass[i];
+    s.skin[k] = skins.pair(p, i);
+    s.collider_skin[k] = skins.collider(p, i);
+  });
 }
 
 /// Lays the per-group scratch lists out one after the other.
@@ -267,12 +301,11 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
-  float largest = 0.0f;
-  // The skins decide the cell size, and the grid decides the slot order: skins by row first.
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, list.row_skin,
-                                   list.row_collider_skin, largest);
-  build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + largest), requested_cell, threads);
-  gather_frame_arrays<D>(p, list.row_skin, list.row_collider_skin, grid.sorted, sorted, threads);
+  // The skins decide the cell size, and the grid decides the slot order.
+  Skins<D> skins;
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skins);
+  build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
+  gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
   list.rows = grid.sorted;
   list.identity_order = false;
@@ -311,10 +344,10 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
-  std::vector<float>& skin = list.row_skin;
-  float largest = 0.0f;
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skin,
-                                   list.row_collider_skin, largest);
+  Skins<D> skins;
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skins);
+  std::vector<float> skin(n), collider_skin(n);  // the reference: by row, kept simple
+  for (std::size_t i = 0; i < n; ++i) skin[i] = skins.pair(p, i), collider_skin[i] = skins.collider(p, i);
   list.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) list.rows[i] = static_cast<std::uint32_t>(i);
   list.identity_order = true;
@@ -332,7 +365,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
       carried.apply(i, j, out.back(), reach.same_frame);
     }
   concatenate(list, 1);
-  build_collider_contacts<D>(list, x, p.radius.data(), list.row_collider_skin.data(), p.inverse_mass.data(), n,
+  build_collider_contacts<D>(list, x, p.radius.data(), collider_skin.data(), p.inverse_mass.data(), n,
                              colliders, nullptr, p, context, carried, 1);
 }
 

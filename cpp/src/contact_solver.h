@@ -46,12 +46,6 @@ struct SoftContact {
   }
 };
 
-/// Copies radius, inverse mass and the skins into slot order (once per frame).
-template <int D>
-void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_skin,
-                         const std::vector<float>& row_collider_skin, const std::vector<std::uint32_t>& rows,
-                         SortedParticles<D>& s, int threads);
-
 /// Builds the frame's list: particle pairs and particle-collider contacts within reach, the
 /// colliders found through `collider_grid` (which it rebuilds).
 template <int D>

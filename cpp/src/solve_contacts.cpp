@@ -298,28 +298,6 @@ std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std:
 }  // namespace
 
 template <int D>
-void gather_frame_arrays(const Particles<D>& p, const std::vector<float>& row_skin,
-                         const std::vector<float>& row_collider_skin, const std::vector<std::uint32_t>& rows,
-                         SortedParticles<D>& s, int threads) {
-  const std::int64_t n = static_cast<std::int64_t>(p.size());
-  s.position.resize(n * D);
-  s.displacement.resize(n * D);
-  s.radius.resize(n);
-  s.inverse_mass.resize(n);
-  s.skin.resize(n);
-  s.collider_skin.resize(n);
-  parallel_for(n, threads, [&](std::int64_t k) {
-    const std::size_t i = rows[k];
-    row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
-    row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
-    s.radius[k] = p.radius[i];
-    s.inverse_mass[k] = p.inverse_mass[i];
-    s.skin[k] = row_skin[i];
-    s.collider_skin[k] = row_collider_skin[i];
-  });
-}
-
-template <int D>
 ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedParticles<D>& sorted,
                              const std::vector<Collider<D>>& colliders, const SoftContact& soft, ContactPhase phase,
                              bool restitute, int threads) {
@@ -375,9 +353,6 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                              \
-  template void gather_frame_arrays<D>(const Particles<D>&, const std::vector<float>&,                      \
-                                       const std::vector<float>&, const std::vector<std::uint32_t>&,         \
-                                       SortedParticles<D>&, int);                                            \
   template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
                                            const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
                                            bool, int);

@@ -66,10 +66,9 @@ template <int D> struct ContactList {
   int lifetime = 1;
   /// Per-column scratch of the build, kept for its capacity.
   std::vector<std::vector<PairContact<D>>> scratch;
-  std::vector<float> row_skin, row_collider_skin;
   /// The colliders each slot found near it while counting, up to kNearKept a slot (a slot
   /// with more looks them up again while filling).
-  static constexpr std::uint32_t kNearKept = 4;
+  static constexpr std::uint32_t kNearKept = 2;
   std::vector<std::uint32_t> near_colliders;
 
   /// A list in row order of only carried impulses (a restored or edited world's): the next
