@@ -66,9 +66,9 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   const double inverse = 1.0 / cell;
 
   const int nt = threads_for(count, threads, min_parallel_items(Work::Trivial));
-  grid.cell_of.resize(count);
   grid.sorted.resize(count);
   grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);
+  // Computed again in the fill rather than kept (4 bytes per particle less).
   auto cell_index = [&](std::int64_t i) {
     std::int64_t c = 0;
     for (int k = 0; k < D; ++k) {
@@ -85,9 +85,9 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
     // leaves each cell's start one entry up.
     std::vector<std::uint32_t>().swap(grid.thread_counts);
     std::uint32_t* begin = grid.cell_begin.data();
-    for (std::int64_t i = 0; i < n; ++i) ++begin[(grid.cell_of[i] = cell_index(i)) + 1];
+    for (std::int64_t i = 0; i < n; ++i) ++begin[cell_index(i) + 1];
     for (std::int64_t c = 0; c < cells; ++c) begin[c + 1] += begin[c];
-    for (std::int64_t i = n - 1; i >= 0; --i) grid.sorted[--begin[grid.cell_of[i] + 1]] = static_cast<std::uint32_t>(i);
+    for (std::int64_t i = n - 1; i >= 0; --i) grid.sorted[--begin[cell_index(i) + 1]] = static_cast<std::uint32_t>(i);
     for (std::int64_t c = 0; c < cells; ++c) begin[c] = begin[c + 1];
     begin[cells] = static_cast<std::uint32_t>(n);
     return;
@@ -101,7 +101,7 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   auto sort = [&](const int t, const int team) {
     const std::int64_t begin = n * t / team, end = n * (t + 1) / team;
     std::uint32_t* counts = grid.thread_counts.data() + static_cast<std::size_t>(cells) * t;
-    for (std::int64_t i = begin; i < end; ++i) ++counts[grid.cell_of[i] = cell_index(i)];
+    for (std::int64_t i = begin; i < end; ++i) ++counts[cell_index(i)];
 #pragma omp barrier
     // Exclusive scan over (cell, thread), in blocks of cells: each thread sums its block,
     // then offsets it by the totals of the blocks before it.
@@ -124,7 +124,7 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
       }
     }
 #pragma omp barrier
-    for (std::int64_t i = begin; i < end; ++i) grid.sorted[counts[grid.cell_of[i]]++] = static_cast<std::uint32_t>(i);
+    for (std::int64_t i = begin; i < end; ++i) grid.sorted[counts[cell_index(i)]++] = static_cast<std::uint32_t>(i);
   };
 #pragma omp parallel num_threads(nt)
   {

@@ -19,7 +19,6 @@ template <int D> struct Grid {
   Eigen::Matrix<std::int32_t, D, 1> dims = Eigen::Matrix<std::int32_t, D, 1>::Ones();
   std::int64_t cell_count = 1;
 
-  std::vector<std::uint32_t> cell_of;      // particle row -> cell
   std::vector<std::uint32_t> cell_begin;   // cell -> first slot in `sorted` (cell_count + 1)
   std::vector<std::uint32_t> sorted;       // slot -> particle row, by cell then row
   std::vector<std::uint32_t> thread_counts;
