@@ -932,6 +932,11 @@ template <int D> void bind_world(py::module_& m, const char* name) {
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
+  // The one source of the defaults: world.py's signature and the scene reader take theirs here.
+  m.def("default_settings", [](int dim) {
+    if (dim != 2 && dim != 3) throw std::invalid_argument("dim must be 2 or 3, got " + std::to_string(dim));
+    return dim == 2 ? settings_dict<2>(WorldSettings{}) : settings_dict<3>(WorldSettings{});
+  }, py::arg("dim"));
   m.def("signed_distance_from_mask", [](const py::array& mask, float cell_size, float band, std::int32_t smoothing) {
     Array<std::uint8_t> solid(mask.attr("astype")("uint8"));
     auto build = [&](auto field) {

@@ -12,7 +12,7 @@
 //    displacement pushes an overlap out at `bias_rate` of its depth (speculatively, a gap
 //    may close but not more); a collider pushes it out at once (rigid). Friction is
 //    Coulomb on the accumulated impulse. These moves change position and displacement;
-//  - (the constraints run here, stage 3, and the colliders once more after them)
+//  - (the constraints run here, stage 3), then the colliders' solve once more;
 //  - relax: pairs, then colliders, the same without the push, on displacements only, so
 //    the push moved the pair apart without leaving it the speed (Box2D's relax);
 //  - restitution, in the frame's last substep: contacts that approached faster than the
@@ -333,8 +333,11 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
   }
   if (phase != ContactPhase::Solve) {
-    // The constraints may have pulled particles into a collider: out again before relaxing.
-    if (phase == ContactPhase::Relax) timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });
+    // The colliders again before relaxing: the constraints may have pulled a particle in,
+    // and the pairs' solve may have taken back some of a warm start that the collider had
+    // absorbed, lifting a bottom particle off the floor (a leaning stack of two on a slope
+    // hopped at 0.02 m/s forever that way). This pass lowers the collider's impulse instead.
+    timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });
     pair_pass<D, Pass::Relax>(list, s, soft, nt);
     timed([&] { return collider_pass<D, Pass::Relax>(list, s, colliders, soft, nt); });
     if (restitute) {

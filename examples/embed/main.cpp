@@ -6,7 +6,7 @@
 #include <verletpp/world.h>
 
 int main() {
-  verletpp::WorldSettings settings;  // defaults: gravity -9.81 y, 8 substeps, 4 iterations
+  verletpp::WorldSettings settings;  // defaults: gravity -9.81 y, 10 substeps, 3 iterations
   settings.contact_events = true;
   verletpp::World2 world(settings);
   const std::uint32_t rubber = world.add_material({0.5f, 0.1f});

@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['World2', 'World3', 'openmp', 'signed_distance_from_mask', 'signed_distance_from_mesh', 'signed_distance_from_polygon', 'snapshot_dimension', 'step_worlds_2d', 'step_worlds_3d']
+__all__: list[str] = ['World2', 'World3', 'default_settings', 'openmp', 'signed_distance_from_mask', 'signed_distance_from_mesh', 'signed_distance_from_polygon', 'snapshot_dimension', 'step_worlds_2d', 'step_worlds_3d']
 class World2:
     """
     The C++ world; use verletpp.World, which validates and documents every argument.
@@ -365,6 +365,8 @@ class World3:
         ...
     def wake_all(self) -> None:
         ...
+def default_settings(dim: typing.SupportsInt | typing.SupportsIndex) -> dict:
+    ...
 def signed_distance_from_mask(mask: numpy.ndarray, cell_size: typing.SupportsFloat | typing.SupportsIndex, band: typing.SupportsFloat | typing.SupportsIndex, smoothing: typing.SupportsInt | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float32]:
     """
     Signed distances (negative inside) of the nodes of an occupancy mask, clamped to +-band, smoothed.

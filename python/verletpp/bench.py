@@ -594,7 +594,7 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         first = next(iter(runs.values()))
         lines += [f"## Reference scene ({scene.particle_count} spheres, {len(scene.pairs)} joints, "
                   f"{len(scene.colliders)} boxes, {first['frames']} frames at {1 / first['frame_dt']:.0f} Hz)", "",
-                  "verletpp at its defaults (8 substeps, 4 iterations) against pymunk at its defaults and at 4 substeps "
+                  f"verletpp at the scene file's {scene.substeps} substeps x {scene.iterations} iterations against pymunk at its defaults and at 4 substeps "
                   f"(its setting closest to verletpp's quality). Frame times exclude the first {first['warmup']} "
                   "(warm-up) frames; quality metrics are computed the same way for both engines after every frame "
                   "(verletpp.metrics: overlap and penetration as a fraction of the smaller radius; strain in percent "

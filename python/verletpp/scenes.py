@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import geometry
-from .world import World
+from .world import DEFAULTS, World
 
 FORMAT = "verletpp-scene"
 VERSION = 2
@@ -54,8 +54,8 @@ class Scene:
     gravity: tuple
     frame_dt: float = 1 / 60
     frames: int = 600
-    substeps: int = 8
-    iterations: int = 4
+    substeps: int = DEFAULTS["substeps"]
+    iterations: int = DEFAULTS["iterations"]
     density: float = 1.0
     about: str = ""
     settings: dict = dataclasses.field(default_factory=dict)
@@ -385,8 +385,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     gravity = r.vector(r.get(data, "gravity", "", [0.0, -9.81, 0.0][:dim]), "gravity", dim)
     frame_dt = r.number(r.get(data, "frame_dt", "", 1 / 60), "frame_dt", 0, strict=True)
     frames = r.number(r.get(data, "frames", "", 600), "frames", 0, integer=True)
-    substeps = r.number(r.get(data, "substeps", "", 8), "substeps", 1, integer=True)
-    iterations = r.number(r.get(data, "iterations", "", 4), "iterations", 0, integer=True)
+    substeps = r.number(r.get(data, "substeps", "", DEFAULTS["substeps"]), "substeps", 1, integer=True)
+    iterations = r.number(r.get(data, "iterations", "", DEFAULTS["iterations"]), "iterations", 0, integer=True)
     density = r.number(r.get(data, "density", "", 1.0), "density", 0, strict=True)
     settings = {}
     for key in _SETTINGS:

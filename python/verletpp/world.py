@@ -20,7 +20,16 @@ FloatArray = npt.NDArray[np.float32]
 Events = dict[str, npt.NDArray[Any]]
 Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events hand it back typed as given
 
-_DEFAULT_GRAVITY = {2: (0.0, -9.81), 3: (0.0, -9.81, 0.0)}
+
+
+def _shown(value: Any) -> Any:
+    """A float32 setting as the decimal it was written as (0.05, not 0.0500000007)."""
+    return float(str(np.float32(value))) if isinstance(value, float) else value
+
+
+#: The engine's default settings (cpp/include/verletpp/settings.h), gravity left out.
+DEFAULTS: dict[str, Any] = {k: _shown(v) for k, v in _core.default_settings(2).items() if k != "gravity"}
+_DEFAULT_GRAVITY = {d: tuple(_shown(g) for g in _core.default_settings(d)["gravity"]) for d in (2, 3)}
 _SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
                   "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio", "broadphase",
                   "contact_events", "sleep", "sleep_speed", "sleep_time", "collider_grid", "continuous")
@@ -54,7 +63,7 @@ class World(GameLoop):
             spawned or squeezed overlaps do not launch particles.
         contact_hertz: stiffness of particle-particle contacts (Hz), capped at a quarter of
             the substep rate. A resting contact gives way by about g / (2 pi hertz)^2 per layer
-            of particles it carries (17 um at 120 Hz).
+            of particles it carries (11 um at 150 Hz).
         contact_damping_ratio: damping ratio of that contact spring (> 1: no overshoot).
         sleep: let islands at rest (particles joined by touching contacts and constraints) fall
             asleep: every particle slower than ``sleep_speed`` (m/s) for ``sleep_time`` (s).
@@ -74,12 +83,16 @@ class World(GameLoop):
     as :attr:`positions` list particles by row; :attr:`ids` gives the id of each row.
     """
 
-    def __init__(self, dim: int = 2, gravity: npt.ArrayLike | None = None, substeps: int = 8,
-                 iterations: int = 4, threads: int = 0, damping: float = 0.0, cell_size: float = 0.0,
-                 restitution_threshold: float = 0.5, max_push_speed: float = 3.0, contact_hertz: float = 120.0,
-                 contact_damping_ratio: float = 10.0, broadphase: str = "grid", contact_events: bool = False,
-                 parallel_min_items: int = 0, sleep: bool = True, sleep_speed: float = 0.05,
-                 sleep_time: float = 0.5, collider_grid: bool = True, continuous: bool = True) -> None:
+    def __init__(self, dim: int = 2, gravity: npt.ArrayLike | None = None, substeps: int = DEFAULTS["substeps"],
+                 iterations: int = DEFAULTS["iterations"], threads: int = DEFAULTS["threads"],
+                 damping: float = DEFAULTS["damping"], cell_size: float = DEFAULTS["cell_size"],
+                 restitution_threshold: float = DEFAULTS["restitution_threshold"],
+                 max_push_speed: float = DEFAULTS["max_push_speed"], contact_hertz: float = DEFAULTS["contact_hertz"],
+                 contact_damping_ratio: float = DEFAULTS["contact_damping_ratio"],
+                 broadphase: str = DEFAULTS["broadphase"], contact_events: bool = DEFAULTS["contact_events"],
+                 parallel_min_items: int = DEFAULTS["parallel_min_items"], sleep: bool = DEFAULTS["sleep"],
+                 sleep_speed: float = DEFAULTS["sleep_speed"], sleep_time: float = DEFAULTS["sleep_time"],
+                 collider_grid: bool = DEFAULTS["collider_grid"], continuous: bool = DEFAULTS["continuous"]) -> None:
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self._dim = dim

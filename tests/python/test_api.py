@@ -61,7 +61,7 @@ def test_stats_report_counts_and_stage_times():
     world.step(1 / 60)
     s = world.stats
     assert (s["particles"], s["constraints"], s["colliders"]) == (3, 1, 1)
-    assert s["substeps"] == 8
+    assert s["substeps"] == 10   # the default
     for stage in ("integrate", "broadphase", "collide_particles", "solve_constraints", "collide_colliders"):
         assert s["time_ms"][stage] >= 0
     assert s["time_ms"]["total"] >= s["time_ms"]["collide_particles"]

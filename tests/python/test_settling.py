@@ -19,8 +19,8 @@ def column(n: int, dim: int) -> vp.World:
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_a_column_of_20_spheres_stands_with_every_overlap_under_1_percent(dim):
-    # A contact under the weight of k spheres gives way by about 2 k g / (2 pi 120 Hz)^2
-    # (the soft contact's spring, both sides moving): 0.65 mm = 0.65% of r at the bottom.
+    # A contact under the weight of k spheres gives way by about 2 k g / (2 pi 150 Hz)^2
+    # (the soft contact's spring, both sides moving): 0.42 mm = 0.42% of r at the bottom.
     world = column(20, dim)
     world.step(1 / 60, 600)
     y = world.positions[:, 1].astype(np.float64)
@@ -42,6 +42,41 @@ def test_a_poured_pile_comes_to_rest(dim):
     speed = np.linalg.norm(world.velocities, axis=1)
     assert speed.max() < 0.05
     assert q["max_overlap"] < 0.05 and q["max_penetration"] < 0.01 and q["escaped"] == 0
+
+
+def test_the_packaged_pile_rests_within_5_percent_of_r_at_the_defaults():
+    """Issue 9's target: 10k mixed spheres poured 100 layers deep, frame 600. The deepest
+    overlaps are the smallest spheres' at the bottom (lightest, so softest: a contact's spring
+    is its pair's mass times (2 pi hertz)^2); 6.7% of r at 8 substeps x 120 Hz, 4.3% at the
+    default 10 x 150 Hz."""
+    world = vp.read_scene("pile").build()
+    world.step(1 / 60, 600)
+    q = metrics.world_quality(world)
+    assert q["max_overlap"] < 0.05 and q["max_penetration"] < 0.01 and q["escaped"] == 0
+    assert q["kinetic_energy"] < 1.0 and q["max_speed"] < 0.05
+
+
+@pytest.mark.parametrize("settings", [{}, {"substeps": 8, "iterations": 4}])
+def test_a_leaning_stack_of_two_on_a_slope_comes_to_rest(settings):
+    """A sphere leaning 16 degrees on another that rests on a plane tilted 7.5 degrees (found
+    in a pour onto a mesh). The pairs' solve took back part of a warm start that the floor
+    had absorbed and lifted the bottom sphere off: both hopped at 0.02 m/s for ever, until the
+    colliders were solved again after the pairs."""
+    world = vp.World(dim=3, sleep=False, **settings)
+    rough = world.add_material(friction=0.5)
+    normal = np.array([-0.1087, 0.9914, 0.0733])
+    normal /= np.linalg.norm(normal)
+    r = 0.0427
+    bottom = normal * r
+    lean = np.array([-0.027, 0.092, 0.0094])
+    world.add_half_plane(np.zeros(3), normal, material=rough)
+    world.add_particles([bottom, bottom + 2.25 * r * lean / np.linalg.norm(lean)], radius=r, material=rough)
+    world.step(1 / 60, 120)
+    fastest = 0.0
+    for _ in range(60):
+        world.step(1 / 60)
+        fastest = max(fastest, float(np.linalg.norm(world.velocities, axis=1).max()))
+    assert fastest < 1e-3
 
 
 def test_a_saved_pile_goes_on_resting(tmp_path):

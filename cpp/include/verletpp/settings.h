@@ -12,10 +12,11 @@ inline constexpr int kMaxSubsteps = 1000, kMaxIterations = 1000, kMaxThreads = 1
 struct WorldSettings {
   /// Acceleration applied to every dynamic particle; only the first D entries are used.
   std::array<float, 3> gravity{0.0f, -9.81f, 0.0f};
-  /// Repetitions of the four stages per frame; h = dt / substeps.
-  int substeps = 8;
+  /// Repetitions of the four stages per frame; h = dt / substeps. 10 at 60 Hz is the rate
+  /// whose contact cap (150 Hz) keeps a poured 10k pile within 5% of r (docs/architecture.md).
+  int substeps = 10;
   /// Constraint solver passes per substep.
-  int iterations = 4;
+  int iterations = 3;
   /// OpenMP threads; 0 means the OpenMP default. Results never depend on it.
   int threads = 0;
   /// Loops of at least this many items may run on several threads; 0 = automatic (by the
@@ -32,11 +33,11 @@ struct WorldSettings {
   /// once, but does not launch the pair. Infinity gives plain Verlet (push = velocity).
   float max_push_speed = 3.0f;
   /// Stiffness of particle-particle contacts in Hz, capped at a quarter of the substep rate
-  /// (the stiffest the soft step keeps stable; 120 Hz is the cap at 60 Hz x 8 substeps, and
-  /// 180 Hz there already boils a 10k pile). Under a load a contact gives way by about
-  /// g / (2 pi hertz)^2 per layer it carries (17 um at 120 Hz), the same at any substep
+  /// (the stiffest the soft step keeps stable; 150 Hz is the cap at 60 Hz x 10 substeps, and
+  /// 180 Hz at 8 substeps already boils a 10k pile). Under a load a contact gives way by about
+  /// g / (2 pi hertz)^2 per layer it carries (11 um at 150 Hz), the same at any substep
   /// count above the cap's.
-  float contact_hertz = 120.0f;
+  float contact_hertz = 150.0f;
   /// Damping ratio of that spring; well above 1 so that pushing an overlap out never overshoots.
   float contact_damping_ratio = 10.0f;
   /// Islands (particles joined by touching contacts and constraints) whose every particle has
