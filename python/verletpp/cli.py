@@ -53,11 +53,18 @@ def _writable(path: str | os.PathLike, what: str) -> Path:
     return path
 
 
-def _read(scene_name: str):
-    from .scenes import SceneError, read_scene
+def _max_scene_mb(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--max-scene-mb", type=float, default=None, metavar="MB",
+                        help="read scene files up to this size (default: 128)")
 
+
+def _read(scene_name: str, max_scene_mb: float | None = None):
+    from .scenes import MAX_SCENE_BYTES, SceneError, read_scene
+
+    if max_scene_mb is not None and not 0 < max_scene_mb < 2**40:
+        raise UsageError(f"--max-scene-mb must be a positive size in MB, got {max_scene_mb}")
     try:
-        return read_scene(scene_name)
+        return read_scene(scene_name, MAX_SCENE_BYTES if max_scene_mb is None else int(max_scene_mb * 2**20))
     except SceneError as error:
         raise UsageError(str(error)) from None
 
@@ -156,7 +163,7 @@ def _side_by_side_table(side: dict) -> str:
 
 # ------------------------------------------------------------------------------ commands
 def _cmd_run(args) -> int:
-    scene = _read(args.scene)
+    scene = _read(args.scene, args.max_scene_mb)
     if args.frames is not None and args.frames < 0:
         raise UsageError(f"--frames must be >= 0, got {args.frames}")
     if args.threads < 0:
@@ -276,7 +283,7 @@ def _parameter(text: str) -> tuple[str, list]:
 def _cmd_sweep(args) -> int:
     from .sweep import sweep, write_csv
 
-    scene = _read(args.scene)
+    scene = _read(args.scene, args.max_scene_mb)
     params = dict(_parameter(p) for p in args.param)
     if not params:
         raise UsageError("sweep: give at least one --param NAME=...")
@@ -321,6 +328,7 @@ def _parser() -> _Parser:
     run.add_argument("--frames", type=int, default=None, help="frames to run (default: the scene's)")
     run.add_argument("--record", default=None, metavar="OUT.rrd", help="write a rerun recording")
     run.add_argument("--threads", type=int, default=0, help="OpenMP threads (0 = all)")
+    _max_scene_mb(run)
     run.set_defaults(run=_cmd_run)
     bench = commands.add_parser("bench", help="the benchmark report against pymunk")
     bench.add_argument("--quick", action="store_true", help="smoke run of a few seconds")
@@ -340,6 +348,7 @@ def _parser() -> _Parser:
     sweep.add_argument("--address", default=None, help="Ray or Dask cluster address (default: start one here)")
     sweep.add_argument("--chunk", type=int, default=8, help="parameter sets per task")
     sweep.add_argument("--out", default="sweep.csv", help="the table, as CSV")
+    _max_scene_mb(sweep)
     sweep.set_defaults(run=_cmd_sweep)
     scenes = commands.add_parser("scenes", help="list the packaged scenes")
     scenes.set_defaults(run=_cmd_scenes)

@@ -305,18 +305,33 @@ def _resolve(path_or_name: str | os.PathLike) -> Path:
     return Path(text)
 
 
-def read_scene(path_or_name: str | os.PathLike) -> Scene:
-    """Reads a scene file, or a packaged scene by name (see :func:`list_scenes`)."""
+#: The largest scene file :func:`read_scene` reads unless told otherwise (128 MiB: about 600k
+#: particles as :func:`save_scene` writes them; parsing holds several times a file's size).
+#: Larger worlds travel better as snapshots (:meth:`World.snapshot`).
+MAX_SCENE_BYTES = 128 * 2**20
+
+
+def read_scene(path_or_name: str | os.PathLike, max_bytes: int = MAX_SCENE_BYTES) -> Scene:
+    """Reads a scene file, or a packaged scene by name (see :func:`list_scenes`). A file longer
+    than ``max_bytes`` is refused before it is parsed (a SceneError)."""
+    if isinstance(max_bytes, bool) or not isinstance(max_bytes, int) or max_bytes < 0:
+        raise ValueError(f"max_bytes must be an integer >= 0, got {max_bytes!r}")
     name = os.fspath(path_or_name)
     if name in GENERATORS:
         return GENERATORS[name]()
     path = _resolve(name)
     try:
-        text = path.read_bytes()       # json.loads tells UTF-8, -16 and -32 apart itself
+        with open(path, "rb") as file:   # a file's size, then what it gives (a pipe has no size)
+            size = os.fstat(file.fileno()).st_size
+            text = file.read(max_bytes + 1) if size <= max_bytes else b""
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file (packaged scenes: {', '.join(list_scenes())})") from None
     except OSError as error:
         raise SceneError(f"{path}: cannot read: {error}") from None
+    if len(text) > max_bytes or size > max_bytes:
+        raise SceneError(f"{path}: longer than {max_bytes:,} bytes, the most a scene file may be (max_bytes; "
+                         "the CLI's --max-scene-mb); a world this large travels better as a snapshot") from None
+    # json.loads tells UTF-8, -16 and -32 apart itself
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
@@ -668,9 +683,10 @@ def _read_structures(r: _Reader, data: dict, n: int, dim: int) -> dict:
             "collision_exclusions": np.array(exclusions, np.int64).reshape(-1, 2), "contact_impulses": impulses}
 
 
-def load_scene(path_or_name: str | os.PathLike, threads: int = 0, **settings) -> World:
+def load_scene(path_or_name: str | os.PathLike, threads: int = 0, max_bytes: int = MAX_SCENE_BYTES,
+               **settings) -> World:
     """A World built from a scene file or a packaged scene name (``"reference"``, ...)."""
-    return read_scene(path_or_name).build(threads=threads, **settings)
+    return read_scene(path_or_name, max_bytes).build(threads=threads, **settings)
 
 
 # ----------------------------------------------------------------------------- writing

@@ -397,3 +397,40 @@ def test_a_malformed_scene_file_is_one_line_and_exit_2_from_the_cli(tmp_path, na
     assert out.returncode == 2, (out.stdout, out.stderr)
     assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr, out.stderr
     assert str(path) in out.stderr or "reference" in out.stderr
+
+
+def test_a_200_mb_scene_file_is_refused_before_it_is_read(tmp_path):
+    """A file over the size limit is one line and exit 2 from the CLI, refused by its size
+    before any of it is read (the file here is sparse: 200 MB of zeros that take no disk);
+    what has no size (a pipe, /dev/zero) is read up to the limit, no further."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "huge.json"
+    with open(path, "wb") as file:
+        file.truncate(200 * 2**20)
+    out = subprocess.run([sys.executable, "-c", (
+        "import resource, sys\n"
+        "from verletpp.cli import main\n"
+        f"code = main(['run', {str(path)!r}, '--frames', '1'])\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "sys.exit(code)")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert len(out.stderr.strip().splitlines()) == 1 and "longer than 134,217,728 bytes" in out.stderr
+    assert int(out.stdout.split()[-1]) < 150 * 1024        # peak RSS in KiB: nothing of the file read
+    with pytest.raises(vp.SceneError, match="longer than 1,000 bytes"):
+        vp.read_scene("/dev/zero", max_bytes=1000)
+
+
+def test_the_scene_size_limit_can_be_raised_and_lowered(tmp_path):
+    path = vp.save_scene(vp.pile(50, 2).build(), tmp_path / "small.json")
+    size = path.stat().st_size
+    assert vp.read_scene(path, max_bytes=size).particle_count == 50
+    with pytest.raises(vp.SceneError, match=f"longer than {size - 1:,} bytes"):
+        vp.read_scene(path, max_bytes=size - 1)
+    with pytest.raises(ValueError, match="max_bytes"):
+        vp.read_scene(path, max_bytes=-1)
+    from verletpp.cli import main
+    assert main(["run", str(path), "--frames", "1", "--max-scene-mb", str(size / 2**20 / 2)]) == 2
+    assert main(["run", str(path), "--frames", "1", "--max-scene-mb", "0"]) == 2
+    assert main(["run", str(path), "--frames", "1", "--max-scene-mb", "1"]) == 0
