@@ -52,8 +52,9 @@ include(GNUInstallDirs)
 
 # Sanitized builds (library, tests and module alike): "address" = AddressSanitizer +
 # UndefinedBehaviorSanitizer, any report fatal (CI runs the C++ tests so); "thread" =
-# ThreadSanitizer, which needs an OpenMP runtime it understands (clang's libomp with Archer):
-# with GCC's libgomp it reports the runtime's own synchronisation.
+# ThreadSanitizer needs an OpenMP runtime it understands: with GCC's libgomp it reports the
+# runtime's own synchronisation. Run a 'thread' build with LLVM's libomp preloaded (it speaks
+# libgomp's ABI) and OMP_TOOL_LIBRARIES=.../libarcher.so, as .ci/run does.
 set(VERLETPP_SANITIZE "" CACHE STRING "Sanitizers: '' (none), 'address' (ASan + UBSan) or 'thread' (TSan)")
 if(VERLETPP_SANITIZE STREQUAL "address")
   set(_verletpp_sanitize -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
@@ -63,7 +64,9 @@ elseif(NOT VERLETPP_SANITIZE STREQUAL "")
   message(FATAL_ERROR "VERLETPP_SANITIZE must be '', 'address' or 'thread', got '${VERLETPP_SANITIZE}'")
 endif()
 if(_verletpp_sanitize)
-  add_compile_options(${_verletpp_sanitize})
+  # -O1 with line tables, after the build type's flags: what the sanitizers' docs advise, and
+  # a third of the compile time of -O2 -g (the bindings: 41 s instead of 144 under TSan).
+  add_compile_options(${_verletpp_sanitize} -O1 -g1)
   add_link_options(${_verletpp_sanitize})
   # Forced inlining (math.h, Eigen below) is for speed; instrumented, it takes minutes a file.
   add_compile_definitions(VERLETPP_NO_FORCED_INLINE)
