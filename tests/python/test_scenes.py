@@ -410,10 +410,11 @@ def test_a_200_mb_scene_file_is_refused_before_it_is_read(tmp_path):
     with open(path, "wb") as file:
         file.truncate(200 * 2**20)
     out = subprocess.run([sys.executable, "-c", (
-        "import resource, sys\n"
+        "import sys\n"
         "from verletpp.cli import main\n"
         f"code = main(['run', {str(path)!r}, '--frames', '1'])\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        # this process's own peak (ru_maxrss would count the parent's, from before exec)
+        "print(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1])\n"
         "sys.exit(code)")], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, (out.stdout, out.stderr)
     assert len(out.stderr.strip().splitlines()) == 1 and "longer than 134,217,728 bytes" in out.stderr
