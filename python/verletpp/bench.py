@@ -594,7 +594,8 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
         first = next(iter(runs.values()))
         lines += [f"## Reference scene ({scene.particle_count} spheres, {len(scene.pairs)} joints, "
                   f"{len(scene.colliders)} boxes, {first['frames']} frames at {1 / first['frame_dt']:.0f} Hz)", "",
-                  f"verletpp at the scene file's {scene.substeps} substeps x {scene.iterations} iterations against pymunk at its defaults and at 4 substeps "
+                  f"verletpp at the scene file's {scene.substeps} substeps x {scene.iterations} iterations "
+                  "against pymunk at its defaults and at 4 substeps "
                   f"(its setting closest to verletpp's quality). Frame times exclude the first {first['warmup']} "
                   "(warm-up) frames; quality metrics are computed the same way for both engines after every frame "
                   "(verletpp.metrics: overlap and penetration as a fraction of the smaller radius; strain in percent "
@@ -627,9 +628,10 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   f"{_cell(r['peak_strain_pct'], '.2f', '%')} | {_cell(r['worst_volume_error_pct'], '.2f', '%')} | "
                   f"{r['max_speed_end']:.3f} m/s |" for r in structures]
     if bridge:
+        bridge_scene = read_scene("bridge")
         lines += ["", "## Bridge scene side by side (a truss breaking past 1.8 kN, a 5 kg and a 400 kg ball)", "",
-                  f"{next(iter(bridge.values()))['frames']} frames; verletpp at the scene's settings (16 substeps, "
-                  "12 iterations); in pymunk the same joints break when their impulse over the step passes "
+                  f"{next(iter(bridge.values()))['frames']} frames; verletpp at the scene's settings "
+                  f"({bridge_scene.substeps} substeps, {bridge_scene.iterations} iterations); in pymunk the same joints break when their impulse over the step passes "
                   "the same force (checked after every step).", ""]
         lines += _quality_table(bridge)
     if settle:

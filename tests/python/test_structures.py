@@ -491,7 +491,7 @@ def test_cutting_a_rope_and_releasing_a_body():
 
 def test_long_range_attachments_keep_a_rope_from_stretching_under_a_heavy_load():
     # A 5 kg ball on a rope of 8 g links (600:1) swinging down from horizontal: at the
-    # default 4 iterations the links alone stretch 15% at the bottom of the swing; with the
+    # defaults (10 x 3) the links alone stretch 14% at the bottom of the swing; with the
     # anchor tethered to every particle (the builder's default) the rope stays within 1%.
     peaks = {}
     for long_range in (False, True):
@@ -695,8 +695,8 @@ def test_a_free_spinning_rigid_body_keeps_its_angular_momentum(dim, omega):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_a_heavy_load_tied_to_a_rope_stretches_neither(dim):
     """A 20 kg ball on a rope of 8 g (2D) / 0.5 g (3D) links, 2,500:1 and 38,000:1, at the
-    default 4 iterations: the tie stays within 1%, the links within 2% while it swings and
-    1% at rest; cutting the rope lets the ball fall."""
+    defaults (10 x 3): the tie stays within 1% (0.6% measured), the links within 2% while it
+    swings (1.4%) and 1% at rest (0.7%); cutting the rope lets the ball fall."""
     world = vp.World(dim=dim)
     rope = builders.rope(world, start=(-4, 8, 0)[:dim], end=(0, 8, 0)[:dim], segments=20, radius=0.05)
     ball = world.add_particles((0.3, 8, 0)[:dim], radius=0.25, mass=20.0)
