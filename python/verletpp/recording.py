@@ -629,7 +629,7 @@ class Recorder:
         # constraints, coloured by strain
         table = world.distance_constraints
         visible = ~table["long_range"]                     # long-range attachments are not links
-        rows = world._core.distance_constraint_rows()[visible]
+        rows = world.rows(table["pairs"][visible].reshape(-1)).reshape(-1, 2)
         max_strain = 0.0
         if len(rows) or self._constraints_seen:
             self._constraints_seen = True
@@ -654,7 +654,7 @@ class Recorder:
         self._log_bodies(frame)
 
         if self.contacts:
-            pairs = world._core.find_contacts("grid").astype(np.intp).reshape(-1, 2)
+            pairs = world.rows(world.find_contacts("grid").reshape(-1)).astype(np.intp).reshape(-1, 2)
             mid = (0.5 * (x[pairs[:, 0]] + x[pairs[:, 1]])).astype(np.float32)
             buf.add("world/contacts", self._points, frame, len(mid), positions=mid,
                     colors=np.tile(np.array(_CONTACT_COLOR, np.uint8), (len(mid), 1)))
@@ -681,12 +681,13 @@ class Recorder:
         """Shape groups as their body axes (arrows from the centre of mass, as long as the
         body's extent along them), and the largest area/volume error of the volume constraints."""
         world, buf = self.world, self._buffer
-        ids, sizes, _, _, offsets, centers, rotations = world._core.shape_groups()
+        groups = world.shape_groups
+        ids, centers, rotations = groups["ids"], groups["centers"], groups["rotations"]
         if len(ids) or self._bodies_seen:
             self._bodies_seen = True
             # Rest offsets are in the body's frame: their largest |coordinate| per axis is the
             # body's half extent along that axis.
-            extent = np.array([np.abs(part).max(axis=0) for part in np.split(offsets, np.cumsum(sizes)[:-1])]
+            extent = np.array([np.abs(part).max(axis=0) for part in groups["rest_offsets"]]
                               if len(ids) else np.zeros((0, self._dim)), np.float32)
             axes = np.stack([_rotation_matrix(r, self._dim) for r in rotations]) if len(ids) else \
                 np.zeros((0, self._dim, self._dim))
@@ -695,7 +696,8 @@ class Recorder:
             origins = np.repeat(centers, self._dim, axis=0).astype(np.float32)
             colors = np.tile(np.array(_AXIS_COLORS[:self._dim], np.uint8), (len(ids), 1))
             buf.add("world/bodies", self._arrows, frame, len(vectors), origins=origins, vectors=vectors, colors=colors)
-        _, _, _, rest, pressure, _ = world._core.volume_constraints()
+        volumes = world.volume_constraints
+        rest, pressure = volumes["rest_volume"], volumes["pressure"]
         if len(rest) or self._volumes_seen:
             self._volumes_seen = True
             target = rest * pressure

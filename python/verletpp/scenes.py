@@ -166,7 +166,7 @@ class Scene:
             # Constraint k of the file gets id first + k, so a path of indices becomes one of ids.
             path = None
             if np.any(self.path >= 0):
-                next_id = world._core.next_distance_constraint_id()
+                next_id = world.next_distance_constraint_id
                 path = np.where(self.path >= 0, self.path + next_id, -1)
             world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
                                            break_strain=self.break_strain, break_force=self.break_force,
@@ -692,7 +692,7 @@ def load_scene(path_or_name: str | os.PathLike, threads: int = 0, max_bytes: int
 # ----------------------------------------------------------------------------- writing
 def scene_from_world(world: World, name: str = "saved", frame_dt: float | None = None, frames: int | None = None) -> Scene:
     """The world's current state as a Scene (positions, velocities, masses, constraints, colliders)."""
-    base: Scene | None = getattr(world, "scene", None)
+    base: Scene | None = world.scene
     settings = world.settings
     # World material 0 is the built-in frictionless one; a built scene's are 1.. in its order.
     names = ["none"] + (list(base.materials) if base is not None else [])
@@ -720,7 +720,7 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
             d["motion"] = motion
         colliders.append(d)
     masses = world.masses
-    velocity = world.displacements.astype(np.float64) / world._core.substep_dt()
+    velocity = world.displacements.astype(np.float64) / world.substep_dt
     index = lambda values: [row_of[int(v)] for v in values]  # noqa: E731
     angles = world.angle_constraints
     shapes = world.shape_groups

@@ -30,9 +30,7 @@ def _shown(value: Any) -> Any:
 #: The engine's default settings (cpp/include/verletpp/settings.h), gravity left out.
 DEFAULTS: dict[str, Any] = {k: _shown(v) for k, v in _core.default_settings(2).items() if k != "gravity"}
 _DEFAULT_GRAVITY = {d: tuple(_shown(g) for g in _core.default_settings(d)["gravity"]) for d in (2, 3)}
-_SETTING_NAMES = ("gravity", "substeps", "iterations", "threads", "parallel_min_items", "damping", "cell_size",
-                  "restitution_threshold", "max_push_speed", "contact_hertz", "contact_damping_ratio", "broadphase",
-                  "contact_events", "sleep", "sleep_speed", "sleep_time", "collider_grid", "continuous")
+_SETTING_NAMES = tuple(_core.default_settings(2))     # the core's settings, in its order
 
 
 class OverlapWarning(UserWarning):
@@ -109,6 +107,9 @@ class World(GameLoop):
         self._callbacks: list[tuple[Callable[..., object], Callable[[World], object]]] = []
         self._first_unchecked_id: int | None = None   # particles from this id on are not overlap-checked
         self._overlap_warned = False
+        #: The Scene this world was built from (its names, timing, text), or None;
+        #: :func:`verletpp.save_scene` writes them back.
+        self.scene: Any = None
         #: Named sets of particle ids (scenes and builders fill it; recordings colour by it).
         self.groups: dict[str, IdArray] = {}
 
@@ -142,32 +143,23 @@ class World(GameLoop):
         self._core.set_settings(self._checked_settings(merged))
 
     def _checked_settings(self, s: dict[str, Any]) -> dict[str, Any]:
+        """Types and shapes only: the core checks the values (WorldSettings::validate)."""
         s = dict(s)
         s["gravity"] = [float(g) for g in float_array(s["gravity"], "gravity", (self._dim,))]
-        for name, low in (("substeps", 1), ("iterations", 0), ("threads", 0), ("parallel_min_items", 0)):
+        for name in ("substeps", "iterations", "threads", "parallel_min_items"):
             value = s[name]
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise TypeError(f"{name} must be an integer, got {value!r}")
-            if not low <= value <= 2**31 - 1:
-                raise ValueError(f"{name} must be in [{low}, 2**31 - 1], got {value}")
+            if not -2**31 <= value < 2**31:
+                raise ValueError(f"{name} must fit a 32-bit integer, got {value}")
             s[name] = int(value)
-        for name in ("damping", "cell_size", "restitution_threshold"):
-            value = float(s[name])
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be finite and >= 0, got {s[name]!r}")
-            s[name] = value
-        push = float(s["max_push_speed"])
-        if math.isnan(push) or push < 0:
-            raise ValueError(f"max_push_speed must be >= 0 (inf = unlimited), got {s['max_push_speed']!r}")
-        s["max_push_speed"] = push
-        for name in ("contact_hertz", "contact_damping_ratio", "sleep_speed", "sleep_time"):
+        for name in ("damping", "cell_size", "restitution_threshold", "max_push_speed", "contact_hertz",
+                     "contact_damping_ratio", "sleep_speed", "sleep_time"):
             s[name] = float(s[name])
         for name in ("sleep", "contact_events", "collider_grid", "continuous"):
             if not isinstance(s[name], (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {s[name]!r}")
             s[name] = bool(s[name])
-        if s["broadphase"] not in ("grid", "brute_force"):
-            raise ValueError(f"broadphase must be 'grid' or 'brute_force', got {s['broadphase']!r}")
         return s
 
     # ---------------------------------------------------------------- materials
@@ -301,6 +293,11 @@ class World(GameLoop):
     def displacements(self) -> FloatArray:
         """(N, dim) read-only view of the per-substep displacement, the engine's velocity state."""
         return self._core.displacements()
+
+    @property
+    def substep_dt(self) -> float:
+        """The substep h of the last frame (dt / substeps): displacements / h are the velocities."""
+        return float(self._core.substep_dt())
 
     @property
     def radii(self) -> FloatArray:
@@ -675,6 +672,12 @@ class World(GameLoop):
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
                 "compliance": compliance, "break_strain": strain, "break_force": self._core.distance_break_forces(),
                 "damping": damping, "rope": tether > 0, "long_range": tether == 2, "path": path}
+
+    @property
+    def next_distance_constraint_id(self) -> int:
+        """The id the next distance constraint will get (ids count up and are never reused), so
+        that a path of link indices can name links about to be added."""
+        return int(self._core.next_distance_constraint_id())
 
     @property
     def constraint_counts(self) -> dict[str, int]:
