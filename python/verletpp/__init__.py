@@ -8,7 +8,8 @@
 
 from importlib import metadata as _metadata
 
-from .scenes import Scene, SceneError, list_scenes, load_scene, pile, read_scene, reference_3d, save_scene
+from .scene_library import list_scenes, pile, reference_3d
+from .scenes import Scene, SceneError, load_scene, read_scene, save_scene
 from . import builders
 from .recording import Recorder, read_recording  # rerun itself is imported only when a Recorder starts
 from . import geometry

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import History, collider_bounds, escaped, motion, volume_error_pct, world_quality
-from .scenes import pile, read_scene
+from .scene_library import pile
+from .scenes import read_scene
 
 # ------------------------------------------------------------------------------ scaling
 

@@ -301,7 +301,8 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_scenes(args) -> int:
-    from .scenes import list_scenes, read_scene
+    from .scene_library import list_scenes
+    from .scenes import read_scene
 
     for name in list_scenes():
         s = read_scene(name)

@@ -21,16 +21,16 @@ Events = dict[str, npt.NDArray[Any]]
 Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events hand it back typed as given
 
 
-
 def _shown(value: Any) -> Any:
     """A float32 setting as the decimal it was written as (0.05, not 0.0500000007)."""
     return float(str(np.float32(value))) if isinstance(value, float) else value
 
 
+_CORE_DEFAULTS = {d: _core.default_settings(d) for d in (2, 3)}
 #: The engine's default settings (cpp/include/verletpp/settings.h), gravity left out.
-DEFAULTS: dict[str, Any] = {k: _shown(v) for k, v in _core.default_settings(2).items() if k != "gravity"}
-_DEFAULT_GRAVITY = {d: tuple(_shown(g) for g in _core.default_settings(d)["gravity"]) for d in (2, 3)}
-_SETTING_NAMES = tuple(_core.default_settings(2))     # the core's settings, in its order
+DEFAULTS: dict[str, Any] = {k: _shown(v) for k, v in _CORE_DEFAULTS[2].items() if k != "gravity"}
+_DEFAULT_GRAVITY = {d: tuple(_shown(g) for g in _CORE_DEFAULTS[d]["gravity"]) for d in (2, 3)}
+_SETTING_NAMES = tuple(_CORE_DEFAULTS[2])     # the core's settings, in its order
 
 
 class OverlapWarning(UserWarning):

@@ -145,7 +145,7 @@ def test_a_fast_sphere_into_a_pile_stops_at_its_surface(dim):
     it ends far below the top."""
     ends = {}
     for continuous in (True, False):
-        world = vp.scenes.pile(800 if dim == 2 else 1000, dim).build(continuous=continuous)
+        world = vp.pile(800 if dim == 2 else 1000, dim).build(continuous=continuous)
         world.step(1 / 60, 240)
         x = np.array(world.positions)
         centre = np.median(x, axis=0)

@@ -17,7 +17,8 @@ import pytest
 
 import verletpp as vp
 from verletpp import geometry
-from verletpp.scenes import level_scene, read_scene, save_scene
+from verletpp.scene_library import level_scene
+from verletpp.scenes import read_scene, save_scene
 
 H = 0.05  # cell size of the test grids
 

@@ -12,7 +12,8 @@ import pytest
 
 import verletpp as vp
 from verletpp import geometry
-from verletpp.scenes import drum_scene, read_scene, save_scene
+from verletpp.scene_library import drum_scene
+from verletpp.scenes import read_scene, save_scene
 
 
 def platform_world(dim=2, sleep=True):

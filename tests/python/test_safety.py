@@ -3,7 +3,6 @@ particle arrays block growth and removal while alive, and a stepping world refus
 
 import gc
 import threading
-import time
 
 import numpy as np
 import pytest

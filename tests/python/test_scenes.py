@@ -7,7 +7,7 @@ import pytest
 
 import verletpp as vp
 from verletpp import builders
-from verletpp import scenes
+from verletpp import scene_library, scenes
 
 
 def test_reference_scene_builds_with_exact_counts():
@@ -136,7 +136,7 @@ def test_every_collider_type_round_trips(tmp_path):
 
 
 def _reference_doc():
-    return json.loads((scenes._PACKAGE_DIR / "reference.json").read_text())
+    return json.loads((scene_library.PACKAGE_DIR / "reference.json").read_text())
 
 
 def _spoiled(spoil) -> bytes:
@@ -334,7 +334,6 @@ def test_an_unknown_key_is_an_error_naming_the_key_and_its_path(tmp_path, path, 
 
 def test_the_published_schema_is_valid_and_accepts_every_packaged_scene():
     import jsonschema
-    from verletpp import scenes
 
     schema = json.loads(scenes.SCHEMA_PATH.read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
