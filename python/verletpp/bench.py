@@ -41,24 +41,36 @@ def _time_frames(world, dt: float, warmup: int, frames: int) -> tuple[list[float
     return times, stages
 
 
-def scaling(sizes: list[int], dims: list[int], threads: list[int], warmup: int, frames: int) -> list[dict]:
-    """ms per frame and ns per particle-substep on pile(n) with mixed radii and friction on."""
+def scaling(sizes: list[int], dims: list[int], threads: list[int], warmup: int, frames: int,
+            busy_core: bool = False) -> list[dict]:
+    """ms per frame and ns per particle-substep on pile(n) with mixed radii and friction on.
+
+    ``busy_core``: another process spins on one core all the while, as a browser or a build
+    does on a user's laptop (the rows say so)."""
     rows = []
-    for dim in dims:
-        for n in sizes:
-            scene = pile(n, dim, radius=0.1, radius_spread=0.4, friction=0.5, restitution=0.1)
-            for t in threads:
-                world = scene.build(threads=t)
-                times, stages = _time_frames(world, scene.frame_dt, warmup, frames)
-                median = float(np.median(times))
-                substeps = world.settings["substeps"]
-                rows.append({"engine": "verletpp", "dim": dim, "n": n, "threads": t, "median_ms": median,
-                             "p95_ms": float(np.percentile(times, 95)),
-                             "ns_per_particle_substep": median * 1e6 / (n * substeps),
-                             "m_particle_substeps_per_s": n * substeps / (median * 1e3),
-                             "contacts": world.stats["contacts"], **{f"stage_{k}_ms": v for k, v in stages.items()}})
-                print(f"  verletpp {dim}D n={n:>8} threads={t}: {median:9.3f} ms/frame "
-                      f"{rows[-1]['ns_per_particle_substep']:6.2f} ns/particle-substep", flush=True)
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy_core else None
+    try:
+        for dim in dims:
+            for n in sizes:
+                scene = pile(n, dim, radius=0.1, radius_spread=0.4, friction=0.5, restitution=0.1)
+                for t in threads:
+                    world = scene.build(threads=t)
+                    times, stages = _time_frames(world, scene.frame_dt, warmup, frames)
+                    median = float(np.median(times))
+                    substeps = world.settings["substeps"]
+                    rows.append({"engine": "verletpp", "dim": dim, "n": n, "threads": t, "busy_core": int(busy_core),
+                                 "median_ms": median, "p95_ms": float(np.percentile(times, 95)),
+                                 "ns_per_particle_substep": median * 1e6 / (n * substeps),
+                                 "m_particle_substeps_per_s": n * substeps / (median * 1e3),
+                                 "contacts": world.stats["contacts"],
+                                 **{f"stage_{k}_ms": v for k, v in stages.items()}})
+                    print(f"  verletpp {dim}D n={n:>8} threads={t}{' (a core busy)' if busy_core else ''}: "
+                          f"{median:9.3f} ms/frame {rows[-1]['ns_per_particle_substep']:6.2f} ns/particle-substep",
+                          flush=True)
+    finally:
+        if busy is not None:
+            busy.kill()
+            busy.wait()
     return rows
 
 
@@ -525,6 +537,7 @@ def _plots(out: Path, runs: dict, rows: list[dict], scene) -> list[str]:
         written.append(_save(plt, fig, out / "frame_times.png", 110))
 
     fig, ax = plt.subplots(figsize=(6, 4.5))
+    rows = [r for r in rows if not r.get("busy_core")]   # the plot shows the machine at rest
     for (engine, dim, threads) in sorted({(r["engine"], r["dim"], r["threads"]) for r in rows}):
         sel = sorted((r for r in rows if (r["engine"], r["dim"], r["threads"]) == (engine, dim, threads)), key=lambda r: r["n"])
         ax.plot([r["n"] for r in sel], [r["median_ms"] for r in sel], "o-", label=f"{engine} {dim}D {threads} thread(s)")
@@ -610,13 +623,15 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
     lines += [f"| {k} | {v:.4f} |" for k, v in stages.items()]
     lines += ["", "## Scaling: pile(n), mixed radii (±20%), friction 0.5, restitution 0.1", "",
               f"Median of {settings['scale_frames']} frames after {settings['scale_warmup']} warm-up frames.", "",
+              "\"a core busy\": another process spins on one core all the while (`scaling(..., busy_core=True)`).", "",
               "| engine | dim | n | threads | median ms/frame | ns per particle-substep | M particle-substeps/s | speed-up vs 1 thread |",
               "|---|---|---|---|---|---|---|---|"]
-    one = {(r["engine"], r["dim"], r["n"]): r["median_ms"] for r in rows if r["threads"] == 1}
+    one = {(r["engine"], r["dim"], r["n"], r.get("busy_core")): r["median_ms"] for r in rows if r["threads"] == 1}
     for r in rows:
-        base = one.get((r["engine"], r["dim"], r["n"]))
+        base = one.get((r["engine"], r["dim"], r["n"], r.get("busy_core")))
         up = f"{base / r['median_ms']:.2f}x" if base and r["engine"] == "verletpp" else ""
-        lines.append(f"| {r['engine']} | {r['dim']} | {r['n']} | {r['threads']} | {r['median_ms']:.3f} | "
+        threads = f"{r['threads']}, a core busy" if r.get("busy_core") else r["threads"]
+        lines.append(f"| {r['engine']} | {r['dim']} | {r['n']} | {threads} | {r['median_ms']:.3f} | "
                      f"{r['ns_per_particle_substep']:.2f} | {r['m_particle_substeps_per_s']:.1f} | {up} |")
     if structures:
         frames = structures[0]["frames"]
@@ -682,14 +697,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     out = Path(out)
     if quick:
         settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
-                        dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, pymunk_sizes=[1_000], memory=[],
+                        dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, busy_sizes=[10_000], pymunk_sizes=[1_000],
+                        memory=[],
                         structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000,
                         batch_worlds=50, batch_frames=3, tiles=500, tile_warmup=5, tile_frames=3,
                         queries=10_000, query_settle=30, query_repetitions=1)
     else:
         settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
                         sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
-                        scale_frames=10, pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)], structure_frames=600,
+                        scale_frames=10, busy_sizes=[100_000], pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)],
+                        structure_frames=600,
                         settle_frames=900, settle_every=10, settle_pile=10_000, batch_worlds=1000, batch_frames=10,
                         tiles=5000, tile_warmup=100, tile_frames=10,
                         queries=100_000, query_settle=150, query_repetitions=3)
@@ -707,6 +724,8 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
     print("scaling ...", flush=True)
     rows = scaling(settings["sizes"], settings["dims"], settings["threads"], settings["scale_warmup"],
                    settings["scale_frames"])
+    rows += scaling(settings["busy_sizes"], [3], settings["threads"], settings["scale_warmup"], settings["scale_frames"],
+                    busy_core=True)
     if pymunk:
         rows += pymunk_scaling(settings["pymunk_sizes"], settings["scale_warmup"], settings["scale_frames"])
     print("structure scenes ...", flush=True)
