@@ -48,6 +48,7 @@ endif()
 message(STATUS "verletpp: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 
 find_package(OpenMP COMPONENTS CXX)
+find_package(Threads REQUIRED)   # the engine's worker team (cpp/src/worker_team.cpp)
 include(GNUInstallDirs)
 
 # Sanitized builds (library, tests and module alike): "address" = AddressSanitizer +
@@ -101,6 +102,7 @@ add_library(verletpp STATIC
   cpp/src/world_setup.cpp
   cpp/src/world_snapshot.cpp
   cpp/src/world_structures.cpp
+  cpp/src/worker_team.cpp
 )
 add_library(verletpp::verletpp ALIAS verletpp)
 set_target_properties(verletpp PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -114,6 +116,7 @@ target_link_libraries(verletpp PUBLIC Eigen3::Eigen)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT _verletpp_sanitize)
   target_compile_definitions(verletpp PUBLIC "EIGEN_STRONG_INLINE=__attribute__((always_inline)) inline")
 endif()
+target_link_libraries(verletpp PUBLIC Threads::Threads)
 if(OpenMP_CXX_FOUND)
   target_link_libraries(verletpp PUBLIC OpenMP::OpenMP_CXX)
 endif()

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <vector>
 
 #include "parallel.h"
 #include "verletpp/broadphase_grid.h"
@@ -13,20 +14,23 @@ namespace {
 // diameter must never land two cells apart.
 constexpr double kCellMargin = 1.0 + 1e-4;
 
-// One pass over all axes; min and max are exact, so the reduction order cannot change the result.
+// One pass over all axes, in chunks; min and max are exact, so the order of the chunks
+// cannot change the result.
 template <int D> void bounding_box(const float* x, std::int64_t n, int threads, Vec<D>& lo, Vec<D>& hi) {
-  float a[D], b[D];
-  for (int k = 0; k < D; ++k) a[k] = std::numeric_limits<float>::infinity(), b[k] = -a[k];
   const int nt = threads_for(static_cast<std::size_t>(n), threads, min_parallel_items(Work::Trivial));
-  if (nt == 1) {
-    for (std::int64_t i = 0; i < n; ++i)
+  const std::int64_t chunks = nt == 1 ? 1 : chunks_for(n, nt);
+  std::vector<float> bounds(static_cast<std::size_t>(chunks) * 2 * D);
+  for_each_chunk(chunks, nt, [&](std::int64_t c) {
+    float* a = bounds.data() + c * 2 * D;
+    float* b = a + D;
+    for (int k = 0; k < D; ++k) a[k] = std::numeric_limits<float>::infinity(), b[k] = -a[k];
+    for (std::int64_t i = n * c / chunks, end = n * (c + 1) / chunks; i < end; ++i)
       for (int k = 0; k < D; ++k) a[k] = std::min(a[k], x[i * D + k]), b[k] = std::max(b[k], x[i * D + k]);
-  } else {
-#pragma omp parallel for schedule(static) reduction(min : a[:D]) reduction(max : b[:D]) num_threads(nt)
-    for (std::int64_t i = 0; i < n; ++i)
-      for (int k = 0; k < D; ++k) a[k] = std::min(a[k], x[i * D + k]), b[k] = std::max(b[k], x[i * D + k]);
-  }
-  for (int k = 0; k < D; ++k) lo[k] = a[k], hi[k] = b[k];
+  });
+  for (int k = 0; k < D; ++k) lo[k] = std::numeric_limits<float>::infinity(), hi[k] = -lo[k];
+  for (std::int64_t c = 0; c < chunks; ++c)
+    for (int k = 0; k < D; ++k)
+      lo[k] = std::min(lo[k], bounds[c * 2 * D + k]), hi[k] = std::max(hi[k], bounds[c * 2 * D + D + k]);
 }
 
 }  // namespace
@@ -95,45 +99,41 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   grid.thread_counts.assign(static_cast<std::size_t>(cells) * nt, 0);
   std::vector<std::uint64_t> block_start(static_cast<std::size_t>(nt) + 1, 0);
 
-  // Stable parallel counting sort: thread t owns particles [begin_t, end_t) and counts them
-  // into its own histogram; slots are then laid out cell by cell, thread by thread, so the
-  // order (cell, then row) is the same for any number of threads.
-  auto sort = [&](const int t, const int team) {
-    const std::int64_t begin = n * t / team, end = n * (t + 1) / team;
-    std::uint32_t* counts = grid.thread_counts.data() + static_cast<std::size_t>(cells) * t;
-    for (std::int64_t i = begin; i < end; ++i) ++counts[cell_index(i)];
-#pragma omp barrier
-    // Exclusive scan over (cell, thread), in blocks of cells: each thread sums its block,
-    // then offsets it by the totals of the blocks before it.
-    const std::int64_t cb = cells * t / team, ce = cells * (t + 1) / team;
+  // Stable parallel counting sort in `team` blocks of rows: each block counts its rows into
+  // its own histogram; slots are then laid out cell by cell, block by block, so the order
+  // (cell, then row) is the same for any number of blocks. Each phase is one job.
+  const int team = nt;
+  auto block_counts = [&](std::int64_t t) { return grid.thread_counts.data() + static_cast<std::size_t>(cells) * t; };
+  for_each_chunk(team, nt, [&](std::int64_t t) {
+    std::uint32_t* counts = block_counts(t);
+    for (std::int64_t i = n * t / team, end = n * (t + 1) / team; i < end; ++i) ++counts[cell_index(i)];
+  });
+  // Exclusive scan over (cell, block), in blocks of cells: each sums its cells, then offsets
+  // them by the totals of the cell blocks before it.
+  for_each_chunk(team, nt, [&](std::int64_t t) {
     std::uint64_t block_total = 0;
-    for (std::int64_t c = cb; c < ce; ++c)
-      for (int u = 0; u < team; ++u) block_total += grid.thread_counts[static_cast<std::size_t>(cells) * u + c];
+    for (std::int64_t c = cells * t / team, ce = cells * (t + 1) / team; c < ce; ++c)
+      for (int u = 0; u < team; ++u) block_total += block_counts(u)[c];
     block_start[t + 1] = block_total;
-#pragma omp barrier
-#pragma omp single
-    for (int u = 0; u < team; ++u) block_start[u + 1] += block_start[u];
+  });
+  for (int u = 0; u < team; ++u) block_start[u + 1] += block_start[u];
+  for_each_chunk(team, nt, [&](std::int64_t t) {
     std::uint64_t running = block_start[t];
-    for (std::int64_t c = cb; c < ce; ++c) {
+    for (std::int64_t c = cells * t / team, ce = cells * (t + 1) / team; c < ce; ++c) {
       grid.cell_begin[static_cast<std::size_t>(c)] = static_cast<std::uint32_t>(running);
       for (int u = 0; u < team; ++u) {
-        std::uint32_t& slot = grid.thread_counts[static_cast<std::size_t>(cells) * u + c];
+        std::uint32_t& slot = block_counts(u)[c];
         const std::uint32_t here = slot;
         slot = static_cast<std::uint32_t>(running);
         running += here;
       }
     }
-#pragma omp barrier
-    for (std::int64_t i = begin; i < end; ++i) grid.sorted[counts[cell_index(i)]++] = static_cast<std::uint32_t>(i);
-  };
-#pragma omp parallel num_threads(nt)
-  {
-#ifdef _OPENMP
-    sort(omp_get_thread_num(), omp_get_num_threads());
-#else
-    sort(0, 1);
-#endif
-  }
+  });
+  for_each_chunk(team, nt, [&](std::int64_t t) {
+    std::uint32_t* counts = block_counts(t);
+    for (std::int64_t i = n * t / team, end = n * (t + 1) / team; i < end; ++i)
+      grid.sorted[counts[cell_index(i)]++] = static_cast<std::uint32_t>(i);
+  });
   grid.cell_begin[static_cast<std::size_t>(cells)] = static_cast<std::uint32_t>(n);
 }
 

@@ -47,14 +47,11 @@ template <typename Solve> void for_each_coloured(const ColouredOrder& order, int
   for (int col = 0; col < kMaxColours; ++col) {
     const std::int64_t begin = order.colour_begin[col], end = order.colour_begin[col + 1];
     // The overflow colour may share particles between rows: it always runs serially.
-    const int nt = col == kMaxColours - 1 ? 1 : threads_for(static_cast<std::size_t>(end - begin), threads,
-                                                                   min_parallel_items(Work::Light));
-    if (nt == 1) {
+    if (col == kMaxColours - 1) {
       for (std::int64_t s = begin; s < end; ++s) solve(s);
       continue;
     }
-#pragma omp parallel for schedule(static) num_threads(nt)
-    for (std::int64_t s = begin; s < end; ++s) solve(s);
+    parallel_for(end - begin, threads, [&](std::int64_t k) { solve(begin + k); });
   }
 }
 

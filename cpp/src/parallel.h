@@ -1,7 +1,8 @@
 #pragma once
-// OpenMP helpers. Every parallel loop in the engine is either element-wise or over
+// Parallel loops. Every parallel loop in the engine is either element-wise or over
 // independent ranges, so results never depend on how many threads run it.
 #include <algorithm>
+#include <atomic>
 #include <cstddef>
 #include <cctype>
 #include <cstdint>
@@ -18,14 +19,11 @@ namespace verletpp {
 ///   Heavy: ~50 ns an item (a particle's contact search).
 ///   Light: 3-10 ns (a constraint row's projection, copying a particle's state, a particle
 ///   against the colliders).
-///   Trivial: ~1 ns (integrating, bounds), and the counting sort, whose three barriers
-///   cost as much as a region each.
+///   Trivial: ~1 ns (integrating, bounds), and the counting sort, four jobs in a row.
 enum class Work { Heavy, Light, Trivial };
 
-/// True when OpenMP threads sleep while they wait (OMP_WAIT_POLICY=passive, as on shared
-/// machines and in CI). Waking a team then costs 50-60 us instead of a microsecond or two
-/// (measured on the 2-core CI machine: with the spinning sizes, 2 threads were slower than
-/// 1 at 10k particles), so loops need several times more work to gain from a second thread.
+/// True under OMP_WAIT_POLICY=passive (shared machines, CI): the user asks that waiting
+/// threads spare the cores, so the worker team sleeps sooner (worker_team.cpp).
 inline bool passive_waits() {
   static const bool passive = [] {
     const char* policy = std::getenv("OMP_WAIT_POLICY");
@@ -50,15 +48,16 @@ struct ParallelMinItemsScope {
 };
 
 /// Items below which a loop of this work runs inline (thread counts never change results).
+/// The worker team stays awake between the jobs of a step under either wait policy, so the
+/// sizes do not depend on it.
 inline std::size_t min_parallel_items(Work work) {
   if (forced_min_parallel_items > 0) return forced_min_parallel_items;
-  const bool passive = passive_waits();
   switch (work) {
-    case Work::Heavy: return passive ? 32768 : 4096;
-    case Work::Light: return passive ? 65536 : 16384;
+    case Work::Heavy: return 4096;
+    case Work::Light: return 16384;
     case Work::Trivial: break;
   }
-  return passive ? 262144 : 65536;
+  return 65536;
 }
 
 inline int available_threads() {
@@ -79,9 +78,36 @@ inline int threads_for(std::size_t items, int threads, std::size_t min_items) {
   return std::max(1, threads);
 }
 
-/// body(i) for i in [0, count), split in contiguous static ranges; loops under `min_items`
-/// run inline (entering an OpenMP region costs a microsecond even with one thread, most of
-/// a substep on a scene of a few hundred particles).
+/// The engine's own worker threads (worker_team.cpp), shared by every world of the process.
+/// A job is a number of chunks: the caller publishes it, takes chunks itself at once, and
+/// waits only for the chunks another thread took, so a worker that wakes late or shares its
+/// core with another program slows nothing but its own chunk. Chunks are fixed ranges of the
+/// items, so no result depends on which thread ran one.
+using ChunkCall = void (*)(void* context, std::int64_t chunk);
+inline constexpr std::int64_t kMaxChunks = 4096;
+int hardware_threads();
+/// Runs call(context, c) for c in [0, chunks) on up to `threads` threads, the caller's
+/// included, and never more than the machine's cores (a thread more would only wait for
+/// one); false (nothing run) when it cannot: one thread, too many chunks, or the team busy
+/// with another job. A throw from the caller's chunk comes back after the others finish.
+bool run_chunks(int threads, std::int64_t chunks, ChunkCall call, void* context);
+
+/// chunk(c) for c in [0, chunks) on up to `threads` threads; inline when the team is not there.
+template <typename Chunk> inline void for_each_chunk(std::int64_t chunks, int threads, Chunk&& chunk) {
+  auto call = [](void* context, std::int64_t c) { (*static_cast<Chunk*>(context))(c); };
+  if (!run_chunks(threads, chunks, call, &chunk))
+    for (std::int64_t c = 0; c < chunks; ++c) chunk(c);
+}
+
+/// Chunks for `count` items on `threads` threads: eight a thread, so that a thread that
+/// starts late or is paused leaves little for the others to wait on.
+inline std::int64_t chunks_for(std::int64_t count, int threads) {
+  return std::min<std::int64_t>({count, 8 * static_cast<std::int64_t>(threads), kMaxChunks});
+}
+
+/// body(i) for i in [0, count), in contiguous chunks handed out to the threads as they come;
+/// loops under `min_items` run inline (a job costs a microsecond or two even when the
+/// workers are awake, most of a substep on a scene of a few hundred particles).
 template <typename Body>
 inline void parallel_for(std::int64_t count, int threads, Body&& body, Work work = Work::Light) {
   const std::size_t min_items = min_parallel_items(work);
@@ -90,12 +116,14 @@ inline void parallel_for(std::int64_t count, int threads, Body&& body, Work work
     for (std::int64_t i = 0; i < count; ++i) body(i);
     return;
   }
-#pragma omp parallel for schedule(static) num_threads(nt)
-  for (std::int64_t i = 0; i < count; ++i) body(i);
+  const std::int64_t chunks = chunks_for(count, nt);
+  for_each_chunk(chunks, nt, [&](std::int64_t c) {
+    for (std::int64_t i = count * c / chunks, end = count * (c + 1) / chunks; i < end; ++i) body(i);
+  });
 }
 
-/// The sum of body(i) (an integer count) over [0, count), as parallel_for. Items that are
-/// themselves big (columns of cells) lower `min_items`.
+/// The sum of body(i) (an integer count: any order gives the same sum) over [0, count), as
+/// parallel_for. Items that are themselves big (columns of cells) lower `min_items`.
 template <typename Body>
 inline std::int64_t parallel_count(std::int64_t count, int threads, Body&& body,
                                    std::size_t min_items = min_parallel_items(Work::Light)) {
@@ -105,9 +133,14 @@ inline std::int64_t parallel_count(std::int64_t count, int threads, Body&& body,
     for (std::int64_t i = 0; i < count; ++i) total += body(i);
     return total;
   }
-#pragma omp parallel for schedule(static) reduction(+ : total) num_threads(nt)
-  for (std::int64_t i = 0; i < count; ++i) total += body(i);
-  return total;
+  std::atomic<std::int64_t> sum{0};
+  const std::int64_t chunks = chunks_for(count, nt);
+  for_each_chunk(chunks, nt, [&](std::int64_t c) {
+    std::int64_t part = 0;
+    for (std::int64_t i = count * c / chunks, end = count * (c + 1) / chunks; i < end; ++i) part += body(i);
+    sum.fetch_add(part, std::memory_order_relaxed);
+  });
+  return sum.load(std::memory_order_relaxed);
 }
 
 }  // namespace verletpp

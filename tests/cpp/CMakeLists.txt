@@ -1,4 +1,4 @@
-add_executable(verletpp_tests test_main.cpp test_integrate.cpp test_collisions.cpp test_colliders.cpp test_constraints.cpp test_continuous.cpp test_structures.cpp test_world.cpp)
+add_executable(verletpp_tests test_main.cpp test_integrate.cpp test_collisions.cpp test_colliders.cpp test_constraints.cpp test_continuous.cpp test_structures.cpp test_world.cpp test_parallel.cpp)
 target_link_libraries(verletpp_tests PRIVATE verletpp)
 target_include_directories(verletpp_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # One ctest test per TEST(name) case, found in the sources, so ctest lists and reruns each.

@@ -17,10 +17,11 @@ struct WorldSettings {
   int substeps = 10;
   /// Constraint solver passes per substep.
   int iterations = 3;
-  /// OpenMP threads; 0 means the OpenMP default. Results never depend on it.
+  /// Threads a step may use (the engine's worker team, parallel.h); 0 means OpenMP's default
+  /// (OMP_NUM_THREADS, else the cores). Results never depend on it.
   int threads = 0;
   /// Loops of at least this many items may run on several threads; 0 = automatic (by the
-  /// loop's cost and OMP_WAIT_POLICY). Results never depend on it; tests set 1 so that every
+  /// loop's cost). Results never depend on it; tests set 1 so that every
   /// parallel path runs on small scenes.
   int parallel_min_items = 0;
   /// Linear damping rate in 1/s: velocity decays as exp(-damping t).
