@@ -102,7 +102,7 @@ class WorkerTeam {
   /// A worker that shares its core with another program is paused in the middle of its
   /// chunks, and the caller waits for them: when it waited longer than it worked, the next
   /// jobs run on the caller alone, twice as many each time it happens again (up to a few
-  /// seconds of frames), so a busy machine costs a second thread next to nothing.
+  /// seconds of frames), so that a busy machine stops paying for the pauses.
   void judge(Clock::duration worked, Clock::duration waited) {
     if (waited <= worked) {
       solo_backoff_ = 1;
