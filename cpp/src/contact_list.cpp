@@ -208,16 +208,20 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   });
 }
 
-/// Lays the per-group scratch lists out one after the other.
-template <int D> void concatenate(ContactList<D>& list, std::size_t groups) {
+/// Lays the per-group scratch lists out one after the other (the groups' copies in parallel:
+/// a pile's pairs are megabytes).
+template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int threads) {
   list.group_begin.assign(groups + 1, 0);
   list.group_awake_end.clear();  // a new list: hold_sleepers sets these again
   list.awake_slots.clear();
   for (std::size_t g = 0; g < groups; ++g)
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
   list.pairs.resize(list.group_begin[groups]);
-  for (std::size_t g = 0; g < groups; ++g)
+  const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
+  parallel_count(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     std::copy(list.scratch[g].begin(), list.scratch[g].end(), list.pairs.begin() + list.group_begin[g]);
+    return std::int64_t{0};
+  }, /*min_items=*/2);
 }
 
 /// Collider contacts of every slot within reach of its skin (and of a moving collider's sweep
@@ -330,7 +334,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
       carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
     });
   });
-  concatenate(list, static_cast<std::size_t>(columns));
+  concatenate(list, static_cast<std::size_t>(columns), threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
@@ -364,7 +368,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
       out.push_back(make_pair<D>(x, d, i, j, i, j, p, context));
       carried.apply(i, j, out.back(), reach.same_frame);
     }
-  concatenate(list, 1);
+  concatenate(list, 1, 1);
   build_collider_contacts<D>(list, x, p.radius.data(), collider_skin.data(), p.inverse_mass.data(), n,
                              colliders, nullptr, p, context, carried, 1);
 }
