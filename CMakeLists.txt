@@ -88,20 +88,21 @@ add_library(verletpp STATIC
   cpp/src/sweep_particles.cpp
   cpp/src/settings.cpp
   cpp/src/sleeping.cpp
-  cpp/src/solve_angles.cpp
+  cpp/src/angle_constraints.cpp
   cpp/src/solve_contacts.cpp
   cpp/src/solve_constraints.cpp
-  cpp/src/solve_shape_groups.cpp
-  cpp/src/solve_volumes.cpp
+  cpp/src/shape_groups.cpp
+  cpp/src/volume_constraints.cpp
   cpp/src/state_hash.cpp
   cpp/src/world.cpp
-  cpp/src/world_constraints.cpp
+  cpp/src/collision_exclusions.cpp
+  cpp/src/distance_constraints.cpp
+  cpp/src/pins.cpp
   cpp/src/world_contacts.cpp
   cpp/src/world_game_loop.cpp
   cpp/src/world_particles.cpp
   cpp/src/world_setup.cpp
   cpp/src/world_snapshot.cpp
-  cpp/src/world_structures.cpp
   cpp/src/worker_team.cpp
 )
 add_library(verletpp::verletpp ALIAS verletpp)

@@ -645,22 +645,26 @@ template <int D> void bind_world(py::module_& m, const char* name) {
                               copy_of(c.min_angle), copy_of(c.max_angle), copy_of(c.compliance));
       })
       .def("add_shape_groups", [](W& w, Array<std::int64_t> sizes, Array<std::int64_t> ids, Array<float> stiffness,
-                                  std::optional<Array<float>> rest_offsets, std::optional<Array<float>> rotations) { require_idle(w);
+                                  std::optional<Array<float>> rest_offsets, std::optional<Array<float>> rotations,
+                                  std::optional<Array<std::uint8_t>> collide_within) { require_idle(w);
         require_length(stiffness, sizes.size(), "stiffness");
         std::int64_t total = 0;
         for (py::ssize_t g = 0; g < sizes.size(); ++g) total += std::max<std::int64_t>(0, sizes.data()[g]);
         require_length(ids, static_cast<std::size_t>(total), "ids");
         if (rest_offsets) require_length(*rest_offsets, static_cast<std::size_t>(total) * D, "rest_offsets");
         if (rotations) require_length(*rotations, sizes.size() * ShapeGroups<D>::rotation_width, "rotations");
+        if (collide_within) require_length(*collide_within, sizes.size(), "collide_within");
         return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data(),
-                                  rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr);
-      }, py::arg("sizes"), py::arg("ids"), py::arg("stiffness"), py::arg("rest_offsets"), py::arg("rotations"))
+                                  rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr,
+                                  collide_within ? collide_within->data() : nullptr);
+      }, py::arg("sizes"), py::arg("ids"), py::arg("stiffness"), py::arg("rest_offsets"), py::arg("rotations"),
+         py::arg("collide_within"))
       .def("shape_groups", [](const W& w) { require_idle(w);
-        // (ids, sizes, member ids, stiffness, rest offsets, centres, rotations)
+        // (ids, sizes, member ids, stiffness, rest offsets, centres, rotations, excluded pair counts)
         const ShapeGroups<D>& g = w.shape_groups();
         return py::make_tuple(ids_of(g.ids), sizes_of(g.member_begin), ids_of_rows(w, g.members), copy_of(g.stiffness),
                               copy_of(g.rest_offset, D), copy_of(g.center, D),
-                              copy_of(g.rotation, ShapeGroups<D>::rotation_width));
+                              copy_of(g.rotation, ShapeGroups<D>::rotation_width), sizes_of(g.exclusion_begin));
       })
       .def("add_volume_constraint", [](W& w, Array<std::int64_t> faces, float pressure, float compliance,
                                        std::optional<float> rest_volume) { require_idle(w);
@@ -668,16 +672,17 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         return w.add_volume_constraint(faces.size() / D, faces.data(), pressure, compliance,
                                        rest_volume ? &*rest_volume : nullptr);
       }, py::arg("faces"), py::arg("pressure"), py::arg("compliance"), py::arg("rest_volume"))
-      .def("excluded_pairs", [](const W& w) { require_idle(w);
-        // (K, 2) particle ids that never collide with each other.
-        const auto& keys = w.excluded_pairs();
+      .def("excluded_pairs", [](const W& w, bool user_only) { require_idle(w);
+        // (K, 2) particle ids that never collide with each other (user_only: the ones
+        // exclude_collisions made, not the shape groups').
+        const auto& keys = user_only ? w.user_excluded_pairs() : w.excluded_pairs();
         Array<std::int64_t> out({static_cast<py::ssize_t>(keys.size()), py::ssize_t{2}});
         for (std::size_t k = 0; k < keys.size(); ++k) {
           out.mutable_data()[2 * k] = static_cast<std::int64_t>(keys[k] >> 32);
           out.mutable_data()[2 * k + 1] = static_cast<std::int64_t>(keys[k] & 0xffffffffu);
         }
         return out;
-      })
+      }, py::arg("user_only") = false)
       .def("volume_constraints", [](const W& w) { require_idle(w);
         // (ids, face counts, faces as particle ids (F, D), rest volumes, pressures, compliances)
         const VolumeConstraints& v = w.volume_constraints();

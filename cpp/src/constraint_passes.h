@@ -1,5 +1,6 @@
 #pragma once
-// One solver pass of each constraint type; stage 3 (solve_constraints.cpp) runs them in turn.
+// One solver pass of each constraint type (each defined in its type's file); stage 3
+// (solve_constraints.cpp) runs them in turn.
 #include <Eigen/Geometry>
 #include <cmath>
 
@@ -28,6 +29,16 @@ template <int D> inline void move_particle(Particles<D>& p, std::size_t row, con
   verletpp::row<D>(p.position.data(), row) += step;
   verletpp::row<D>(p.displacement.data(), row) += step;
 }
+
+/// Distance constraints (distance_constraints.cpp): the stage's start colours and packs the
+/// rows when they changed and zeroes the multipliers; each pass projects them in colour
+/// order; the end damps them and updates their tension.
+void begin_distance_solve(DistanceConstraints& c, std::size_t particle_count);
+template <int D> void solve_distance_pass(Particles<D>& p, DistanceConstraints& c, float inverse_h2, int threads);
+template <int D> void end_distance_solve(Particles<D>& p, DistanceConstraints& c, float h);
+
+/// One XPBD pass over the pins, in row order (pins.cpp).
+template <int D> void solve_pins_pass(Particles<D>& p, Pins<D>& pins, float inverse_h2);
 
 /// One XPBD pass over the angle constraints in colour order.
 template <int D> void solve_angles_pass(Particles<D>& p, AngleConstraints& c, float inverse_h2, int threads);

@@ -77,12 +77,6 @@ template <int D>
 void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, const std::vector<Collider<D>>& colliders,
                        const ContactContext& context, float h, int iterations, int threads);
 
-/// (row, strain) of the constraints strained past their break_strain or pulled past their
-/// break_force (by the tension of the last solve), rows ascending.
-template <int D>
-std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles<D>& particles,
-                                                                 const DistanceConstraints& constraints);
-
 /// Pushes the given rows out of every collider they touch, serially (stage 3 uses it for
 /// shape-group members; everything else meets the colliders in the contact solve).
 template <int D>

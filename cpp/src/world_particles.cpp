@@ -79,7 +79,8 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   forget_frame_start();
   wake_all();
   max_radius_ = p.radius.empty() ? 0.0f : *std::max_element(p.radius.begin(), p.radius.end());
-  remap_constraints(remap);
+  constraints_.follow_particles(remap, particles_);
+  rebuild_excluded();
 }
 
 template <int D> void World<D>::get_velocities(float* out) const {

@@ -23,7 +23,8 @@ namespace verletpp {
 namespace {
 
 constexpr char kMagic[8] = {'V', 'P', 'P', 'S', 'N', 'A', 'P', '\0'};
-constexpr std::uint32_t kVersion = 3;  // 2: sampled and composite colliders, collider motion; 3: bullets
+constexpr std::uint32_t kVersion = 4;  // 2: sampled and composite colliders, collider motion; 3: bullets;
+                                       // 4: shape groups own their collision exclusions
 constexpr std::uint8_t kFull = 0, kStateOnly = 1;
 constexpr std::size_t kHeader = sizeof kMagic + 4 + 4 + 1 + 8;
 
@@ -172,22 +173,8 @@ void World<D>::layout_fields(F&& f, Worlds&... w) {
   f(w.particles_.collision_group...), f(w.particles_.collision_mask...), f(w.particles_.has_exclusions...);
   f(w.particles_.bullet...);
   f(w.particles_.ids...), f(w.max_radius_...);
-  f(w.constraints_.distance.a...), f(w.constraints_.distance.b...), f(w.constraints_.distance.rest_length...);
-  f(w.constraints_.distance.compliance...), f(w.constraints_.distance.break_strain...);
-  f(w.constraints_.distance.break_force...), f(w.constraints_.distance.damping...);
-  f(w.constraints_.distance.tether...), f(w.constraints_.distance.path_first...);
-  f(w.constraints_.distance.path_last...), f(w.constraints_.distance.ids...);
-  f(w.constraints_.angles.a...), f(w.constraints_.angles.b...), f(w.constraints_.angles.c...);
-  f(w.constraints_.angles.min_angle...), f(w.constraints_.angles.max_angle...);
-  f(w.constraints_.angles.compliance...), f(w.constraints_.angles.ids...);
-  f(w.constraints_.shapes.member_begin...), f(w.constraints_.shapes.members...);
-  f(w.constraints_.shapes.rest_offset...), f(w.constraints_.shapes.stiffness...), f(w.constraints_.shapes.ids...);
-  f(w.constraints_.volumes.member_begin...), f(w.constraints_.volumes.members...);
-  f(w.constraints_.volumes.face_begin...), f(w.constraints_.volumes.faces...);
-  f(w.constraints_.volumes.rest_volume...), f(w.constraints_.volumes.pressure...);
-  f(w.constraints_.volumes.compliance...), f(w.constraints_.volumes.ids...);
-  f(w.constraints_.pins.particle...), f(w.constraints_.pins.compliance...), f(w.constraints_.pins.ids...);
-  f(w.excluded_...), f(w.colliders_...), f(w.materials_...);
+  Constraints<D>::layout_fields(f, w.constraints_...);
+  f(w.user_excluded_...), f(w.colliders_...), f(w.materials_...);
 }
 
 template <int D>
@@ -196,8 +183,8 @@ void World<D>::state_fields(F&& f, Worlds&... w) {
   f(w.settings_...), f(w.substep_dt_...);
   f(w.particles_.position...), f(w.particles_.displacement...);
   f(w.particles_.slow_time...), f(w.particles_.asleep...);
-  f(w.constraints_.distance.tension...), f(w.constraints_.shapes.rotation...), f(w.constraints_.shapes.center...);
-  f(w.constraints_.pins.target...), f(w.collider_motion_...);
+  Constraints<D>::state_fields(f, w.constraints_...);
+  f(w.collider_motion_...);
   f(w.sleepers_...), f(w.sleepers_checksum_...), f(w.island_...);
   f(w.events_.pairs...), f(w.events_.points...), f(w.events_.normals...), f(w.events_.depths...);
   f(w.events_.collider_pairs...), f(w.events_.collider_points...), f(w.events_.collider_normals...);
@@ -282,6 +269,8 @@ template <int D> void World<D>::check_snapshot_layout() const {
   require_rows(s.members, n, "a shape group");
   require_size(s.rest_offset, s.members.size() * D, "rest_offset");
   require_ids(s.ids, g, "shape groups");
+  require_size(s.exclusion_begin, g + 1, "exclusion_begin");
+  require_offsets(s.exclusion_begin, s.exclusions.size(), "exclusion_begin");
   require_all(s.rest_offset, finite, "rest_offset");
   require_all(s.stiffness, [](float k) { return k >= 0.0f && k <= 1.0f; }, "stiffness");
   const VolumeConstraints& v = constraints_.volumes;
@@ -396,6 +385,7 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
     *this = std::move(loaded);
     for (Collider<D>& c : colliders_) validate_collider<D>(c);  // checked above: derives the bounds
     rebuild_contact_materials();
+    rebuild_excluded();
     // The multipliers are per-substep scratch (zeroed before use), sized with their tables.
     constraints_.angles.lambda.assign(constraints_.angles.size(), 0.0f);
     constraints_.volumes.lambda.assign(constraints_.volumes.size(), 0.0f);

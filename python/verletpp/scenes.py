@@ -727,17 +727,19 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
         angle_constraints=[{"particles": index(t), "min_angle": float(lo), "max_angle": float(hi), "compliance": float(c)}
                            for t, lo, hi, c in zip(angles["triples"], angles["min_angle"], angles["max_angle"],
                                                    angles["compliance"])],
-        shape_groups=[{"particles": index(m), "stiffness": float(k), "collide_within": True,
+        # A group that keeps its touching members apart finds the same pairs again from its
+        # rest offsets when the scene is loaded; collision_exclusions holds the user's own.
+        shape_groups=[{"particles": index(m), "stiffness": float(k), "collide_within": bool(within),
                        "rest_offsets": q.astype(np.float64).tolist(), "rotation": np.atleast_1d(rot).astype(np.float64).tolist()}
-                      for m, k, q, rot in zip(shapes["members"], shapes["stiffness"], shapes["rest_offsets"],
-                                              shapes["rotations"])],
+                      for m, k, q, rot, within in zip(shapes["members"], shapes["stiffness"], shapes["rest_offsets"],
+                                                      shapes["rotations"], shapes["collide_within"])],
         volume_constraints=[{"faces": [index(f) for f in faces], "pressure": float(p), "compliance": float(c),
                              "rest_volume": float(v)}
                             for faces, p, c, v in zip(volumes["faces"], volumes["pressure"], volumes["compliance"],
                                                       volumes["rest_volume"])],
         pins=[{"particle": row_of[int(i)], "target": t.astype(np.float64).tolist(), "compliance": float(c)}
               for i, t, c in zip(pins["particles"], pins["targets"], pins["compliance"])],
-        collision_exclusions=np.array([index(e) for e in world.excluded_pairs if all(int(v) in row_of for v in e)],
+        collision_exclusions=np.array([index(e) for e in world.user_excluded_pairs if all(int(v) in row_of for v in e)],
                                       np.int64).reshape(-1, 2))
     impulses = world.contact_impulses()
     if len(impulses["ids"]):

@@ -548,22 +548,19 @@ class World(GameLoop):
                 raise ValueError(f"rest_offsets must have shape ({len(ids)}, {self._dim}), got {np.shape(rest_offsets)}")
             offsets = float_array(rest_offsets, "rest_offsets", (len(ids), self._dim))
         turn = None if rotation is None else float_array(rotation, "rotation", (1 if self._dim == 2 else 4,))
-        group = int(self._core.add_shape_groups(np.array([len(ids)], np.int64), ids, np.array([s], np.float32),
-                                                offsets, turn))
-        if not collide_within and len(ids) > 1:
-            shape = self.positions[rows] if offsets is None else offsets
-            self._core.exclude_collisions(*_touching_pairs(shape, self.radii[rows], ids))
-        return group
+        return int(self._core.add_shape_groups(np.array([len(ids)], np.int64), ids, np.array([s], np.float32),
+                                               offsets, turn, np.array([collide_within], np.uint8)))
 
     @property
     def shape_groups(self) -> dict[str, Any]:
         """Copies: ``ids``, ``members`` (list of id arrays), ``stiffness``, ``centers`` (G, dim),
-        ``rotations`` (2D: (G,) angles; 3D: (G, 4) quaternions x, y, z, w), ``rest_offsets`` (list)."""
-        ids, sizes, members, stiffness, offsets, centers, rotations = self._core.shape_groups()
+        ``rotations`` (2D: (G,) angles; 3D: (G, 4) quaternions x, y, z, w), ``rest_offsets`` (list),
+        ``collide_within`` (G,) bools: False where the group keeps its touching members apart."""
+        ids, sizes, members, stiffness, offsets, centers, rotations, excluded = self._core.shape_groups()
         split = np.cumsum(sizes)[:-1]
         return {"ids": ids, "members": np.split(members, split), "stiffness": stiffness, "centers": centers,
                 "rotations": rotations.reshape(-1) if self._dim == 2 else rotations,
-                "rest_offsets": np.split(offsets, split)}
+                "rest_offsets": np.split(offsets, split), "collide_within": excluded == 0}
 
     def add_volume_constraint(self, faces: npt.ArrayLike, pressure: float = 1.0, compliance: float = 0.0, *,
                               rest_volume: float | None = None) -> int:
@@ -604,34 +601,30 @@ class World(GameLoop):
         ``"volume"``. Other ids stay valid; an unknown id raises IndexError and removes nothing.
 
         Releasing a shape group lets its touching members collide with each other again (the
-        exclusions :meth:`add_shape_group` made go with it). Removing a rope's link also removes
+        exclusions :meth:`add_shape_group` made go with it; the user's own stay). Removing a rope's link also removes
         the long-range attachments that depended on it. Pins: :meth:`remove_pins`.
         """
         remove = {"distance": self._core.remove_distance_constraints, "angle": self._core.remove_angle_constraints,
                   "shape": self._core.remove_shape_groups, "volume": self._core.remove_volume_constraints}
         if kind not in remove:
             raise ValueError(f"kind must be one of {sorted(remove)}, got {kind!r}")
-        ids = int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1)
-        released = []
-        if kind == "shape":
-            groups = self.shape_groups
-            position = {int(g): k for k, g in enumerate(groups["ids"])}
-            for g in ids:
-                if int(g) in position:     # unknown ids fail in the engine, before anything changes
-                    k = position[int(g)]
-                    members = groups["members"][k]
-                    released.append(_touching_pairs(groups["rest_offsets"][k], self.radii[self.rows(members)], members))
-        remove[kind](ids)
-        for a, b in released:
-            self._core.include_collisions(a, b)
+        remove[kind](int_array(ids, "ids", (None,) if np.ndim(ids) else ()).reshape(-1))
 
     @property
     def excluded_pairs(self) -> IdArray:
-        """(K, 2) particle ids that never collide with each other (a copy)."""
+        """(K, 2) particle ids that never collide with each other (a copy): the pairs
+        :meth:`exclude_collisions` made and the shape groups' touching members."""
         return self._core.excluded_pairs()
 
+    @property
+    def user_excluded_pairs(self) -> IdArray:
+        """(K, 2) the pairs :meth:`exclude_collisions` made (and :meth:`include_collisions`
+        did not undo), without the shape groups' own (a copy)."""
+        return self._core.excluded_pairs(user_only=True)
+
     def include_collisions(self, pairs: npt.ArrayLike) -> None:
-        """Lets particle id pairs excluded by :meth:`exclude_collisions` collide again."""
+        """Lets particle id pairs excluded by :meth:`exclude_collisions` collide again (a shape
+        group's touching members stay apart until the group is released)."""
         self._core.include_collisions(*self._particle_pairs(pairs))
 
     def add_pins(self, ids: npt.ArrayLike, targets: npt.ArrayLike | None = None,
@@ -1054,21 +1047,6 @@ class World(GameLoop):
     def __repr__(self) -> str:
         return (f"World(dim={self._dim}, particles={len(self)}, constraints={sum(self.constraint_counts.values())}, "
                 f"colliders={len(self.colliders)})")
-
-
-def _touching_pairs(x: np.ndarray, r: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Id pairs of a group whose spheres touch or nearly touch (within 10% of their radii).
-
-    Blocks of 1024 rows against all later rows: memory stays O(1024 N) for big bodies."""
-    x, r = x.astype(np.float64), r.astype(np.float64)
-    firsts, seconds = [], []
-    for start in range(0, len(ids), 1024):
-        rows = np.arange(start, min(start + 1024, len(ids)))
-        gap = np.linalg.norm(x[rows, None, :] - x[None, :, :], axis=2) - 1.1 * (r[rows, None] + r[None, :])
-        i, j = np.nonzero((gap <= 0) & (np.arange(len(ids))[None, :] > rows[:, None]))
-        firsts.append(ids[rows[i]])
-        seconds.append(ids[j])
-    return np.concatenate(firsts), np.concatenate(seconds)
 
 
 def _world_from_snapshot(data: bytes, threads: int, groups: dict[str, IdArray]) -> World:

@@ -453,6 +453,45 @@ def test_a_free_rigid_body_keeps_its_momentum(dim):
     np.testing.assert_allclose(world.shape_groups["centers"][0], center + push * 2.0, atol=1e-3)
 
 
+def _touching_by_brute_force(x, r, ids):
+    """The reference: id pairs of a group whose spheres lie within 10% of their radii, all pairs tried."""
+    x, r = x.astype(np.float64), r.astype(np.float64)
+    i, j = np.triu_indices(len(ids), 1)
+    near = np.linalg.norm(x[i] - x[j], axis=1) <= 1.1 * (r[i] + r[j])
+    return sorted(map(tuple, np.sort(np.stack([ids[i[near]], ids[j[near]]], axis=1), axis=1).tolist()))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_shape_group_owns_its_exclusions_and_releasing_it_frees_only_them(dim):
+    world = vp.World(dim=dim)
+    rng = np.random.default_rng(4)
+    # A loose heap of mixed spheres (some touch, some nearly, most not), and two bystanders.
+    x = rng.uniform(0, 1.2, (150, dim))
+    r = rng.uniform(0.05, 0.12, 150)
+    body = world.add_particles(x, radius=r)
+    loose = world.add_particles(np.full((2, dim), 5.0) + np.eye(2, dim) * 0.3, radius=0.1)
+    expected = _touching_by_brute_force(x.astype(np.float32), r.astype(np.float32), body)
+    assert len(expected) > 50
+    # The user's exclusions: a pair of touching members (the group excludes it too) and the bystanders.
+    mine = [list(expected[0]), [int(loose[0]), int(loose[1])]]
+    world.exclude_collisions(mine)
+    group = world.add_shape_group(body, 1.0)
+    union = sorted(set(expected) | {tuple(sorted(p)) for p in mine})
+    assert sorted(map(tuple, world.excluded_pairs.tolist())) == union
+    assert sorted(map(tuple, world.user_excluded_pairs.tolist())) == sorted(map(tuple, mine))
+    assert not world.shape_groups["collide_within"][0]
+    # include_collisions undoes the user's own only: the group keeps its pairs.
+    world.include_collisions([mine[1]])
+    assert tuple(mine[1]) not in set(map(tuple, world.excluded_pairs.tolist()))
+    world.exclude_collisions([mine[1]])
+    world.remove_constraints("shape", [group])
+    assert sorted(map(tuple, world.excluded_pairs.tolist())) == sorted(map(tuple, mine))
+    # collide_within=True excludes nothing.
+    world.add_shape_group(body, 1.0, collide_within=True)
+    assert world.shape_groups["collide_within"][0]
+    assert sorted(map(tuple, world.excluded_pairs.tolist())) == sorted(map(tuple, mine))
+
+
 def test_cutting_a_rope_and_releasing_a_body():
     world = vp.World(dim=2)
     world.add_box((0, -1), (20, 1))

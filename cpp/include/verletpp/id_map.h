@@ -90,4 +90,43 @@ void compact_rows(std::vector<T>& values, const Remap& remap, std::size_t width 
   values.resize(next * width);
 }
 
+/// Keeps the ranges (groups) with keep[g]: `begin` has one entry per range plus one, and
+/// each per-item array holds its width of values per item of a range.
+struct RangeCompactor {
+  std::vector<std::int32_t>& begin;
+  const std::vector<bool>& keep;
+  template <typename T> void items(std::vector<T>& values, std::size_t width) const {
+    std::size_t next = 0;
+    for (std::size_t g = 0; g + 1 < begin.size(); ++g) {
+      if (!keep[g]) continue;
+      for (std::size_t k = begin[g] * width; k < begin[g + 1] * width; ++k) values[next++] = values[k];
+    }
+    values.resize(next);
+  }
+  void offsets() const {
+    std::vector<std::int32_t> out{0};
+    for (std::size_t g = 0; g + 1 < begin.size(); ++g)
+      if (keep[g]) out.push_back(out.back() + begin[g + 1] - begin[g]);
+    begin = out;
+  }
+};
+
+/// The key of an unordered pair of ids, as collision exclusions keep it: min << 32 | max.
+inline std::uint64_t pair_key(std::int64_t a, std::int64_t b) {
+  const std::uint64_t lo = static_cast<std::uint64_t>(a < b ? a : b), hi = static_cast<std::uint64_t>(a < b ? b : a);
+  return (lo << 32) | hi;
+}
+
+/// Maps `count` particle rows through a particle removal's remap (-1 = removed), in place;
+/// returns whether every one survived. Constraint stores follow their particles with it.
+template <typename Row, typename Remap> bool remap_rows(Row* rows, std::size_t count, const Remap& remap) {
+  bool all = true;
+  for (std::size_t k = 0; k < count; ++k) {
+    const auto row = remap[static_cast<std::size_t>(rows[k])];
+    all = all && row >= 0;
+    rows[k] = static_cast<Row>(row);
+  }
+  return all;
+}
+
 }  // namespace verletpp

@@ -88,10 +88,12 @@ template <int D> class World {
   /// [0, 1] (1 = rigid). rest_offsets (D per member, centred on the group's centre of mass)
   /// restore saved groups, with their rotations (ShapeGroups::rotation_width per group, the
   /// fit's warm start; null = fitted now); rest_offsets null = the current positions are the
-  /// rest shape. Removing a member shrinks its group. Returns the first id.
+  /// rest shape. Removing a member shrinks its group. collide_within[g] = 0 stops group g's
+  /// members that touch at rest (gaps within 10% of their radii, in the rest shape) from
+  /// colliding with each other while the group exists (null: all collide). Returns the first id.
   std::int64_t add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
                                 const float* stiffnesses, const float* rest_offsets = nullptr,
-                                const float* rotations = nullptr);
+                                const float* rotations = nullptr, const std::uint8_t* collide_within = nullptr);
 
   /// An area (2D: faces are edges, 2 ids each, counter-clockwise) or volume (3D: triangles,
   /// 3 ids each, outward) constraint over a closed boundary. rest_volume null = the current
@@ -116,11 +118,15 @@ template <int D> class World {
   const Pins<D>& pins() const { return constraints_.pins; }
 
   /// Pairs of particle ids that never collide with each other (e.g. neighbours joined by a
-  /// constraint), whatever their collision bits say.
+  /// constraint), whatever their collision bits say (collision_exclusions.cpp).
   void exclude_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count);
-  /// Lets excluded pairs collide again (pairs that were not excluded are ignored).
+  /// Lets pairs excluded by exclude_collisions collide again (others are ignored; a shape
+  /// group's own exclusions go only with the group).
   void include_collisions(const std::int64_t* a, const std::int64_t* b, std::size_t count);
+  /// Every pair that never collides, sorted keys (pair_key): the user's and the shape groups'.
   const std::vector<std::uint64_t>& excluded_pairs() const { return excluded_; }
+  /// The pairs exclude_collisions made (what a saved scene lists besides its groups).
+  const std::vector<std::uint64_t>& user_excluded_pairs() const { return user_excluded_; }
 
   /// Adds a static collider (validated, bounds computed) and returns its index.
   std::int64_t add_collider(const Collider<D>& collider);
@@ -276,12 +282,8 @@ template <int D> class World {
   void remove_broken_constraints();
   /// Throws std::invalid_argument naming the first particle whose position or velocity is not finite.
   void require_finite_motion() const;
-  void remove_distance_rows(std::vector<bool> keep);
-  void remove_pin_rows(const std::vector<bool>& keep);
-  void remove_angle_rows(const std::vector<bool>& keep);
-  void remove_shape_rows(const std::vector<bool>& keep, std::vector<std::int64_t> member_keep);
-  void remove_volume_rows(const std::vector<bool>& keep);
-  void remap_constraints(const std::vector<std::int64_t>& particle_remap);
+  /// excluded_ = the user's exclusions and every shape group's, after either changed.
+  void rebuild_excluded();
   int thread_count() const;
   ContactContext contact_context(float h) const;
   // The snapshot's two field lists: f(field of each world...) for every field, in order.
@@ -293,7 +295,8 @@ template <int D> class World {
   WorldSettings settings_;
   Particles<D> particles_;
   Constraints<D> constraints_;
-  std::vector<std::uint64_t> excluded_;  // sorted keys (min id << 32 | max id)
+  std::vector<std::uint64_t> user_excluded_;  // sorted pair_keys from exclude_collisions
+  std::vector<std::uint64_t> excluded_;       // sorted union with the shape groups' (derived)
   std::vector<Collider<D>> colliders_;
   std::vector<ColliderMotion<D>> collider_motion_;    // one per collider (state)
   std::vector<ColliderFrame<D>> collider_frames_;     // this frame's motion of each (derived)

@@ -1,8 +1,12 @@
-// Stage 3, angle constraints: XPBD on the angle at a vertex, Gauss-Seidel in colour order.
+// Angle constraints: adding them (with their checks), removing them, and their XPBD pass
+// in stage 3 (on the angle at a vertex, Gauss-Seidel in colour order).
 #include <cmath>
+#include <stdexcept>
 
 #include "colouring.h"
 #include "constraint_passes.h"
+#include "validate.h"
+#include "verletpp/world.h"
 
 namespace verletpp {
 namespace {
@@ -120,7 +124,95 @@ template <int D> void solve_angles_pass(Particles<D>& p, AngleConstraints& c, fl
   });
 }
 
+
+namespace {
+
+// The current angle at b.
+template <int D> float current_angle(const Particles<D>& p, std::size_t a, std::size_t b, std::size_t c) {
+  return angle_between<D>(Vec<D>(row<D>(p.position.data(), a) - row<D>(p.position.data(), b)),
+                          Vec<D>(row<D>(p.position.data(), c) - row<D>(p.position.data(), b)));
+}
+
+// True when every arm a - b, c - b has a length (an angle to hold needs two directions).
+template <int D> bool has_arms(const Particles<D>& p, std::size_t a, std::size_t b, std::size_t c) {
+  const Vec<D> xb = row<D>(p.position.data(), b);
+  return (row<D>(p.position.data(), a) - xb).squaredNorm() > 0.0f && (row<D>(p.position.data(), c) - xb).squaredNorm() > 0.0f;
+}
+
+}  // namespace
+
+template <int D>
+std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
+                                             const std::int64_t* c, const float* min_angles, const float* max_angles,
+                                             const float* compliances) {
+  require((min_angles == nullptr) == (max_angles == nullptr), "min_angle and max_angle must be given together");
+  std::vector<std::int32_t> ra(count), rb(count), rc(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    ra[k] = static_cast<std::int32_t>(particle_row(a[k], "a", k));
+    rb[k] = static_cast<std::int32_t>(particle_row(b[k], "b", k));
+    rc[k] = static_cast<std::int32_t>(particle_row(c[k], "c", k));
+    require(ra[k] != rb[k] && rb[k] != rc[k] && ra[k] != rc[k],
+            "angle constraint " + std::to_string(k) + " must join three different particles");
+    require_compliance(compliances[k], element("compliance", k));
+    if (!min_angles) {
+      require(has_arms<D>(particles_, ra[k], rb[k], rc[k]),
+              "angle constraint " + std::to_string(k) + " has a zero-length arm: no current angle to hold");
+      continue;
+    }
+    require_finite(min_angles[k], element("min_angle", k));
+    require_finite(max_angles[k], element("max_angle", k));
+    const float span = max_angles[k] - min_angles[k];
+    if (D == 2) {
+      require(span >= 0.0f && span <= 2.0f * kPi, element("max_angle", k) + " must lie within 2 pi above min_angle, got " +
+                                                      number(min_angles[k]) + ".." + number(max_angles[k]));
+    } else {
+      require(min_angles[k] >= 0.0f && span >= 0.0f && max_angles[k] <= kPi,
+              element("min_angle", k) + ".." + element("max_angle", k) + " must satisfy 0 <= min <= max <= pi in 3D, got " +
+                  number(min_angles[k]) + ".." + number(max_angles[k]));
+    }
+  }
+  AngleConstraints& s = constraints_.angles;
+  for (std::size_t k = 0; k < count; ++k) {
+    s.a.push_back(ra[k]);
+    s.b.push_back(rb[k]);
+    s.c.push_back(rc[k]);
+    const float now = min_angles ? 0.0f : current_angle<D>(particles_, ra[k], rb[k], rc[k]);
+    s.min_angle.push_back(min_angles ? min_angles[k] : now);
+    s.max_angle.push_back(max_angles ? max_angles[k] : now);
+    s.compliance.push_back(compliances[k]);
+  }
+  s.lambda.resize(s.size(), 0.0f);
+  s.solve_order.dirty = true;
+  wake_all();  // an edit may move what sleeps
+  return s.ids.append(count);
+}
+
+template <int D> void World<D>::remove_angle_constraints(const std::int64_t* ids, std::size_t count) {
+  constraints_.angles.remove_rows(keep_all_but(constraints_.angles.ids, ids, count, "ids", "angle constraint"));
+  wake_all();  // an edit may move what sleeps
+}
+
+void AngleConstraints::remove_rows(const std::vector<bool>& keep) {
+  const std::vector<std::int64_t> remap = ids.compact(keep);
+  for (auto* v : {&a, &b, &c}) compact_rows(*v, remap);
+  for (auto* v : {&min_angle, &max_angle, &compliance, &lambda}) compact_rows(*v, remap);
+  solve_order.dirty = true;
+}
+
+void AngleConstraints::follow_particles(const std::vector<std::int64_t>& remap) {
+  std::vector<bool> keep(size());
+  for (std::size_t k = 0; k < size(); ++k)
+    keep[k] = remap_rows(&a[k], 1, remap) & remap_rows(&b[k], 1, remap) & remap_rows(&c[k], 1, remap);
+  remove_rows(keep);
+}
+
 template void solve_angles_pass<2>(Particles<2>&, AngleConstraints&, float, int);
 template void solve_angles_pass<3>(Particles<3>&, AngleConstraints&, float, int);
+template std::int64_t World<2>::add_angle_constraints(std::size_t, const std::int64_t*, const std::int64_t*,
+                                                      const std::int64_t*, const float*, const float*, const float*);
+template std::int64_t World<3>::add_angle_constraints(std::size_t, const std::int64_t*, const std::int64_t*,
+                                                      const std::int64_t*, const float*, const float*, const float*);
+template void World<2>::remove_angle_constraints(const std::int64_t*, std::size_t);
+template void World<3>::remove_angle_constraints(const std::int64_t*, std::size_t);
 
 }  // namespace verletpp

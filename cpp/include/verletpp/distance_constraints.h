@@ -1,0 +1,70 @@
+#pragma once
+/// Distance constraints: links, ropes, springs and long-range attachments (the store; its
+/// add, removal, solve and breaking are in cpp/src/distance_constraints.cpp).
+#include <cstdint>
+#include <vector>
+
+#include "verletpp/coloured_order.h"
+#include "verletpp/id_map.h"
+
+namespace verletpp {
+
+/// Time constant (s) of the tension average: one frame at 60 Hz.
+inline constexpr float kTensionTimeConstant = 1.0f / 60.0f;
+
+/// XPBD distance constraints |x_a - x_b| = rest_length. Rows refer to particle rows.
+struct DistanceConstraints {
+  std::vector<std::int32_t> a, b;
+  std::vector<float> rest_length;
+  /// Inverse stiffness in m/N (0 = rigid), XPBD style: independent of substeps and iterations.
+  std::vector<float> compliance;
+  /// |length - rest| / rest above which the constraint breaks; 0 = never.
+  std::vector<float> break_strain;
+  /// Tension (N) above which the constraint breaks; 0 = never. A rigid link's strain is the
+  /// solver's residual, not its load; its tension is the load (see `tension`).
+  std::vector<float> break_force;
+  /// Tension (N, > 0 pulling, < 0 pushing): each substep's XPBD multiplier summed over its
+  /// iterations, over h^2, averaged over time with kTensionTimeConstant. It is the force the
+  /// constraint transmits (a hanging chain's top link: the weight below it).
+  std::vector<float> tension;
+  /// Damping rate (1/s) of the relative speed along the constraint: a damped spring.
+  std::vector<float> damping;
+  /// 1 = a rope or tether: it resists stretching only and is slack when shorter than rest.
+  /// 2 = a long-range attachment: a tether from a rope's anchor to a particle further down,
+  /// with the rope's length to there as rest (Kim et al. 2012): heavy loads cannot stretch
+  /// the rope however few iterations run. Solved like 1; not a visible link.
+  std::vector<std::uint8_t> tether;
+  /// For a long-range attachment: the ids [path_first, path_last] of the links between its
+  /// anchor and its particle. When any of them is removed (cut, broken, a particle gone)
+  /// the attachment goes too, so it never holds a rope that is no longer connected.
+  /// -1 for every other row.
+  std::vector<std::int64_t> path_first, path_last;
+  IdMap ids;
+  ColouredOrder solve_order;
+
+  /// The rows in solve order, packed with what a pass reads and the XPBD multiplier it
+  /// accumulates, rebuilt with the colouring: a pass streams through it instead of
+  /// gathering six arrays through the order.
+  struct Packed {
+    std::int32_t a, b;
+    float rest_length, compliance;
+    std::uint32_t tether;
+    float lambda;
+  };
+  std::vector<Packed> packed;
+
+  std::size_t size() const { return a.size(); }
+  /// Keeps the rows with keep[row], and drops the long-range attachments whose path lost a link.
+  void remove_rows(std::vector<bool> keep);
+  /// Follows a particle removal (remap: old row -> new row or -1); rows that lost an end go.
+  void follow_particles(const std::vector<std::int64_t>& remap);
+
+  /// What a snapshot saves: f(field of each store...) in a fixed order.
+  template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
+    f(s.a...), f(s.b...), f(s.rest_length...), f(s.compliance...), f(s.break_strain...), f(s.break_force...);
+    f(s.damping...), f(s.tether...), f(s.path_first...), f(s.path_last...), f(s.ids...);
+  }
+  template <typename F, typename... S> static void state_fields(F&& f, S&... s) { f(s.tension...); }
+};
+
+}  // namespace verletpp

@@ -1,0 +1,233 @@
+// Distance constraints: adding them (with their checks), removing them, the XPBD pass of
+// stage 3 with damping and tension, and breaking.
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "colouring.h"
+#include "constraint_passes.h"
+#include "validate.h"
+#include "verletpp/world.h"
+
+namespace verletpp {
+
+template <int D>
+std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
+                                                const float* rest_lengths, const float* compliances,
+                                                const float* break_strains, const float* dampings,
+                                                const std::uint8_t* tethers, const std::int64_t* path_first,
+                                                const std::int64_t* path_last, const float* break_forces) {
+  require((path_first == nullptr) == (path_last == nullptr), "path_first and path_last must be given together");
+  std::vector<std::int32_t> rows_a(count), rows_b(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    rows_a[k] = static_cast<std::int32_t>(particle_row(a[k], "a", k));
+    rows_b[k] = static_cast<std::int32_t>(particle_row(b[k], "b", k));
+    require(rows_a[k] != rows_b[k], "constraint " + std::to_string(k) + " joins particle " + std::to_string(a[k]) + " to itself");
+    if (rest_lengths) require_finite_at_least(rest_lengths[k], 0.0f, element("rest_length", k));
+    if (rest_lengths) require_coordinate(rest_lengths[k], element("rest_length", k));
+    require_compliance(compliances[k], element("compliance", k));
+    require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
+    if (break_forces) require_finite_at_least(break_forces[k], 0.0f, element("break_force", k));
+    if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
+    if (tethers && tethers[k] > 2)
+      throw std::invalid_argument(element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
+    if (path_first && path_first[k] >= 0) {
+      require(tethers && tethers[k] == 2, element("path", k) + ": only long-range attachments have a path");
+      // Ids of this call's own rows count as existing (a scene adds links and attachments at once).
+      const IdMap& ids = constraints_.distance.ids;
+      auto exists = [&](std::int64_t id) {
+        return ids.index_of(id) >= 0 || (id >= ids.issued() && id < ids.issued() + static_cast<std::int64_t>(count));
+      };
+      require(path_first[k] <= path_last[k] && exists(path_first[k]) && exists(path_last[k]),
+              element("path", k) + " must name distance constraint ids first <= last, got " +
+                  std::to_string(path_first[k]) + ".." + std::to_string(path_last[k]));
+    }
+  }
+  DistanceConstraints& c = constraints_.distance;
+  for (std::size_t k = 0; k < count; ++k) {
+    c.a.push_back(rows_a[k]);
+    c.b.push_back(rows_b[k]);
+    c.rest_length.push_back(rest_lengths ? rest_lengths[k]
+                                         : (row<D>(particles_.position.data(), rows_a[k]) -
+                                            row<D>(particles_.position.data(), rows_b[k])).norm());
+    c.compliance.push_back(compliances[k]);
+    c.break_strain.push_back(break_strains[k]);
+    c.break_force.push_back(break_forces ? break_forces[k] : 0.0f);
+    c.tension.push_back(0.0f);
+    c.damping.push_back(dampings ? dampings[k] : 0.0f);
+    c.tether.push_back(tethers ? tethers[k] : 0);
+    const bool has_path = path_first && path_first[k] >= 0;
+    c.path_first.push_back(has_path ? path_first[k] : -1);
+    c.path_last.push_back(has_path ? path_last[k] : -1);
+  }
+  c.solve_order.dirty = true;
+  wake_all();  // an edit may move what sleeps
+  return c.ids.append(count);
+}
+
+template <int D> void World<D>::remove_distance_constraints(const std::int64_t* ids, std::size_t count) {
+  constraints_.distance.remove_rows(keep_all_but(constraints_.distance.ids, ids, count, "ids", "distance constraint"));
+  wake_all();  // an edit may move what sleeps
+}
+
+// Also drops the long-range attachments whose path loses a link: with present[id] over the
+// ids that stay, a prefix sum tells in O(1) per attachment whether its id range is whole.
+void DistanceConstraints::remove_rows(std::vector<bool> keep) {
+  if (std::find_if(path_first.begin(), path_first.end(), [](std::int64_t f) { return f >= 0; }) != path_first.end()) {
+    const std::size_t issued = static_cast<std::size_t>(ids.issued());
+    std::vector<std::int64_t> present_before(issued + 1, 0);
+    std::vector<bool> present(issued, false);
+    for (std::size_t row = 0; row < size(); ++row) present[static_cast<std::size_t>(ids.id_of(row))] = keep[row];
+    for (std::size_t id = 0; id < issued; ++id) present_before[id + 1] = present_before[id] + present[id];
+    for (std::size_t row = 0; row < size(); ++row) {
+      const std::int64_t first = path_first[row], last = path_last[row];
+      if (first >= 0 && present_before[last + 1] - present_before[first] != last - first + 1) keep[row] = false;
+    }
+  }
+  const std::vector<std::int64_t> remap = ids.compact(keep);
+  for (auto* rows : {&a, &b}) compact_rows(*rows, remap);
+  for (auto* values : {&rest_length, &compliance, &break_strain, &break_force, &tension, &damping})
+    compact_rows(*values, remap);
+  compact_rows(tether, remap);
+  compact_rows(path_first, remap);
+  compact_rows(path_last, remap);
+  solve_order.dirty = true;
+}
+
+void DistanceConstraints::follow_particles(const std::vector<std::int64_t>& remap) {
+  std::vector<bool> keep(size());
+  for (std::size_t k = 0; k < size(); ++k) keep[k] = remap_rows(&a[k], 1, remap) & remap_rows(&b[k], 1, remap);
+  remove_rows(keep);
+}
+
+namespace {
+
+// One XPBD projection. With C = |x_a - x_b| - L and alpha~ = compliance / h^2,
+//   dlambda = (-C - alpha~ lambda) / (w_a + w_b + alpha~),
+//   x_a += w_a dlambda n, x_b -= w_b dlambda n.
+// Positions and displacements move together (x_prev is untouched, as in Verlet).
+template <int D>
+inline void project(Particles<D>& p, DistanceConstraints::Packed& c, float inverse_h2) {
+  const std::size_t a = static_cast<std::size_t>(c.a), b = static_cast<std::size_t>(c.b);
+  const float wa = p.inverse_mass[a], wb = p.inverse_mass[b];
+  const float alpha = c.compliance * inverse_h2;
+  const float denominator = wa + wb + alpha;
+  if (denominator <= 0.0f) return;  // two kinematic ends, rigid
+  const Vec<D> delta = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
+  const float length = delta.norm();
+  // Coincident ends have no direction: use the fixed one rather than dividing by zero.
+  const Vec<D> n = length > 0.0f ? Vec<D>(delta / length) : fallback_normal<D>();
+  const float violation = length - c.rest_length;
+  if (c.tether && violation <= 0.0f) return;  // a slack rope pulls nothing
+  const float dlambda = (-violation - alpha * c.lambda) / denominator;
+  c.lambda += dlambda;
+  const Vec<D> step = dlambda * n;
+  move_particle<D>(p, a, wa * step);
+  move_particle<D>(p, b, -wb * step);
+}
+
+// Damping removes a fraction min(1, damping h) of the relative speed along each damped
+// constraint once per substep, in row order (serial: damped constraints are few).
+template <int D> void damp(Particles<D>& p, const DistanceConstraints& c, float h) {
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    if (c.damping[k] <= 0.0f) continue;
+    const std::size_t a = c.a[k], b = c.b[k];
+    const float wa = p.inverse_mass[a], wb = p.inverse_mass[b];
+    if (wa + wb <= 0.0f) continue;
+    const Vec<D> delta = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
+    const float length = delta.norm();
+    if (length <= 0.0f) continue;
+    const Vec<D> n = delta / length;
+    auto da = row<D>(p.displacement.data(), a);
+    auto db = row<D>(p.displacement.data(), b);
+    const float along = (da - db).dot(n) * std::min(1.0f, c.damping[k] * h) / (wa + wb);
+    da -= (wa * along) * n;
+    db += (wb * along) * n;
+  }
+}
+
+}  // namespace
+
+// Colours the rows and lays them out packed in solve order when they changed; zeroes the
+// multipliers either way.
+void begin_distance_solve(DistanceConstraints& c, std::size_t particle_count) {
+  if (c.solve_order.dirty) {
+    colour_rows(c.solve_order, c.size(), 2, particle_count,
+                [&](std::size_t k, int j) { return static_cast<std::size_t>(j == 0 ? c.a[k] : c.b[k]); });
+    c.packed.resize(c.size());
+    for (std::size_t s = 0; s < c.size(); ++s) {
+      const std::size_t k = static_cast<std::size_t>(c.solve_order.order[s]);
+      c.packed[s] = {c.a[k], c.b[k], c.rest_length[k], c.compliance[k], c.tether[k], 0.0f};
+    }
+  }
+  for (DistanceConstraints::Packed& packed : c.packed) packed.lambda = 0.0f;
+}
+
+template <int D> void solve_distance_pass(Particles<D>& p, DistanceConstraints& c, float inverse_h2, int threads) {
+  for_each_coloured(c.solve_order, threads, [&](std::int64_t s) { project<D>(p, c.packed[s], inverse_h2); });
+}
+
+// The force a link transmits is its multiplier over h^2 (lambda < 0 pulls the ends
+// together). One substep's value rings after a load changes, because a few Gauss-Seidel
+// passes have not carried it along the structure yet (a chain released at rest shows about
+// +50% on its top link, at 8 and at 16 substeps); averaged over the last ~frame (time constant
+// kTensionTimeConstant) it is the load, and breaks happen at the same load for any substep count.
+template <int D> void end_distance_solve(Particles<D>& p, DistanceConstraints& c, float h) {
+  damp<D>(p, c, h);
+  const float inverse_h2 = 1.0f / (h * h);
+  const float blend = 1.0f - std::exp(-h / kTensionTimeConstant);
+  for (std::size_t s = 0; s < c.packed.size(); ++s) {
+    float& tension = c.tension[static_cast<std::size_t>(c.solve_order.order[s])];
+    tension += blend * (-c.packed[s].lambda * inverse_h2 - tension);
+  }
+}
+
+namespace {
+
+// (row, strain) of the rows strained past their break_strain or pulled past their
+// break_force (by the tension of the last solve), rows ascending.
+template <int D>
+std::vector<std::pair<std::int64_t, float>> constraints_to_break(const Particles<D>& particles,
+                                                                 const DistanceConstraints& constraints) {
+  std::vector<std::pair<std::int64_t, float>> broken;
+  for (std::size_t k = 0; k < constraints.size(); ++k) {
+    const float strain_limit = constraints.break_strain[k], force_limit = constraints.break_force[k];
+    if (strain_limit <= 0.0f && force_limit <= 0.0f) continue;
+    const float length = (row<D>(particles.position.data(), constraints.a[k]) -
+                          row<D>(particles.position.data(), constraints.b[k])).norm();
+    const float rest = constraints.rest_length[k];
+    const float strain = rest > 0.0f ? std::abs(length - rest) / rest : 0.0f;
+    const bool overstrained = strain_limit > 0.0f && rest > 0.0f && strain > strain_limit;
+    const bool overloaded = force_limit > 0.0f && constraints.tension[k] > force_limit;
+    if (overstrained || overloaded) broken.emplace_back(static_cast<std::int64_t>(k), strain);
+  }
+  return broken;
+}
+
+}  // namespace
+
+template <int D> void World<D>::remove_broken_constraints() {
+  const std::vector<std::pair<std::int64_t, float>> broken = constraints_to_break<D>(particles_, constraints_.distance);
+  if (broken.empty()) return;
+  std::vector<bool> keep(constraints_.distance.size(), true);
+  for (const auto& [k, strain] : broken) {
+    broken_.push_back(BrokenConstraint{constraints_.distance.ids.id_of(static_cast<std::size_t>(k)), strain});
+    keep[static_cast<std::size_t>(k)] = false;
+  }
+  constraints_.distance.remove_rows(keep);
+}
+
+#define VERLETPP_INSTANTIATE(D)                                                                                   \
+  template std::int64_t World<D>::add_distance_constraints(std::size_t, const std::int64_t*, const std::int64_t*, \
+                                                           const float*, const float*, const float*,              \
+                                                           const float*, const std::uint8_t*, const std::int64_t*, \
+                                                           const std::int64_t*, const float*);                    \
+  template void World<D>::remove_distance_constraints(const std::int64_t*, std::size_t);                          \
+  template void World<D>::remove_broken_constraints();                                                            \
+  template void solve_distance_pass<D>(Particles<D>&, DistanceConstraints&, float, int);                          \
+  template void end_distance_solve<D>(Particles<D>&, DistanceConstraints&, float);
+VERLETPP_INSTANTIATE(2)
+VERLETPP_INSTANTIATE(3)
+#undef VERLETPP_INSTANTIATE
+
+}  // namespace verletpp
