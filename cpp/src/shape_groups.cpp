@@ -268,10 +268,10 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     std::vector<std::int32_t> sorted(rows.begin() + at, rows.begin() + at + sizes[g]);
     std::sort(sorted.begin(), sorted.end());
     require(std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end(),
-            "shape group " + std::to_string(g) + " lists a particle twice");
+            "ids of shape group " + std::to_string(g) + " must not repeat a particle");
     bool dynamic = false;
     for (std::int32_t r : sorted) dynamic = dynamic || particles_.inverse_mass[r] > 0.0f;
-    require(dynamic, "shape group " + std::to_string(g) + " has no dynamic particle");
+    require(dynamic, "ids of shape group " + std::to_string(g) + " must include a dynamic particle");
     if (!rest_offsets) continue;
     // Offsets say where each member sits relative to the centre of mass: they must average to it.
     float total = 0.0f, extent = 0.0f;

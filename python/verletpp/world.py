@@ -168,10 +168,7 @@ class World(GameLoop):
 
         A contact uses the geometric mean of its two sides' friction and the larger restitution.
         """
-        friction, restitution = float(friction), float(restitution)
-        require(math.isfinite(friction) and friction >= 0, "friction", "be finite and >= 0", friction)
-        require(math.isfinite(restitution) and 0 <= restitution <= 1, "restitution", "be in [0, 1]", restitution)
-        return int(self._core.add_material(friction, restitution))
+        return int(self._core.add_material(float(friction), float(restitution)))
 
     def set_material(self, index: int, friction: float | None = None, restitution: float | None = None) -> None:
         """Changes material `index` (None keeps a value); contacts use it from the next frame."""
@@ -428,13 +425,9 @@ class World(GameLoop):
         rest = None
         if rest_length is not None:
             rest = float_array(rest_length, "rest_length", (m,))
-            require(rest >= 0, "rest_length", "be >= 0", rest)
         c = float_array(compliance, "compliance", (m,))
-        require(c >= 0, "compliance", "be >= 0", c)
         b = np.zeros(m, np.float32) if break_strain is None else float_array(break_strain, "break_strain", (m,))
-        require(b >= 0, "break_strain", "be >= 0", b)
         d = float_array(damping, "damping", (m,))
-        require(d >= 0, "damping", "be >= 0", d)
         flags = {}
         for name, value in (("rope", rope), ("long_range", long_range)):
             flags[name] = np.asarray(value)
@@ -504,15 +497,7 @@ class World(GameLoop):
             low = high = float_array(angle, "angle", (m,))
         elif min_angle is not None and max_angle is not None:
             low, high = float_array(min_angle, "min_angle", (m,)), float_array(max_angle, "max_angle", (m,))
-            require(high >= low, "max_angle", "be >= min_angle", high)
-        if low is not None and high is not None:
-            if self._dim == 2:
-                require(high - low <= 2 * np.pi + 1e-6, "max_angle", "be within 2 pi of min_angle", high)
-            else:
-                require((low >= 0) & (high <= np.float32(np.pi)), "angle" if angle is not None else "min_angle/max_angle",
-                        "lie in [0, pi] in 3D", np.where(low >= 0, high, low))
         c = float_array(compliance, "compliance", (m,))
-        require(c >= 0, "compliance", "be >= 0", c)
         first = self._core.add_angle_constraints(t[:, 0].copy(), t[:, 1].copy(), t[:, 2].copy(), low, high, c)
         return np.arange(first, first + m, dtype=np.int64)
 
@@ -537,11 +522,7 @@ class World(GameLoop):
         """
         ids = int_array(ids, "ids", (None,))
         require(len(ids) >= 1, "ids", "name at least one particle", len(ids))
-        rows = self.rows(ids)
-        require(np.unique(ids).size == ids.size, "ids", "not repeat a particle")
         s = float(stiffness)
-        require(math.isfinite(s) and 0.0 <= s <= 1.0, "stiffness", "be in [0, 1]", s)
-        require(not self.kinematic[rows].all(), "ids", "include at least one dynamic particle")
         offsets = None
         if rest_offsets is not None:
             if np.shape(rest_offsets) != (len(ids), self._dim):   # one offset per member, never broadcast
@@ -576,14 +557,8 @@ class World(GameLoop):
         f = int_array(faces, "faces", (None, self._dim))
         for k in range(self._dim):
             self.rows(f[:, k], f"faces[:, {k}]")
-        p, c = float(pressure), float(compliance)
-        require(math.isfinite(p) and p > 0, "pressure", "be finite and > 0", p)
-        require(math.isfinite(c) and c >= 0, "compliance", "be finite and >= 0", c)
-        rest = None
-        if rest_volume is not None:
-            rest = float(rest_volume)
-            require(math.isfinite(rest) and rest != 0, "rest_volume", "be finite and non-zero", rest)
-        return int(self._core.add_volume_constraint(f, p, c, rest))
+        rest = None if rest_volume is None else float(rest_volume)
+        return int(self._core.add_volume_constraint(f, float(pressure), float(compliance), rest))
 
     @property
     def volume_constraints(self) -> dict[str, Any]:
@@ -638,7 +613,6 @@ class World(GameLoop):
         rows = self.rows(ids)
         t = self.positions[rows].copy() if targets is None else float_array(targets, "targets", (len(ids), self._dim))
         c = float_array(compliance, "compliance", (len(ids),))
-        require(c >= 0, "compliance", "be >= 0", c)
         first = self._core.add_pins(ids, t, c)
         return np.arange(first, first + len(ids), dtype=np.int64)
 
