@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._validate import float_array, require
+from .rotation import angle_matrix
 from .world import IdArray, World
 
 #: A fill region: ``(lo, hi)`` box corners, ``(center, radius)`` of a circle or sphere, or a
@@ -475,7 +476,7 @@ def box_of_spheres(world: World, center: npt.ArrayLike, size: Sequence[float], r
     axes = [(np.arange(c) - (c - 1) / 2) * 2 * radius for c in counts]
     local = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, world.dim)
     turn = np.eye(world.dim)
-    turn[:2, :2] = [[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]
+    turn[:2, :2] = angle_matrix(angle)
     return rigid_body(world, local @ turn.T + center, radius, **options)
 
 

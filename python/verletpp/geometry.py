@@ -24,10 +24,11 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from .rotation import angle_matrix
 
 Shape = dict[str, Any]
 
-__all__ = ["Shape", "box", "oriented_box", "sphere", "capsule", "half_plane", "sampled", "from_mask", "from_image",
+__all__ = ["Shape", "box", "box_corners", "oriented_box", "sphere", "capsule", "half_plane", "sampled", "from_mask", "from_image",
            "from_polygon", "from_mesh", "torus_mesh", "MESH_BAND_CELLS", "union", "intersection", "subtraction", "smooth_union", "to_document", "from_document", "DEFAULT_BAND_CELLS",
            "DEFAULT_SMOOTHING"]
 
@@ -56,12 +57,23 @@ def oriented_box(center: npt.ArrayLike, half_extents: npt.ArrayLike, rotation: n
                  angle: float | None = None) -> Shape:
     """A rotated box: ``angle`` (radians, 2D) or a rotation matrix whose columns are the box axes."""
     if angle is not None:
-        c, s = math.cos(float(angle)), math.sin(float(angle))
-        rotation = [[c, -s], [s, c]]
+        rotation = angle_matrix(angle)
     if rotation is None:
         raise ValueError("oriented_box needs rotation (a matrix) or angle")
     return {"type": "oriented_box", "center": _list(center), "half_extents": _list(half_extents),
             "rotation": np.asarray(rotation, np.float64).tolist()}
+
+
+def box_corners(center: npt.ArrayLike, half_extents: npt.ArrayLike,
+                rotation: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+    """(4, 2) corners of a 2D box, counter-clockwise from the lower left of its own frame;
+    `rotation`'s columns are the box axes (an oriented_box's), None for an axis-aligned one."""
+    h = np.asarray(half_extents, np.float64)
+    local = np.array([[-h[0], -h[1]], [h[0], -h[1]], [h[0], h[1]], [-h[0], h[1]]])
+    if rotation is not None:
+        local = local @ np.asarray(rotation, np.float64).T
+    corners: npt.NDArray[np.float64] = local + np.asarray(center, np.float64)
+    return corners
 
 
 def sphere(center: npt.ArrayLike, radius: float) -> Shape:

@@ -20,7 +20,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import geometry
-from .world import DEFAULTS, World
+from .world import DEFAULTS, World, mass_from_density
 
 FORMAT = "verletpp-scene"
 VERSION = 2
@@ -147,10 +147,7 @@ class Scene:
         world = World(dim=self.dim, **options)
         index = {name: world.add_material(*m) for name, m in self.materials.items()}
         n = self.particle_count
-        mass = self.mass.copy()
-        rule = np.isnan(mass)
-        volume = math.pi * self.radius ** 2 if self.dim == 2 else 4 / 3 * math.pi * self.radius ** 3
-        mass[rule] = self.density * volume[rule]
+        mass = scene_masses(self)
         materials = np.array([index[m] for m in self.material], np.int64) if n else np.zeros(0, np.int64)
         ids = world.add_particles(self.positions, radius=self.radius, mass=mass, kinematic=self.kinematic,
                                   material=materials, velocities=self.velocity) if n else np.zeros(0, np.int64)
@@ -160,9 +157,7 @@ class Scene:
         if self.bullet is not None and np.any(self.bullet):
             world.set_bullet(ids[np.asarray(self.bullet, bool)])
         if len(self.pairs):
-            rest = self.rest_length.copy()
-            current = np.linalg.norm(self.positions[self.pairs[:, 0]] - self.positions[self.pairs[:, 1]], axis=1)
-            rest[np.isnan(rest)] = current[np.isnan(rest)]
+            rest = scene_rest_lengths(self)
             # Constraint k of the file gets id first + k, so a path of indices becomes one of ids.
             path = None
             if np.any(self.path >= 0):
@@ -188,6 +183,24 @@ class Scene:
                             materials=dict(self.materials))
         world.groups = {g: ids[self.group == g] for g in dict.fromkeys(self.group)}
         return world
+
+
+def scene_masses(scene: Scene) -> np.ndarray:
+    """(N,) float64 masses as the scene's world gets them: ``scene.mass``, NaN entries by the density rule."""
+    mass = np.asarray(scene.mass, np.float64).copy()
+    rule = np.isnan(mass)
+    mass[rule] = mass_from_density(scene.radius, scene.density, scene.dim)[rule]
+    return mass
+
+
+def scene_rest_lengths(scene: Scene) -> np.ndarray:
+    """(M,) rest lengths, NaN entries replaced by the constraint's length in the scene."""
+    rest = np.asarray(scene.rest_length, np.float64).copy()
+    if len(rest):
+        x = np.asarray(scene.positions, np.float64)
+        current = np.linalg.norm(x[scene.pairs[:, 0]] - x[scene.pairs[:, 1]], axis=1)
+        rest[np.isnan(rest)] = current[np.isnan(rest)]
+    return rest
 
 
 def _add_structures(world: World, scene: Scene, ids: np.ndarray) -> None:

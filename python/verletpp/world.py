@@ -13,12 +13,21 @@ from . import _core
 from ._validate import float_array, int_array, require
 from . import geometry
 from .game_loop import GameLoop
+from .rotation import angle_matrix
 
 IdArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float32]
 #: What :meth:`World.on_events` callbacks get: event name -> array.
 Events = dict[str, npt.NDArray[Any]]
 Returned = TypeVar("Returned")   # what a callback returns: on_frame / on_events hand it back typed as given
+
+
+def mass_from_density(radius: npt.ArrayLike, density: float, dim: int) -> npt.NDArray[np.float64]:
+    """The mass a particle gets without one: `density` times its disc's area (2D) or its
+    ball's volume (3D). In float64, so that float32 radii give the same masses everywhere."""
+    r = np.asarray(radius).astype(np.float64)
+    volume = math.pi * r ** 2 if dim == 2 else 4.0 / 3.0 * math.pi * r ** 3
+    return density * volume
 
 
 def _shown(value: Any) -> Any:
@@ -227,8 +236,7 @@ class World(GameLoop):
         if mass is None:
             density = float(density)
             require(math.isfinite(density) and density > 0, "density", "be finite and > 0", density)
-            volume = math.pi * r.astype(np.float64) ** 2 if self._dim == 2 else 4.0 / 3.0 * math.pi * r.astype(np.float64) ** 3
-            m = density * volume
+            m = mass_from_density(r, density, self._dim)
         else:
             m = float_array(mass, "mass", (n,), dtype=np.float64)  # float64: a saved 1 / w gives w back
             require(m > 0, "mass", "be > 0 (use kinematic=True for immovable particles)", m)
@@ -739,8 +747,7 @@ class World(GameLoop):
         if angle is not None:
             if self._dim != 2:
                 raise ValueError("angle is only for 2D worlds; give a 3x3 rotation in 3D")
-            c, s = math.cos(float(angle)), math.sin(float(angle))
-            rotation = [[c, -s], [s, c]]
+            rotation = angle_matrix(angle)
         if rotation is None:
             return np.eye(self._dim, dtype=np.float32)
         return float_array(rotation, "rotation", (self._dim, self._dim))

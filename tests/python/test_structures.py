@@ -8,6 +8,7 @@ import pytest
 
 import verletpp as vp
 from verletpp import builders
+from verletpp.rotation import rotation_matrix
 from conftest import soft_overlap_after
 
 
@@ -243,16 +244,6 @@ def test_rope_bending_keeps_a_cantilever_nearly_straight():
 
 
 # -------------------------------------------------------------------- shape matching
-def _rotation_matrix(rotation, dim):
-    if dim == 2:
-        c, s = math.cos(rotation), math.sin(rotation)
-        return np.array([[c, -s], [s, c]])
-    x, y, z, w = rotation
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def _shape_error(world, group):
     """Largest relative change of any pairwise distance inside a group (0 = rest shape)."""
     g = world.shape_groups
@@ -273,15 +264,15 @@ def test_a_box_of_spheres_dropped_on_a_corner_tips_over_and_rests_on_a_face(dim)
     # Turn it 55 degrees about z so that it lands on an edge (a corner in 2D).
     x = world.positions
     turn = np.eye(dim)
-    turn[:2, :2] = _rotation_matrix(math.radians(55), 2)
+    turn[:2, :2] = rotation_matrix(math.radians(55), 2)
     center = x[rows].mean(axis=0)
     x[rows] = (x[rows] - center) @ turn.T + center
     turned = 0.0
     for _ in range(480):
         world.step(1 / 60)
-        turned = max(turned, abs(_rotation_matrix(world.shape_groups["rotations"][0], dim)[0, 1]))
+        turned = max(turned, abs(rotation_matrix(world.shape_groups["rotations"][0], dim)[0, 1]))
     g = world.shape_groups
-    r = _rotation_matrix(g["rotations"][0], dim)
+    r = rotation_matrix(g["rotations"][0], dim)
     # At rest on a face: one of the box's axes (columns of R) is vertical within 1 degree.
     assert np.max(np.abs(r[1])) > math.cos(math.radians(1))
     assert np.min(np.abs(r[1])) < 0.02
@@ -317,11 +308,11 @@ def test_shape_fit_recovers_a_rigid_motion_exactly():
     angle = 2.0
     q = np.concatenate([axis * math.sin(angle / 2), [math.cos(angle / 2)]])
     rest = world.shape_groups["rest_offsets"][0].astype(np.float64)
-    world.positions[:] = rest @ _rotation_matrix(q, 3).T + [5.0, -2.0, 1.0]
+    world.positions[:] = rest @ rotation_matrix(q, 3).T + [5.0, -2.0, 1.0]
     world.step(1 / 60)
     g = world.shape_groups
     np.testing.assert_allclose(g["centers"][0], [5.0, -2.0, 1.0], atol=1e-5)
-    np.testing.assert_allclose(_rotation_matrix(g["rotations"][0], 3), _rotation_matrix(q, 3), atol=1e-5)
+    np.testing.assert_allclose(rotation_matrix(g["rotations"][0], 3), rotation_matrix(q, 3), atol=1e-5)
 
 
 def test_a_tank_falls_straight_and_rests_level_without_creeping():
