@@ -11,7 +11,8 @@ from importlib import metadata as _metadata
 from .scene_library import list_scenes, pile, reference_3d
 from .scenes import Scene, SceneError, load_scene, read_scene, save_scene
 from . import builders
-from .recording import Recorder, read_recording  # rerun itself is imported only when a Recorder starts
+from .recording import Recorder  # rerun itself is imported only when a Recorder starts
+from .recording_reader import read_recording
 from . import geometry
 from .world import OverlapWarning, World
 from .batch import Batch, rollout

@@ -39,7 +39,8 @@ Collider = Mapping[str, Any]
 
 __all__ = ["ENGINE_SHAPES", "ESCAPE_MARGIN", "FLOOR_SPAN", "PEAK_METRICS", "History", "close_pairs", "collider_bounds",
            "collider_sdf", "engine_sdf", "in_engine",
-           "container_bounds", "escaped", "quality", "volume_error_pct", "world_quality"]
+           "container_bounds", "escaped", "judged_particles", "link_strains", "motion", "penetration", "quality",
+           "volume_error", "volume_error_pct", "world_quality"]
 
 UP = 1                 # the vertical axis
 ESCAPE_MARGIN = 1.0    # m outside the container before a particle counts as escaped
@@ -248,19 +249,44 @@ def _max_overlap(x: Floats, r: Floats, kinematic: npt.NDArray[np.bool_], finite:
     return max(0.0, float(((r[i] + r[j] - d) / np.minimum(r[i], r[j])).max()))
 
 
+def penetration(radii: npt.ArrayLike, distances: npt.ArrayLike) -> float:
+    """Deepest penetration, max((r - sdf) / r, 0), of particles of `radii` at signed
+    `distances` from the colliders: whoever computes the distances (numpy here, the engine
+    for a recorded world) reports it by this one definition."""
+    r, sdf = np.asarray(radii), np.asarray(distances)   # in their own precision (float32 from the engine)
+    if not len(r):
+        return 0.0
+    return max(0.0, float(((r - sdf) / r).max()))
+
+
+def judged_particles(positions: npt.ArrayLike, kinematic: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+    """The particles penetration is judged over: not kinematic, at a finite position."""
+    judged: npt.NDArray[np.bool_] = ~np.asarray(kinematic, bool) & np.all(np.isfinite(positions), axis=1)
+    return judged
+
+
 def _max_penetration(x: Floats, r: Floats, judged: npt.NDArray[np.bool_], colliders: Sequence[Collider]) -> float:
     if not colliders or not np.any(judged):
         return 0.0
     sdf = np.min([collider_sdf(x[judged], c) for c in colliders], axis=0)
-    return max(0.0, float(((r[judged] - sdf) / r[judged]).max()))
+    return penetration(r[judged], sdf)
+
+
+def link_strains(positions: npt.ArrayLike, pairs: npt.ArrayLike, rest_length: npt.ArrayLike) -> Floats:
+    """(M,) signed strain (d - L) / L of each pair of rows at rest length L (inf / NaN where L is 0)."""
+    x, p = np.asarray(positions, np.float64), np.asarray(pairs, np.int64).reshape(-1, 2)
+    rest = np.asarray(rest_length, np.float64)
+    d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        strain: Floats = (d - rest) / rest
+    return strain
 
 
 def _max_strain_pct(x: Floats, pairs: Ints, rest: Floats, rope: npt.NDArray[np.bool_]) -> float:
     positive = rest > 0
     if not np.any(positive):
         return 0.0
-    d = np.linalg.norm(x[pairs[positive, 0]] - x[pairs[positive, 1]], axis=1)
-    stretch = (d - rest[positive]) / rest[positive]
+    stretch = link_strains(x, pairs[positive], rest[positive])
     strain = np.where(rope[positive], np.maximum(stretch, 0.0), np.abs(stretch)) * 100.0
     return float(np.nan_to_num(strain, nan=np.inf).max())
 
@@ -306,7 +332,7 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
     kinetic_energy, max_speed = motion(v, m, kin)
     return {
         "max_overlap": _max_overlap(x, r, kin, finite, excluded),
-        "max_penetration": _max_penetration(x, r, free & finite, colliders),
+        "max_penetration": _max_penetration(x, r, judged_particles(x, kin), colliders),
         "max_strain_pct": _max_strain_pct(x, pairs, rest, rope),
         "escaped": escaped(x, colliders),
         "mean_height_free": float(x[free, UP].mean()) if np.any(free) else float("nan"),
@@ -330,14 +356,20 @@ def _rows(world: World, id_pairs: Ints) -> Ints:
     return rows
 
 
-def volume_error_pct(world: World) -> float | None:
-    """Largest |V / V_target - 1| over the volume constraints, in percent (V_target: rest volume
-    times pressure); None without volume constraints."""
+def volume_error(world: World) -> float | None:
+    """Largest |V / V_target - 1| over the volume constraints (V_target: rest volume times
+    pressure); None without volume constraints."""
     v = world.volume_constraints
     target = v["rest_volume"] * v["pressure"]
     if not len(target):
         return None
-    return 100.0 * float(np.abs(world.enclosed_volumes() / target - 1.0).max())
+    return float(np.abs(world.enclosed_volumes() / target - 1.0).max())
+
+
+def volume_error_pct(world: World) -> float | None:
+    """:func:`volume_error` in percent."""
+    error = volume_error(world)
+    return None if error is None else 100.0 * error
 
 
 class History:

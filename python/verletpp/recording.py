@@ -1,8 +1,10 @@
 """Recording a World with Rerun: a ``.rrd`` file to replay, or a live viewer.
 
-This is the only module of verletpp that uses rerun (``pip install rerun-sdk``), and it
-imports rerun lazily, when a :class:`Recorder` is made or :func:`read_recording` is called:
-``import verletpp`` and ``import verletpp.recording`` never import it.
+Only this module, the collider drawing it uses (:mod:`verletpp.collider_drawing`) and the
+reader (:mod:`verletpp.recording_reader`, whose :func:`read_recording` is importable from here
+too) use rerun (``pip install rerun-sdk``), and they import it lazily, when a :class:`Recorder`
+is made or :func:`read_recording` is called: ``import verletpp`` and ``import
+verletpp.recording`` never import it.
 
 >>> from verletpp.recording import Recorder, read_recording
 >>> with Recorder(world, "run.rrd", dt=1 / 60) as recorder:   # doctest: +SKIP
@@ -42,7 +44,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .metrics import ENGINE_SHAPES, in_engine
+from .collider_drawing import COLLIDER_COLOR, collider_archetype
+from .metrics import judged_particles, motion, penetration, volume_error
+from .recording_reader import read_recording
+from .rotation import rotation_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
     from .world import World
@@ -52,7 +57,6 @@ __all__ = ["Recorder", "read_recording"]
 _MAX_BUFFER_BYTES = 32 << 20          # flush earlier than flush_every when frames are big
 _PARTICLE_COLOR = (225, 180, 95, 255)
 _UNGROUPED_COLOR = (170, 170, 170, 255)
-_COLLIDER_COLOR = (140, 145, 160, 255)
 _BROKEN_COLOR = (255, 0, 200, 255)
 _CONTACT_COLOR = (255, 235, 60, 255)
 _AXIS_COLORS = ((230, 60, 60, 255), (60, 200, 60, 255), (70, 110, 240, 255))  # body x, y, z axes
@@ -81,93 +85,7 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-# --------------------------------------------------------------------- geometry helpers
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v / n if n > 0 else v
-
-
-def _quaternion_from_matrix(r) -> np.ndarray:
-    """xyzw unit quaternion of a 3x3 proper rotation matrix."""
-    m = np.asarray(r, np.float64)
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    q = np.array(q)
-    return q / np.linalg.norm(q)
-
-
-def _quaternion_z_to(direction) -> np.ndarray:
-    """xyzw unit quaternion of the shortest rotation taking +z onto `direction`."""
-    u = _unit(np.asarray(direction, np.float64))
-    if not np.any(u):
-        return np.array([0.0, 0.0, 0.0, 1.0])
-    if u[2] < -1.0 + 1e-12:                      # opposite: half a turn about x
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    q = np.array([-u[1], u[0], 0.0, 1.0 + u[2]])  # (z x u, 1 + z.u), normalised
-    return q / np.linalg.norm(q)
-
-
-def _rotation_matrix(rotation, dim: int) -> np.ndarray:
-    """A shape group's rotation as a matrix: 2D from its angle, 3D from its xyzw quaternion."""
-    r = np.atleast_1d(np.asarray(rotation, np.float64))
-    if dim == 2:
-        c, s = math.cos(r[0]), math.sin(r[0])
-        return np.array([[c, -s], [s, c]])
-    x, y, z, w = r
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-def _circle_2d(center, radius: float, segments: int = 64) -> np.ndarray:
-    """Closed polygon (segments + 1, 2) on a circle."""
-    a = np.linspace(0.0, 2.0 * math.pi, segments + 1)
-    a[-1] = 0.0
-    return np.asarray(center, np.float64) + radius * np.stack([np.cos(a), np.sin(a)], axis=1)
-
-
-_CONTOUR_NODES = 512   # per axis, at most, where a 2D field is contoured
-_VOXEL_NODES = 48      # per axis, at most, where a 3D field is drawn as voxels
-
-
-def _capsule_outline_2d(start, end, radius: float, segments: int = 32) -> np.ndarray:
-    """Closed outline of a 2D capsule: a half circle round each end joined by two sides."""
-    s, e = np.asarray(start, np.float64), np.asarray(end, np.float64)
-    axis = e - s
-    if not np.any(axis):
-        return _circle_2d(s, radius, 2 * segments)
-    side = math.atan2(axis[0], -axis[1])          # angle of the left normal (-axis_y, axis_x)
-    around_end = side - np.linspace(0.0, math.pi, segments + 1)
-    around_start = around_end - math.pi
-    arc = lambda c, angles: c + radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)  # noqa: E731
-    outline = np.concatenate([arc(e, around_end), arc(s, around_start)])
-    return np.concatenate([outline, outline[:1]])
-
-
-def _oriented_box_outline_2d(center, half_extents, rotation) -> np.ndarray:
-    c, h, r = (np.asarray(v, np.float64) for v in (center, half_extents, rotation))
-    corners = np.array([(-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1)], np.float64) * h
-    return c + corners @ r.T
-
-
-def _plane_basis(normal) -> tuple[np.ndarray, np.ndarray]:
-    n = _unit(np.asarray(normal, np.float64))
-    helper = np.eye(3)[int(np.argmin(np.abs(n)))]
-    a = _unit(np.cross(n, helper))
-    return a, np.cross(n, a)
-
-
+# ---------------------------------------------------------------------- colour maps
 def _lookup_table(values: np.ndarray, stops: np.ndarray, colors: np.ndarray) -> np.ndarray:
     """(len(values), 4) uint8 RGBA: `colors` (rows of r, g, b) interpolated at `values` over `stops`."""
     out = np.full((len(values), 4), 255, np.uint8)
@@ -416,7 +334,7 @@ class Recorder:
         points = np.asarray(hits["point"], np.float32)[hit]
         strips = np.stack([o[hit], points], axis=1)
         colors = np.where((hits["particle"][hit] >= 0)[:, None], np.array(_CONTACT_COLOR, np.uint8),
-                          np.array(_COLLIDER_COLOR, np.uint8)).astype(np.uint8)
+                          np.array(COLLIDER_COLOR, np.uint8)).astype(np.uint8)
         self._buffer.add("world/rays", self._lines, frame, len(strips), strips=strips, colors=colors)
         self._buffer.add("world/ray_hits", self._points, frame, len(points), positions=points, colors=colors)
 
@@ -482,8 +400,8 @@ class Recorder:
         colliders = self.world.colliders
         for index in range(self._collider_count, len(colliders)):
             c = colliders[index]
-            archetype = (self._sampled_archetype(index) if c["type"] in ENGINE_SHAPES else self._collider_archetype(c))
-            self._rec.log(f"world/colliders/{index}", archetype, static=True)
+            self._rec.log(f"world/colliders/{index}", collider_archetype(self._rr, c, self._dim, self._plane_extent),
+                          static=True)
         self._collider_count = len(colliders)
 
     def _log_collider_poses(self, frame: int) -> None:
@@ -503,79 +421,6 @@ class Recorder:
             shift[:self._dim] = translation
             self._buffer.add(f"world/colliders/{index}", self._rr.Transform3D, frame, 1,
                              translation=shift[None].astype(np.float32), mat3x3=mat[None].astype(np.float32))
-
-    def _sampled_archetype(self, index: int):
-        """A sampled field or a composition, drawn from the engine's own distances: its zero
-        contour in 2D, the voxels on its surface in 3D, on a grid over its bounds (a sampled
-        field's own nodes where they are few enough)."""
-        rr, color = self._rr, [_COLLIDER_COLOR]
-        c = self.world.colliders[index]
-        shape, at = in_engine(c)   # in its own frame: a moving one's pose is its entity's transform
-        lo, hi = (np.asarray(b, np.float64) for b in shape.collider_bounds(at))
-        extent = self._plane_extent
-        lo, hi = np.clip(lo, -extent, extent), np.clip(hi, -extent, extent)
-        limit = _CONTOUR_NODES if self._dim == 2 else _VOXEL_NODES
-        counts = (np.minimum(np.asarray(c["values"].shape), limit) if c["type"] == "sampled"
-                  else np.full(self._dim, limit))
-        axes = [np.linspace(lo[k], hi[k], int(counts[k])) for k in range(self._dim)]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-        d = shape.collider_distance(grid.reshape(-1, self._dim), at).reshape(grid.shape[:-1])
-        if self._dim == 2:
-            import contourpy
-
-            lines = contourpy.contour_generator(axes[0], axes[1], d.T).lines(0.0)
-            return rr.LineStrips2D([np.asarray(line, np.float32) for line in lines], colors=color)
-        inside = d < 0
-        padded = np.pad(inside, 1)   # beyond the grid counts as outside
-        n0, n1, n2 = inside.shape
-        neighbours = [padded[1 + a:1 + a + n0, 1 + b:1 + b + n1, 1 + e:1 + e + n2]
-                      for a, b, e in ((-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1))]
-        surface = inside & ~np.all(neighbours, axis=0)   # inside, with a neighbour outside
-        step = np.array([(hi[k] - lo[k]) / max(len(axes[k]) - 1, 1) for k in range(3)])
-        return rr.Boxes3D(centers=grid[surface].astype(np.float32), half_sizes=np.tile(step / 2, (int(surface.sum()), 1)),
-                          colors=color)
-
-    def _collider_archetype(self, c: dict):
-        rr, kind, color = self._rr, c["type"], [_COLLIDER_COLOR]
-        if self._dim == 2:
-            if kind == "box":
-                return rr.Boxes2D(centers=[c["center"]], half_sizes=[c["half_extents"]], colors=color)
-            if kind == "oriented_box":
-                strip = _oriented_box_outline_2d(c["center"], c["half_extents"], c["rotation"])
-            elif kind == "sphere":
-                strip = _circle_2d(c["center"], c["radius"])
-            elif kind == "capsule":
-                strip = _capsule_outline_2d(c["start"], c["end"], c["radius"])
-            elif kind == "half_plane":
-                n = _unit(np.asarray(c["normal"], np.float64))
-                tangent = np.array([-n[1], n[0]])
-                p = np.asarray(c["point"], np.float64)
-                strip = np.stack([p - self._plane_extent * tangent, p + self._plane_extent * tangent])
-            else:
-                raise ValueError(f"cannot draw collider type {kind!r}")
-            return rr.LineStrips2D([strip.astype(np.float32)], colors=color)
-        if kind == "box":
-            return rr.Boxes3D(centers=[c["center"]], half_sizes=[c["half_extents"]], colors=color)
-        if kind == "oriented_box":
-            q = _quaternion_from_matrix(c["rotation"])
-            return rr.Boxes3D(centers=[c["center"]], half_sizes=[c["half_extents"]],
-                              quaternions=[rr.Quaternion(xyzw=q)], colors=color)
-        if kind == "sphere":
-            r = float(c["radius"])
-            return rr.Ellipsoids3D(centers=[c["center"]], half_sizes=[[r, r, r]], colors=color)
-        if kind == "capsule":
-            s, e = np.asarray(c["start"], np.float64), np.asarray(c["end"], np.float64)
-            return rr.Capsules3D(lengths=[float(np.linalg.norm(e - s))], radii=[float(c["radius"])],
-                                 translations=[s], quaternions=[rr.Quaternion(xyzw=_quaternion_z_to(e - s))],
-                                 colors=color)
-        if kind == "half_plane":
-            a, b = _plane_basis(c["normal"])
-            p, extent = np.asarray(c["point"], np.float64), self._plane_extent
-            ticks = np.linspace(-extent, extent, 21)
-            strips = [np.stack([p + t * a - extent * b, p + t * a + extent * b]) for t in ticks]
-            strips += [np.stack([p + t * b - extent * a, p + t * b + extent * a]) for t in ticks]
-            return rr.LineStrips3D(np.asarray(strips, np.float32), colors=color)
-        raise ValueError(f"cannot draw collider type {kind!r}")
 
     def _group_colors(self, n: int) -> tuple[np.ndarray, np.ndarray | None]:
         groups = getattr(self.world, "groups", None)
@@ -620,9 +465,9 @@ class Recorder:
         n = len(x)
         self._particle_properties(frame, n)
         v = world.velocities
-        speed2 = np.einsum("ij,ij->i", v, v, dtype=np.float64)
         points = {"positions": x}
         if self.color_by == "speed":
+            speed2 = np.einsum("ij,ij->i", v, v, dtype=np.float64)
             points["colors"] = _speed_colors(np.sqrt(speed2) / self.speed_scale)
         buf.add("world/particles", self._points, frame, n, **points)
 
@@ -663,15 +508,15 @@ class Recorder:
         if stats["colliders"] > self._collider_count:
             self._log_new_colliders()
         self._log_collider_poses(frame)
-        penetration = 0.0
+        deepest = 0.0
         if n and stats["colliders"]:
-            r = world.radii
-            penetration = max(0.0, float(np.max((r - world.collider_distance(x)) / r)))
-        inverse_mass = world.inverse_masses
-        free = inverse_mass > 0                                  # kinematic particles have none
-        kinetic = 0.5 * float(np.sum(speed2[free] / inverse_mass[free]))
+            # The engine's distances, to the colliders where they are now (metrics.quality's
+            # numpy ones are to where they were added); judged as metrics judges them.
+            judged = judged_particles(x, world.kinematic)
+            deepest = penetration(world.radii[judged], world.collider_distance(x[judged]))
+        kinetic, _ = motion(v, world.masses, world.kinematic)
         buf.add_scalar("stats/contacts", frame, stats["contacts"])
-        buf.add_scalar("stats/max_penetration", frame, penetration)
+        buf.add_scalar("stats/max_penetration", frame, deepest)
         buf.add_scalar("stats/max_strain", frame, max_strain)
         buf.add_scalar("stats/kinetic_energy", frame, kinetic)
         for stage, ms in stats["time_ms"].items():
@@ -689,19 +534,16 @@ class Recorder:
             # body's half extent along that axis.
             extent = np.array([np.abs(part).max(axis=0) for part in groups["rest_offsets"]]
                               if len(ids) else np.zeros((0, self._dim)), np.float32)
-            axes = np.stack([_rotation_matrix(r, self._dim) for r in rotations]) if len(ids) else \
+            axes = np.stack([rotation_matrix(r, self._dim) for r in rotations]) if len(ids) else \
                 np.zeros((0, self._dim, self._dim))
             # Columns of each rotation are the body's axes in world space.
             vectors = (np.swapaxes(axes, 1, 2) * extent[:, :, None]).reshape(-1, self._dim).astype(np.float32)
             origins = np.repeat(centers, self._dim, axis=0).astype(np.float32)
             colors = np.tile(np.array(_AXIS_COLORS[:self._dim], np.uint8), (len(ids), 1))
             buf.add("world/bodies", self._arrows, frame, len(vectors), origins=origins, vectors=vectors, colors=colors)
-        volumes = world.volume_constraints
-        rest, pressure = volumes["rest_volume"], volumes["pressure"]
-        if len(rest) or self._volumes_seen:
+        if len(world.volume_constraints["rest_volume"]) or self._volumes_seen:
             self._volumes_seen = True
-            target = rest * pressure
-            error = float(np.abs(world.enclosed_volumes() / target - 1).max()) if len(rest) else 0.0
+            error = volume_error(world) or 0.0
             buf.add_scalar("stats/max_volume_error", frame, error)
 
     def _broken_midpoints(self, broken: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -716,94 +558,3 @@ class Recorder:
         if not len(rows):
             return empty
         return (0.5 * (x[rows[:, 0]] + x[rows[:, 1]])).astype(np.float32)
-
-
-# --------------------------------------------------------------------------- reading back
-def _list_rows(column) -> list[np.ndarray | None]:
-    """Each row of an arrow list column as a numpy array (None for a null row)."""
-    import pyarrow as pa
-
-    offsets = column.offsets.to_numpy()
-    valid = ~column.is_null().to_numpy(zero_copy_only=False)
-    inner = column.values
-    if pa.types.is_fixed_size_list(inner.type):
-        flat = inner.flatten().to_numpy(zero_copy_only=False).reshape(-1, inner.type.list_size)
-    elif pa.types.is_list(inner.type) or pa.types.is_large_list(inner.type):
-        # one more level (e.g. line strips): rows hold object arrays of per-instance arrays
-        flat = np.empty(len(inner), object)
-        flat[:] = _list_rows(inner)
-    else:
-        flat = inner.to_numpy(zero_copy_only=False)
-    return [flat[offsets[i]:offsets[i + 1]] if valid[i] else None for i in range(len(column))]
-
-
-def read_recording(path: str | os.PathLike) -> dict:
-    """Reads an ``.rrd`` file back with rerun's own reader (``rerun.chunk.RrdReader``).
-
-    Returns a dict:
-
-    - ``entities``: set of entity paths (``"world/particles"``, ``"stats/contacts"``, ...),
-      ``static_entities`` the subset logged as static data.
-    - ``components``: entity -> set of component names (``"Points2D:positions"``, ...).
-    - ``timelines``: set of timeline names.
-    - ``frames``: number of distinct values on the ``frame`` timeline; ``frame_values`` them, sorted.
-    - ``static``: entity -> {component: the array of its last static row} (e.g. collider shapes;
-      line strips come as an object array of (points, dim) arrays).
-    - ``points``: entity -> {frame: (K, dim) float32 array} for every entity with positions
-      (``world/particles``, ``world/broken``, ``world/contacts``).
-    - ``positions``: frame -> (N, dim) float32 array of ``world/particles`` (``points`` of it).
-    - ``counts``: entity -> {frame: number of points or line strips logged}.
-    - ``scalars``: entity -> {frame: value} for every ``Scalars`` entity.
-    - ``sim_time``: frame -> seconds on the ``sim_time`` timeline.
-    """
-    rr = _rerun()
-    try:
-        from rerun.chunk import RrdReader   # the reader of rerun-sdk 0.41 - 0.46
-    except ImportError:
-        raise ImportError(f"read_recording needs rerun.chunk.RrdReader, which rerun-sdk {rr.__version__} "
-                          "does not have: pip install 'rerun-sdk>=0.41,<0.47'") from None
-
-    out: dict[str, Any] = {"entities": set(), "static_entities": set(), "components": {}, "timelines": set(),
-                           "static": {}, "points": {}, "counts": {}, "scalars": {}, "sim_time": {}}
-    frames: set[int] = set()
-    for chunk in RrdReader(str(path)).stream().to_chunks():
-        entity = chunk.entity_path.lstrip("/")
-        if entity.startswith("__"):                 # recording properties
-            continue
-        out["entities"].add(entity)
-        batch = chunk.to_record_batch()
-        data = [f.name for f in batch.schema if (f.metadata or {}).get(b"rerun:kind") == b"data"]
-        out["components"].setdefault(entity, set()).update(data)
-        if chunk.is_static:
-            out["static_entities"].add(entity)
-            for name in data:
-                rows = [r for r in _list_rows(batch.column(name)) if r is not None]
-                if rows:
-                    out["static"].setdefault(entity, {})[name] = rows[-1]
-            continue
-        out["timelines"].update(chunk.timeline_names)
-        if "frame" not in batch.schema.names:
-            continue
-        chunk_frames = batch.column("frame").to_numpy().astype(np.int64).tolist()
-        frames.update(chunk_frames)
-        if "sim_time" in batch.schema.names:
-            ns = batch.column("sim_time").to_numpy().astype("timedelta64[ns]").astype(np.int64)
-            out["sim_time"].update(zip(chunk_frames, (ns / 1e9).tolist()))
-        for name in data:
-            component = name.split(":", 1)[-1]
-            if component not in ("positions", "origins", "strips", "scalars"):
-                continue
-            rows = _list_rows(batch.column(name))
-            for frame, value in zip(chunk_frames, rows):
-                if value is None:
-                    continue
-                if component == "scalars":
-                    out["scalars"].setdefault(entity, {})[frame] = float(value[0])
-                    continue
-                out["counts"].setdefault(entity, {})[frame] = len(value)
-                if component in ("positions", "origins"):
-                    out["points"].setdefault(entity, {})[frame] = np.asarray(value, np.float32)
-    out["positions"] = out["points"].get("world/particles", {})
-    out["frame_values"] = sorted(frames)
-    out["frames"] = len(frames)
-    return out

@@ -228,7 +228,7 @@ def test_run_a_structure_scene_with_a_recording(tmp_path, scene):
     path = tmp_path / f"{scene}.rrd"
     out = _run("run", scene, "--frames", "90", "--record", str(path))
     assert out.returncode == 0, out.stderr
-    from verletpp.recording import read_recording
+    from verletpp.recording_reader import read_recording
 
     data = read_recording(path)
     assert data["frames"] == 91                            # the initial state and 90 frames

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
+from verletpp.rotation import rotation_matrix
 
 DT = 1.0 / 60.0
 FRAMES = 50
@@ -95,13 +96,6 @@ def record(world, path, frames=FRAMES, **options):
     world.step(DT, frames)
     recorder.close()
     return recording.read_recording(path), saver, recorder
-
-
-def quaternion_matrix(q):
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 # --------------------------------------------------------------------------------- 2D
@@ -249,24 +243,11 @@ def test_3d_recording_with_speed_colours_and_contacts(rr, tmp_path):
     length = capsule["Capsules3D:lengths"][0]
     assert length == pytest.approx(np.linalg.norm(end - start), rel=1e-6)
     np.testing.assert_allclose(capsule["Capsules3D:translations"][0], start, atol=1e-6)
-    tip = capsule["Capsules3D:translations"][0] + quaternion_matrix(capsule["Capsules3D:quaternions"][0]) @ [0, 0, length]
+    tip = capsule["Capsules3D:translations"][0] + rotation_matrix(capsule["Capsules3D:quaternions"][0], 3) @ [0, 0, length]
     np.testing.assert_allclose(tip, end, atol=1e-5)
     box = static["world/colliders/3"]
-    np.testing.assert_allclose(quaternion_matrix(box["Boxes3D:quaternions"][0]), rotation, atol=1e-6)
+    np.testing.assert_allclose(rotation_matrix(box["Boxes3D:quaternions"][0], 3), rotation, atol=1e-6)
     assert len(static["world/colliders/4"]["LineStrips3D:strips"]) > 4     # the half-space's grid
-
-
-def test_rotation_helpers():
-    recording = recording_module()
-    rng = np.random.default_rng(1)
-    for _ in range(50):
-        q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-        q *= np.sign(np.linalg.det(q))
-        np.testing.assert_allclose(quaternion_matrix(recording._quaternion_from_matrix(q)), q, atol=1e-9)
-    for direction in ([0, 0, 1], [0, 0, -1], [1, 0, 0], [0.3, -2, 0.5], [0, 1e-9, -1]):
-        u = np.array(direction, float) / np.linalg.norm(direction)
-        m = quaternion_matrix(recording._quaternion_z_to(u))
-        np.testing.assert_allclose(m @ [0, 0, 1], u, atol=1e-9)
 
 
 # ------------------------------------------------------------------ arguments and sinks
@@ -318,6 +299,13 @@ def test_bad_arguments_and_closed_recorder(rr, tmp_path):
     world.step(DT, 2)                                   # an attached, closed recorder does nothing
     assert recorder.logged_frames == 2
     assert recording.read_recording(tmp_path / "closed.rrd")["frames"] == 2
+
+
+def test_recording_keeps_read_recording_importable():
+    # read_recording moved to verletpp.recording_reader; it stays importable from here.
+    from verletpp import recording_reader
+
+    assert recording_module().read_recording is recording_reader.read_recording
 
 
 def test_recording_into_a_given_stream(rr, tmp_path):
