@@ -117,7 +117,7 @@ def bridge_comparison(frames: int, warmup: int) -> dict:
 
 def pymunk_scaling(sizes: list[int], warmup: int, frames: int) -> list[dict]:
     """pymunk (defaults: 10 iterations, one step a frame) on the same 2D piles."""
-    from .compare import build_pymunk
+    from .pymunk_twin import build_pymunk
 
     rows = []
     for n in sizes:
@@ -222,7 +222,7 @@ def settling(scenes: dict, frames: int, every: int, with_pymunk: bool) -> list[d
     """Does each engine bring a scene to rest? Kinetic energy and the fastest particle's
     speed every `every` frames (and at the last), verletpp and pymunk each at its defaults,
     stepped alternately in one run. `scenes` maps a label to a 2D Scene."""
-    from .compare import build_pymunk
+    from .pymunk_twin import build_pymunk
 
     rows = []
     for label, scene in scenes.items():

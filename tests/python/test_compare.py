@@ -1,4 +1,5 @@
-"""verletpp.compare: the pymunk twin of a scene and side-by-side runs (the metrics: test_metrics.py)."""
+"""verletpp.pymunk_twin and verletpp.compare: the pymunk twin of a scene and side-by-side runs
+(the metrics: test_metrics.py)."""
 
 import math
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
-from verletpp import compare, metrics
+from verletpp import compare, metrics, pymunk_twin, scenes
 
 pymunk = pytest.importorskip("pymunk")
 
@@ -18,7 +19,7 @@ def reference():
 
 @pytest.fixture(scope="module")
 def reference_pymunk(reference):
-    return compare.build_pymunk(reference)
+    return pymunk_twin.build_pymunk(reference)
 
 
 # ----------------------------------------------------------------------- the pymunk scene
@@ -57,7 +58,7 @@ def test_reference_masses_match_verletpp(reference, reference_pymunk):
 
 
 def test_reference_pins_at_rest_length(reference, reference_pymunk):
-    rest = compare.scene_rest_lengths(reference)
+    rest = scenes.scene_rest_lengths(reference)
     for joint, (a, b), length in zip(reference_pymunk.joints, reference.pairs, rest):
         assert joint.distance == pytest.approx(length, abs=1e-12)
         assert joint.a is reference_pymunk.bodies[a] and joint.b is reference_pymunk.bodies[b]
@@ -74,11 +75,11 @@ def test_reference_materials_multiply_to_scene_values(reference_pymunk):
 def test_reference_space_settings(reference_pymunk):
     assert tuple(reference_pymunk.space.gravity) == (0.0, -9.81)
     assert reference_pymunk.space.iterations == 10
-    assert compare.build_pymunk(vp.read_scene("reference"), iterations=3).space.iterations == 3
+    assert pymunk_twin.build_pymunk(vp.read_scene("reference"), iterations=3).space.iterations == 3
 
 
 def test_batch_read_is_in_scene_order(reference):
-    pm = compare.build_pymunk(reference)
+    pm = pymunk_twin.build_pymunk(reference)
     np.testing.assert_array_equal(pm.positions(), reference.positions)
     pm.step(1 / 60, 2)
     x, v = pm.state()
@@ -88,12 +89,12 @@ def test_batch_read_is_in_scene_order(reference):
 
 
 def test_step_runs_substeps_of_frame_dt_over_substeps(reference):
-    a, b = compare.build_pymunk(reference), compare.build_pymunk(reference)
+    a, b = pymunk_twin.build_pymunk(reference), pymunk_twin.build_pymunk(reference)
     a.step(1 / 60, 4)
     for _ in range(4):
         b.space.step(1 / 240)
     np.testing.assert_array_equal(a.positions(), b.positions())
-    c = compare.build_pymunk(reference)
+    c = pymunk_twin.build_pymunk(reference)
     c.step(1 / 60, 1)
     assert not np.array_equal(a.positions(), c.positions())
     with pytest.raises(ValueError):
@@ -102,7 +103,7 @@ def test_step_runs_substeps_of_frame_dt_over_substeps(reference):
 
 def test_3d_scene_is_refused():
     with pytest.raises(ValueError, match="2D"):
-        compare.build_pymunk(vp.read_scene("reference3d"))
+        pymunk_twin.build_pymunk(vp.read_scene("reference3d"))
 
 
 def _mixed_scene():
@@ -123,7 +124,7 @@ def _mixed_scene():
 
 def test_every_collider_type_matches_the_numpy_sdf():
     scene = _mixed_scene()
-    pm = compare.build_pymunk(scene)
+    pm = pymunk_twin.build_pymunk(scene)
     rng = np.random.default_rng(1)
     for c, shape in zip(scene.colliders, pm.collider_shapes):
         lo, hi = metrics.collider_bounds(c)
@@ -138,7 +139,7 @@ def test_every_collider_type_matches_the_numpy_sdf():
 
 def test_mixed_scene_particles_and_constraints():
     scene = _mixed_scene()
-    pm = compare.build_pymunk(scene)
+    pm = pymunk_twin.build_pymunk(scene)
     assert pm.bodies[0].body_type == pymunk.Body.STATIC
     np.testing.assert_allclose([pm.bodies[1].mass, pm.bodies[2].mass], [2.0, 3.0 * math.pi * 0.09])
     np.testing.assert_allclose(pm.velocities()[1:], [[1, 0], [0, -1]])
@@ -153,8 +154,8 @@ def test_half_plane_holds_a_particle():
     scene = vp.Scene(name="plane", dim=2, gravity=(0.0, -9.81), positions=[[0.0, 1.0]], radius=0.1,
                      colliders=[{"type": "half_plane", "point": [0.0, 0.0], "normal": [0.0, 1.0], "material": "default"}])
     # pymunk's default collision_slop (0.1 length units) lets a 0.1 m circle sink about halfway
-    loose = compare.build_pymunk(scene)
-    tight = compare.build_pymunk(scene, collision_slop=0.001)
+    loose = pymunk_twin.build_pymunk(scene)
+    tight = pymunk_twin.build_pymunk(scene, collision_slop=0.001)
     assert tight.space.collision_slop == 0.001 and loose.space.collision_slop == pytest.approx(0.1)
     for _ in range(120):
         loose.step(1 / 60, 1)
@@ -162,14 +163,14 @@ def test_half_plane_holds_a_particle():
     assert tight.positions()[0, 1] == pytest.approx(0.1, abs=0.005)
     assert 0.0 < loose.positions()[0, 1] < 0.1
     with pytest.raises(ValueError, match="no attribute"):
-        compare.build_pymunk(scene, not_a_setting=1)
+        pymunk_twin.build_pymunk(scene, not_a_setting=1)
 
 
 def test_breakable_constraint_breaks():
     scene = vp.Scene(name="break", dim=2, gravity=(0.0, -9.81), positions=[[0.0, 1.0], [0.0, 0.5]], radius=0.1,
                      mass=[1.0, 1000.0], kinematic=[True, False], pairs=[[0, 1]], rest_length=[0.5],
                      compliance=[1e-2], break_strain=[0.05])
-    pm = compare.build_pymunk(scene)
+    pm = pymunk_twin.build_pymunk(scene)
     for _ in range(60):
         pm.step(1 / 60, 2)
     assert pm.broken == 1 and len(pm.joints) == 0 and len(pm.space.constraints) == 0
@@ -177,7 +178,7 @@ def test_breakable_constraint_breaks():
 
 def test_twin_leaves_the_scenes_excluded_pairs_out_of_the_overlap():
     bridge = vp.read_scene("bridge")                 # joined truss nodes overlap and never collide
-    pm = compare.build_pymunk(bridge)
+    pm = pymunk_twin.build_pymunk(bridge)
     np.testing.assert_array_equal(pm.excluded, bridge.collision_exclusions)
     x, v = pm.state()
     every_pair = metrics.quality(x, v, pm.radii, pm.masses, pm.kinematic, pm.pairs, pm.rest_length, pm.colliders)
@@ -201,8 +202,8 @@ def test_short_side_by_side(reference):
         assert r["positions"].shape == (360, 2) and np.all(np.isfinite(r["positions"]))
         # after 20 frames everything has fallen, and both engines agree roughly on how far
         assert r["final"]["mean_height_free"] < metrics.quality(
-            reference.positions, np.zeros((360, 2)), reference.radius, compare.scene_masses(reference),
-            reference.kinematic, reference.pairs, compare.scene_rest_lengths(reference),
+            reference.positions, np.zeros((360, 2)), reference.radius, scenes.scene_masses(reference),
+            reference.kinematic, reference.pairs, scenes.scene_rest_lengths(reference),
             reference.colliders)["mean_height_free"] - 0.3
         assert r["final"]["kinetic_energy"] > 0
     assert result["verletpp"]["final"]["max_strain_pct"] < 5
@@ -220,3 +221,9 @@ def test_side_by_side_passes_settings(reference):
     assert result["pymunk"]["iterations"] == 4
     with pytest.raises(ValueError):
         compare.run_side_by_side(reference, frames=0)
+
+
+def test_compare_keeps_the_twins_old_names():
+    # The twin and the scene arrays moved out of compare; code that imported them from there still works.
+    assert compare.build_pymunk is pymunk_twin.build_pymunk and compare.PymunkScene is pymunk_twin.PymunkScene
+    assert compare.scene_masses is scenes.scene_masses and compare.scene_rest_lengths is scenes.scene_rest_lengths

@@ -184,7 +184,7 @@ def test_recordings_move_a_moving_collider_and_the_pymunk_twin_refuses_it(tmp_pa
     recorder.close()
     out = vp.read_recording(tmp_path / "platform.rrd")
     assert {"Transform3D:translation", "Transform3D:mat3x3"} <= out["components"][f"world/colliders/{platform}"]
-    from verletpp.compare import build_pymunk
+    from verletpp.pymunk_twin import build_pymunk
     from verletpp.scenes import scene_from_world
     with pytest.raises(ValueError, match="moving colliders"):
         build_pymunk(scene_from_world(world))
