@@ -1,5 +1,8 @@
 // World bookkeeping: stable ids, validation that leaves the world unchanged.
+#include <functional>
 #include <stdexcept>
+#include <string>
+#include <tuple>
 
 #include "check.h"
 #include "world_helpers.h"
@@ -29,25 +32,75 @@ TEST(removal_keeps_ids_stable_and_drops_attached_constraints) {
   CHECK(threw);
 }
 
-TEST(bad_input_throws_and_changes_nothing) {
+// The C++ half of tests/python/test_api.py's bad-input suite: the core is where every value
+// is checked, so each case must throw naming its argument and leave the world as it was
+// (state hash, layout fingerprint: constraints, exclusions, materials; counts; settings).
+TEST(bad_input_throws_naming_the_argument_and_changes_nothing) {
   World<2> world;
-  const std::vector<float> x{0, 0, 1, 0};
+  const std::vector<float> x{0, 0, 1, 0, 1, 1, 0, 1};
   test::add<2>(world, x, 0.1f);
-  const std::uint64_t before = world.state_hash();
-  const float bad_x[4] = {0, 0, NAN, 1}, radii[2] = {0.1f, -0.1f}, w[2] = {1, 1};
-  const std::uint32_t m[2] = {0, 0};
-  int thrown = 0;
-  try { world.add_particles(2, bad_x, radii, w, m); } catch (const std::invalid_argument&) { ++thrown; }
-  try { world.add_particles(2, x.data(), radii, w, m); } catch (const std::invalid_argument&) { ++thrown; }
-  const std::int64_t a = 0, b = 7, self = 0;
-  const float zero = 0;
-  try { world.add_distance_constraints(1, &a, &b, nullptr, &zero, &zero); } catch (const std::out_of_range&) { ++thrown; }
-  try { world.add_distance_constraints(1, &a, &self, nullptr, &zero, &zero); } catch (const std::invalid_argument&) { ++thrown; }
-  try { world.step(-1.0f); } catch (const std::invalid_argument&) { ++thrown; }
-  CHECK(thrown == 5);
-  CHECK(world.state_hash() == before);
-  CHECK(world.particles().size() == 2);
-  CHECK(world.distance_constraints().size() == 0);
+  const float kinematic_x[2] = {5, 5}, r = 0.1f, no_mass = 0.0f;
+  const std::uint32_t m0 = 0;
+  const std::int64_t fixed = world.add_particles(1, kinematic_x, &r, &no_mass, &m0);
+  const std::int64_t a0 = 0, a1 = 1;
+  const float zero = 0.0f;
+  world.add_distance_constraints(1, &a0, &a1, nullptr, &zero, &zero);
+  world.step(1.0f / 60.0f, 3);
+  auto state = [&] {
+    return std::make_tuple(world.state_hash(), world.layout_fingerprint(), world.particles().size(),
+                           world.constraints().size(), world.materials().size(), world.excluded_pairs().size(),
+                           world.settings().substeps);
+  };
+  const auto before = state();
+
+  const float nan = NAN, minus = -1.0f, big = 1.5f;
+  const std::int64_t unknown = 99, ring[6] = {0, 1, 1, 2, 2, 0}, open_ring[6] = {0, 1, 1, 2, 0, 2};
+  const std::int64_t triple_a = 0, triple_b = 1, triple_c = 2, size2 = 2, repeated[2] = {0, 0};
+  const std::int64_t only_fixed[1] = {fixed}, size1 = 1;
+  const float lo = 1.0f, hi = 0.5f, far_lo = -4.0f, far_hi = 4.0f, target[2] = {NAN, 0}, good_target[2] = {0, 0};
+  struct Case {
+    const char* argument;
+    std::function<void()> call;
+  };
+  const std::vector<Case> cases = {
+      {"a[0]", [&] { world.add_distance_constraints(1, &unknown, &a1, nullptr, &zero, &zero); }},
+      {"itself", [&] { world.add_distance_constraints(1, &a0, &a0, nullptr, &zero, &zero); }},
+      {"rest_length[0]", [&] { world.add_distance_constraints(1, &a0, &a1, &minus, &zero, &zero); }},
+      {"compliance[0]", [&] { world.add_distance_constraints(1, &a0, &a1, nullptr, &nan, &zero); }},
+      {"break_strain[0]", [&] { world.add_distance_constraints(1, &a0, &a1, nullptr, &zero, &minus); }},
+      {"damping[0]", [&] { world.add_distance_constraints(1, &a0, &a1, nullptr, &zero, &zero, &minus); }},
+      {"friction", [&] { world.add_material(Material{-0.1f, 0.0f}); }},
+      {"restitution", [&] { world.add_material(Material{0.0f, 1.5f}); }},
+      {"three different", [&] { world.add_angle_constraints(1, &a0, &a0, &triple_c, nullptr, nullptr, &zero); }},
+      {"c[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &unknown, nullptr, nullptr, &zero); }},
+      {"min_angle[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, &nan, &nan, &zero); }},
+      {"max_angle[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, &lo, &hi, &zero); }},
+      {"max_angle[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, &far_lo, &far_hi, &zero); }},
+      {"compliance[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, nullptr, nullptr, &minus); }},
+      {"stiffness[0]", [&] { world.add_shape_groups(1, &size2, ring, &big); }},
+      {"ids of shape group 0", [&] { world.add_shape_groups(1, &size2, repeated, &lo); }},
+      {"ids of shape group 0", [&] { world.add_shape_groups(1, &size1, only_fixed, &lo); }},
+      {"pressure", [&] { world.add_volume_constraint(3, ring, 0.0f, 0.0f); }},
+      {"faces", [&] { world.add_volume_constraint(3, open_ring, 1.0f, 0.0f); }},
+      {"rest_volume", [&] { world.add_volume_constraint(3, ring, 1.0f, 0.0f, &zero); }},
+      {"compliance", [&] { world.add_volume_constraint(3, ring, 1.0f, -1.0f); }},
+      {"targets[0]", [&] { world.add_pins(1, &a0, target, &zero); }},
+      {"compliance[0]", [&] { world.add_pins(1, &a0, good_target, &minus); }},
+      {"ids[0]", [&] { world.remove_distance_constraints(&unknown, 1); }},
+      {"b[0]", [&] { world.exclude_collisions(&a0, &unknown, 1); }},
+      {"dt", [&] { world.step(-1.0f); }},
+  };
+  for (const Case& c : cases) {
+    std::string message;
+    try {
+      c.call();
+    } catch (const std::exception& error) {
+      message = error.what();
+    }
+    if (message.find(c.argument) == std::string::npos)
+      test::fail(__FILE__, __LINE__, std::string("expected an error naming '") + c.argument + "', got '" + message + "'");
+    CHECK(state() == before);
+  }
 }
 
 TEST(a_snapshot_restores_the_moment_and_its_future) {
