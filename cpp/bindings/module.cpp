@@ -90,59 +90,42 @@ template <int D, typename T> auto particle_view(std::vector<T> Particles<D>::*ar
   };
 }
 
+// A setting's value from Python and back: gravity is a list of D (the rest of the 3 zero),
+// the broadphase its name, everything else the field's own type.
+template <typename T> T setting_from(py::handle value) { return value.cast<T>(); }
+template <> std::array<float, 3> setting_from(py::handle value) {
+  const auto g = value.cast<std::vector<float>>();
+  std::array<float, 3> out{0.0f, 0.0f, 0.0f};
+  for (std::size_t k = 0; k < g.size() && k < 3; ++k) out[k] = g[k];
+  return out;
+}
+template <> Broadphase setting_from(py::handle value) {
+  const std::string b = value.cast<std::string>();
+  if (b == "grid") return Broadphase::Grid;
+  if (b == "brute_force") return Broadphase::BruteForce;
+  throw std::invalid_argument("broadphase must be 'grid' or 'brute_force', got '" + b + "'");
+}
+template <int D, typename T> py::object setting_to(const T& value) { return py::cast(value); }
+template <int D> py::object setting_to(const std::array<float, 3>& g) {
+  return py::cast(std::vector<float>(g.begin(), g.begin() + D));
+}
+template <int D> py::object setting_to(const Broadphase& b) {
+  return py::str(b == Broadphase::Grid ? "grid" : "brute_force");
+}
+
+/// Settings from a dict of some of them (the rest default), checked.
 WorldSettings settings_from(py::dict d) {
   WorldSettings s;
-  if (d.contains("gravity")) {
-    auto g = d["gravity"].cast<std::vector<float>>();
-    s.gravity = {0.0f, 0.0f, 0.0f};
-    for (std::size_t k = 0; k < g.size() && k < 3; ++k) s.gravity[k] = g[k];
-  }
-  if (d.contains("substeps")) s.substeps = d["substeps"].cast<int>();
-  if (d.contains("iterations")) s.iterations = d["iterations"].cast<int>();
-  if (d.contains("threads")) s.threads = d["threads"].cast<int>();
-  if (d.contains("parallel_min_items")) s.parallel_min_items = d["parallel_min_items"].cast<int>();
-  if (d.contains("damping")) s.damping = d["damping"].cast<float>();
-  if (d.contains("cell_size")) s.cell_size = d["cell_size"].cast<float>();
-  if (d.contains("restitution_threshold")) s.restitution_threshold = d["restitution_threshold"].cast<float>();
-  if (d.contains("max_push_speed")) s.max_push_speed = d["max_push_speed"].cast<float>();
-  if (d.contains("contact_hertz")) s.contact_hertz = d["contact_hertz"].cast<float>();
-  if (d.contains("contact_damping_ratio")) s.contact_damping_ratio = d["contact_damping_ratio"].cast<float>();
-  if (d.contains("contact_events")) s.contact_events = d["contact_events"].cast<bool>();
-  if (d.contains("collider_grid")) s.collider_grid = d["collider_grid"].cast<bool>();
-  if (d.contains("continuous")) s.continuous = d["continuous"].cast<bool>();
-  if (d.contains("sleep")) s.sleep = d["sleep"].cast<bool>();
-  if (d.contains("sleep_speed")) s.sleep_speed = d["sleep_speed"].cast<float>();
-  if (d.contains("sleep_time")) s.sleep_time = d["sleep_time"].cast<float>();
-  if (d.contains("broadphase")) {
-    const std::string b = d["broadphase"].cast<std::string>();
-    if (b == "grid") s.broadphase = Broadphase::Grid;
-    else if (b == "brute_force") s.broadphase = Broadphase::BruteForce;
-    else throw std::invalid_argument("broadphase must be 'grid' or 'brute_force', got '" + b + "'");
-  }
+  for_each_setting([&](const char* name, auto field) {
+    if (d.contains(name)) s.*field = setting_from<std::decay_t<decltype(s.*field)>>(d[name]);
+  });
   s.validate();
   return s;
 }
 
 template <int D> py::dict settings_dict(const WorldSettings& s) {
   py::dict d;
-  d["gravity"] = std::vector<float>(s.gravity.begin(), s.gravity.begin() + D);
-  d["substeps"] = s.substeps;
-  d["iterations"] = s.iterations;
-  d["threads"] = s.threads;
-  d["parallel_min_items"] = s.parallel_min_items;
-  d["damping"] = s.damping;
-  d["cell_size"] = s.cell_size;
-  d["restitution_threshold"] = s.restitution_threshold;
-  d["max_push_speed"] = s.max_push_speed;
-  d["contact_hertz"] = s.contact_hertz;
-  d["contact_damping_ratio"] = s.contact_damping_ratio;
-  d["broadphase"] = s.broadphase == Broadphase::Grid ? "grid" : "brute_force";
-  d["contact_events"] = s.contact_events;
-  d["collider_grid"] = s.collider_grid;
-  d["continuous"] = s.continuous;
-  d["sleep"] = s.sleep;
-  d["sleep_speed"] = s.sleep_speed;
-  d["sleep_time"] = s.sleep_time;
+  for_each_setting([&](const char* name, auto field) { d[name] = setting_to<D>(s.*field); });
   return d;
 }
 

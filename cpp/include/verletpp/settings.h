@@ -62,4 +62,27 @@ struct WorldSettings {
   void validate() const;
 };
 
+/// Every field of WorldSettings by name, in one list: f(name, member pointer) for each, in
+/// this order. The bindings' dicts and class, and the Python defaults, are read from it.
+template <typename F> void for_each_setting(F&& f) {
+  f("gravity", &WorldSettings::gravity);
+  f("substeps", &WorldSettings::substeps);
+  f("iterations", &WorldSettings::iterations);
+  f("threads", &WorldSettings::threads);
+  f("parallel_min_items", &WorldSettings::parallel_min_items);
+  f("damping", &WorldSettings::damping);
+  f("cell_size", &WorldSettings::cell_size);
+  f("restitution_threshold", &WorldSettings::restitution_threshold);
+  f("max_push_speed", &WorldSettings::max_push_speed);
+  f("contact_hertz", &WorldSettings::contact_hertz);
+  f("contact_damping_ratio", &WorldSettings::contact_damping_ratio);
+  f("broadphase", &WorldSettings::broadphase);
+  f("contact_events", &WorldSettings::contact_events);
+  f("collider_grid", &WorldSettings::collider_grid);
+  f("continuous", &WorldSettings::continuous);
+  f("sleep", &WorldSettings::sleep);
+  f("sleep_speed", &WorldSettings::sleep_speed);
+  f("sleep_time", &WorldSettings::sleep_time);
+}
+
 }  // namespace verletpp
