@@ -5,6 +5,7 @@
 
 #include "colouring.h"
 #include "constraint_passes.h"
+#include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -204,6 +205,18 @@ void AngleConstraints::follow_particles(const std::vector<std::int64_t>& remap) 
   for (std::size_t k = 0; k < size(); ++k)
     keep[k] = remap_rows(&a[k], 1, remap) & remap_rows(&b[k], 1, remap) & remap_rows(&c[k], 1, remap);
   remove_rows(keep);
+}
+
+void AngleConstraints::check_snapshot_layout(std::size_t particles) const {
+  using namespace snapshot;
+  const std::size_t k = a.size();
+  require_size(b, k, "angle b"), require_size(c, k, "angle c"), require_size(min_angle, k, "min_angle");
+  require_size(max_angle, k, "max_angle"), require_size(compliance, k, "angle compliance");
+  require_rows(a, particles, "an angle constraint"), require_rows(b, particles, "an angle constraint");
+  require_rows(c, particles, "an angle constraint");
+  require_ids(ids, k, "angle constraints");
+  require_all(min_angle, finite, "min_angle"), require_all(max_angle, finite, "max_angle");
+  require_all(compliance, finite_at_least_0, "angle compliance");
 }
 
 template void solve_angles_pass<2>(Particles<2>&, AngleConstraints&, float, int);

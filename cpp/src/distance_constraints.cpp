@@ -6,6 +6,7 @@
 
 #include "colouring.h"
 #include "constraint_passes.h"
+#include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -215,6 +216,27 @@ template <int D> void World<D>::remove_broken_constraints() {
     keep[static_cast<std::size_t>(k)] = false;
   }
   constraints_.distance.remove_rows(keep);
+}
+
+void DistanceConstraints::check_snapshot_layout(std::size_t particles) const {
+  using namespace snapshot;
+  const std::size_t m = a.size();
+  require_size(b, m, "distance b"), require_size(rest_length, m, "rest_length");
+  require_size(compliance, m, "compliance"), require_size(break_strain, m, "break_strain");
+  require_size(break_force, m, "break_force"), require_size(damping, m, "damping");
+  require_size(tether, m, "tether"), require_size(path_first, m, "path_first");
+  require_size(path_last, m, "path_last");
+  require_rows(a, particles, "a distance constraint"), require_rows(b, particles, "a distance constraint");
+  require_ids(ids, m, "distance constraints");
+  for (std::uint8_t t : tether)
+    if (t > 2) fail("a distance constraint's tether is out of range");
+  for (const auto* values : {&rest_length, &compliance, &break_strain, &break_force, &damping})
+    require_all(*values, finite_at_least_0, "a distance constraint");
+}
+
+void DistanceConstraints::check_snapshot_state(const DistanceConstraints& state) const {
+  snapshot::require_size(state.tension, size(), "tension");
+  snapshot::require_all(state.tension, snapshot::finite, "tension");
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \

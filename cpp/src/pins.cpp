@@ -2,6 +2,7 @@
 #include <stdexcept>
 
 #include "constraint_passes.h"
+#include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -69,6 +70,19 @@ template <int D> void solve_pins_pass(Particles<D>& p, Pins<D>& pins, float inve
     pins.lambda[k] += dlambda;
     move_particle<D>(p, i, (w * dlambda / length) * delta);
   }
+}
+
+template <int D> void Pins<D>::check_snapshot_layout(std::size_t particles) const {
+  using namespace snapshot;
+  require_size(compliance, particle.size(), "pin compliance");
+  require_rows(particle, particles, "a pin");
+  require_ids(ids, particle.size(), "pins");
+  require_all(compliance, finite_at_least_0, "pin compliance");
+}
+
+template <int D> void Pins<D>::check_snapshot_state(const Pins& state) const {
+  snapshot::require_size(state.target, size() * D, "pin target");
+  snapshot::require_all(state.target, snapshot::finite, "pin target");
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                           \

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "constraint_passes.h"
+#include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -388,6 +389,27 @@ void ShapeGroups<D>::follow_particles(const std::vector<std::int64_t>& remap, co
     if (lost[g]) recentre_rest_offsets<D>(particles, *this, kept);  // kept = its row now
     ++kept;
   }
+}
+
+template <int D> void ShapeGroups<D>::check_snapshot_layout(std::size_t particles) const {
+  using namespace snapshot;
+  const std::size_t g = stiffness.size();
+  require_size(member_begin, g + 1, "member_begin");
+  require_offsets(member_begin, members.size(), "member_begin");
+  require_rows(members, particles, "a shape group");
+  require_size(rest_offset, members.size() * D, "rest_offset");
+  require_ids(ids, g, "shape groups");
+  require_size(exclusion_begin, g + 1, "exclusion_begin");
+  require_offsets(exclusion_begin, exclusions.size(), "exclusion_begin");
+  require_all(rest_offset, finite, "rest_offset");
+  require_all(stiffness, [](float k) { return k >= 0.0f && k <= 1.0f; }, "stiffness");
+}
+
+template <int D> void ShapeGroups<D>::check_snapshot_state(const ShapeGroups& state) const {
+  using namespace snapshot;
+  require_size(state.rotation, size() * rotation_width, "rotation");
+  require_size(state.center, size() * D, "center");
+  require_all(state.rotation, finite, "rotation");
 }
 
 template void recentre_rest_offsets<2>(const Particles<2>&, ShapeGroups<2>&, std::size_t);

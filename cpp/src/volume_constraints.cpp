@@ -6,6 +6,7 @@
 #include <unordered_map>
 
 #include "constraint_passes.h"
+#include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
@@ -168,6 +169,22 @@ void VolumeConstraints::follow_particles(const std::vector<std::int64_t>& remap,
   for (std::size_t k = 0; k < size(); ++k)
     keep[k] = remap_rows(members.data() + member_begin[k], member_begin[k + 1] - member_begin[k], remap);
   remove_rows(keep, dimension);
+}
+
+void VolumeConstraints::check_snapshot_layout(std::size_t particles, int dimension) const {
+  using namespace snapshot;
+  const std::size_t c = rest_volume.size(), per_face = static_cast<std::size_t>(dimension);
+  require_size(pressure, c, "pressure"), require_size(compliance, c, "volume compliance");
+  require_size(member_begin, c + 1, "member_begin"), require_size(face_begin, c + 1, "face_begin");
+  require_offsets(member_begin, members.size(), "member_begin");
+  if (faces.size() % per_face != 0) fail("volume faces are malformed");
+  require_offsets(face_begin, faces.size() / per_face, "face_begin");  // counts faces, D entries each
+  require_rows(members, particles, "a volume constraint");
+  for (std::size_t q = 0; q < c; ++q)
+    for (std::size_t f = per_face * face_begin[q]; f < per_face * face_begin[q + 1]; ++f)
+      if (faces[f] < 0 || faces[f] >= member_begin[q + 1] - member_begin[q]) fail("a volume face is out of range");
+  require_ids(ids, c, "volume constraints");
+  for (const auto* values : {&rest_volume, &pressure, &compliance}) require_all(*values, finite_at_least_0, "a volume constraint");
 }
 
 template float enclosed_volume<2>(const Particles<2>&, const VolumeConstraints&, std::size_t);

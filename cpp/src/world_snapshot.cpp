@@ -16,10 +16,12 @@
 #include <type_traits>
 
 #include "fnv1a.h"
+#include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
 
 namespace verletpp {
+using namespace snapshot;
 namespace {
 
 constexpr char kMagic[8] = {'V', 'P', 'P', 'S', 'N', 'A', 'P', '\0'};
@@ -34,8 +36,6 @@ template <typename T> struct IsCollider : std::false_type {};
 template <int D> struct IsCollider<Collider<D>> : std::true_type {
   static constexpr int dim = D;
 };
-
-[[noreturn]] void fail(const std::string& why) { throw std::invalid_argument("snapshot: " + why); }
 
 /// Writes (Reading = false) or reads (true) fields in one order. Reading checks every
 /// length against the bytes left before it allocates.
@@ -135,35 +135,6 @@ template <bool Reading> class Archive {
   }
 };
 
-template <typename T> void require_size(const std::vector<T>& v, std::size_t n, const char* what) {
-  if (v.size() != n)
-    fail(std::string(what) + " has " + std::to_string(v.size()) + " entries, expected " + std::to_string(n));
-}
-
-template <typename T> void require_rows(const std::vector<T>& rows, std::size_t n, const char* what) {
-  for (T r : rows)
-    if (r < 0 || static_cast<std::uint64_t>(r) >= n) fail(std::string(what) + " refers to a row out of range");
-}
-
-/// A CSR offset array over `total` entries: starts at 0, never decreases, ends at total.
-void require_offsets(const std::vector<std::int32_t>& begin, std::size_t total, const char* what) {
-  if (begin.empty() || begin.front() != 0 || static_cast<std::size_t>(begin.back()) != total) fail(std::string(what) + " is malformed");
-  for (std::size_t k = 1; k < begin.size(); ++k)
-    if (begin[k] < begin[k - 1]) fail(std::string(what) + " is malformed");
-}
-
-/// Every value passes `ok` (finite, in range): the solver assumes what add_* checks.
-template <typename T, typename Ok> void require_all(const std::vector<T>& values, Ok ok, const char* what) {
-  for (const T& v : values)
-    if (!ok(v)) fail(std::string(what) + " holds a value out of range");
-}
-bool finite(float v) { return std::isfinite(v); }
-bool finite_at_least_0(float v) { return std::isfinite(v) && v >= 0.0f; }
-
-void require_ids(const IdMap& ids, std::size_t n, const char* what) {
-  if (ids.size() != n || !ids.consistent()) fail(std::string("the ids of ") + what + " are inconsistent");
-}
-
 }  // namespace
 
 template <int D>
@@ -240,57 +211,7 @@ template <int D> void World<D>::check_snapshot_layout() const {
   for (const Material& material : materials_)
     if (!finite_at_least_0(material.friction) || !(material.restitution >= 0.0f && material.restitution <= 1.0f))
       fail("a material is out of range");
-  const DistanceConstraints& d = constraints_.distance;
-  const std::size_t m = d.a.size();
-  require_size(d.b, m, "distance b"), require_size(d.rest_length, m, "rest_length");
-  require_size(d.compliance, m, "compliance"), require_size(d.break_strain, m, "break_strain");
-  require_size(d.break_force, m, "break_force"), require_size(d.damping, m, "damping");
-  require_size(d.tether, m, "tether"), require_size(d.path_first, m, "path_first");
-  require_size(d.path_last, m, "path_last");
-  require_rows(d.a, n, "a distance constraint"), require_rows(d.b, n, "a distance constraint");
-  require_ids(d.ids, m, "distance constraints");
-  for (std::uint8_t t : d.tether)
-    if (t > 2) fail("a distance constraint's tether is out of range");
-  for (const auto* values : {&d.rest_length, &d.compliance, &d.break_strain, &d.break_force, &d.damping})
-    require_all(*values, finite_at_least_0, "a distance constraint");
-  const AngleConstraints& an = constraints_.angles;
-  const std::size_t k = an.a.size();
-  require_size(an.b, k, "angle b"), require_size(an.c, k, "angle c"), require_size(an.min_angle, k, "min_angle");
-  require_size(an.max_angle, k, "max_angle"), require_size(an.compliance, k, "angle compliance");
-  require_rows(an.a, n, "an angle constraint"), require_rows(an.b, n, "an angle constraint");
-  require_rows(an.c, n, "an angle constraint");
-  require_ids(an.ids, k, "angle constraints");
-  require_all(an.min_angle, finite, "min_angle"), require_all(an.max_angle, finite, "max_angle");
-  require_all(an.compliance, finite_at_least_0, "angle compliance");
-  const ShapeGroups<D>& s = constraints_.shapes;
-  const std::size_t g = s.stiffness.size();
-  require_size(s.member_begin, g + 1, "member_begin");
-  require_offsets(s.member_begin, s.members.size(), "member_begin");
-  require_rows(s.members, n, "a shape group");
-  require_size(s.rest_offset, s.members.size() * D, "rest_offset");
-  require_ids(s.ids, g, "shape groups");
-  require_size(s.exclusion_begin, g + 1, "exclusion_begin");
-  require_offsets(s.exclusion_begin, s.exclusions.size(), "exclusion_begin");
-  require_all(s.rest_offset, finite, "rest_offset");
-  require_all(s.stiffness, [](float k) { return k >= 0.0f && k <= 1.0f; }, "stiffness");
-  const VolumeConstraints& v = constraints_.volumes;
-  const std::size_t c = v.rest_volume.size();
-  require_size(v.pressure, c, "pressure"), require_size(v.compliance, c, "volume compliance");
-  require_size(v.member_begin, c + 1, "member_begin"), require_size(v.face_begin, c + 1, "face_begin");
-  require_offsets(v.member_begin, v.members.size(), "member_begin");
-  if (v.faces.size() % D != 0) fail("volume faces are malformed");
-  require_offsets(v.face_begin, v.faces.size() / D, "face_begin");  // counts faces, D entries each
-  require_rows(v.members, n, "a volume constraint");
-  for (std::size_t q = 0; q < c; ++q)
-    for (std::int32_t f = D * v.face_begin[q]; f < D * v.face_begin[q + 1]; ++f)
-      if (v.faces[f] < 0 || v.faces[f] >= v.member_begin[q + 1] - v.member_begin[q]) fail("a volume face is out of range");
-  require_ids(v.ids, c, "volume constraints");
-  for (const auto* values : {&v.rest_volume, &v.pressure, &v.compliance}) require_all(*values, finite_at_least_0, "a volume constraint");
-  const Pins<D>& pins = constraints_.pins;
-  require_size(pins.compliance, pins.particle.size(), "pin compliance");
-  require_rows(pins.particle, n, "a pin");
-  require_ids(pins.ids, pins.particle.size(), "pins");
-  require_all(pins.compliance, finite_at_least_0, "pin compliance");
+  constraints_.check_snapshot_layout(n);
   for (const Collider<D>& collider : colliders_) {
     if (collider.material >= materials_.size()) fail("a collider's material is out of range");
     Collider<D> checked = collider;  // the checks add_collider makes, and the bounds they give
@@ -312,16 +233,10 @@ template <int D> void World<D>::check_snapshot_state(const World& state) const {
   const std::size_t n = particles_.radius.size();
   require_size(state.particles_.position, n * D, "position"), require_size(state.particles_.displacement, n * D, "displacement");
   require_size(state.particles_.slow_time, n, "slow_time"), require_size(state.particles_.asleep, n, "asleep");
-  require_size(state.constraints_.distance.tension, constraints_.distance.a.size(), "tension");
-  const std::size_t groups = constraints_.shapes.stiffness.size();
-  require_size(state.constraints_.shapes.rotation, groups * ShapeGroups<D>::rotation_width, "rotation");
-  require_size(state.constraints_.shapes.center, groups * D, "center");
-  require_size(state.constraints_.pins.target, constraints_.pins.particle.size() * D, "pin target");
+  constraints_.check_snapshot_state(state.constraints_);
   if (!state.island_.empty()) require_size(state.island_, n, "island"), require_rows(state.island_, n, "an island");
   require_all(state.particles_.position, finite, "position"), require_all(state.particles_.displacement, finite, "displacement");
   require_all(state.particles_.slow_time, finite_at_least_0, "slow_time");
-  require_all(state.constraints_.shapes.rotation, finite, "rotation"), require_all(state.constraints_.pins.target, finite, "pin target");
-  require_all(state.constraints_.distance.tension, finite, "tension");
   if (!(std::isfinite(state.substep_dt_) && state.substep_dt_ > 0.0f)) fail("the substep length is out of range");
   require_size(state.collider_motion_, colliders_.size(), "collider motion");
   for (const ColliderMotion<D>& m : state.collider_motion_) {

@@ -29,6 +29,11 @@ struct AngleConstraints {
   /// Follows a particle removal (remap: old row -> new row or -1); rows that lost a particle go.
   void follow_particles(const std::vector<std::int64_t>& remap);
 
+  /// Throws std::invalid_argument unless a snapshot's layout of this store is one add_* could
+  /// have made (sizes, rows within `particles`, values in range).
+  void check_snapshot_layout(std::size_t particles) const;
+  void check_snapshot_state(const AngleConstraints&) const {}  // no state fields
+
   template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
     f(s.a...), f(s.b...), f(s.c...), f(s.min_angle...), f(s.max_angle...), f(s.compliance...), f(s.ids...);
   }

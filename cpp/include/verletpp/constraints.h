@@ -33,6 +33,21 @@ template <int D> struct Constraints {
     volumes.follow_particles(remap, D);
     pins.follow_particles(remap);
   }
+  /// A snapshot's checks, store by store (see each store's check_snapshot_*).
+  void check_snapshot_layout(std::size_t particles) const {
+    distance.check_snapshot_layout(particles);
+    angles.check_snapshot_layout(particles);
+    shapes.check_snapshot_layout(particles);
+    volumes.check_snapshot_layout(particles, D);
+    pins.check_snapshot_layout(particles);
+  }
+  void check_snapshot_state(const Constraints& state) const {
+    distance.check_snapshot_state(state.distance);
+    angles.check_snapshot_state(state.angles);
+    shapes.check_snapshot_state(state.shapes);
+    volumes.check_snapshot_state(state.volumes);
+    pins.check_snapshot_state(state.pins);
+  }
   /// What a snapshot saves of every store, store by store.
   template <typename F, typename... C> static void layout_fields(F&& f, C&... c) {
     DistanceConstraints::layout_fields(f, c.distance...);

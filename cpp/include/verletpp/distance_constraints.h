@@ -60,6 +60,12 @@ struct DistanceConstraints {
   void follow_particles(const std::vector<std::int64_t>& remap);
 
   /// What a snapshot saves: f(field of each store...) in a fixed order.
+  /// Throws std::invalid_argument unless a snapshot's layout of this store is one add_* could
+  /// have made (sizes, rows within `particles`, values in range).
+  void check_snapshot_layout(std::size_t particles) const;
+  /// The same for the state fields of `state`, read for this layout.
+  void check_snapshot_state(const DistanceConstraints& state) const;
+
   template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
     f(s.a...), f(s.b...), f(s.rest_length...), f(s.compliance...), f(s.break_strain...), f(s.break_force...);
     f(s.damping...), f(s.tether...), f(s.path_first...), f(s.path_last...), f(s.ids...);

@@ -21,6 +21,12 @@ template <int D> struct Pins {
   /// Follows a particle removal (remap: old row -> new row or -1); pins of removed particles go.
   void follow_particles(const std::vector<std::int64_t>& remap);
 
+  /// Throws std::invalid_argument unless a snapshot's layout of this store is one add_* could
+  /// have made (sizes, rows within `particles`, values in range).
+  void check_snapshot_layout(std::size_t particles) const;
+  /// The same for the state fields of `state`, read for this layout.
+  void check_snapshot_state(const Pins& state) const;
+
   template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
     f(s.particle...), f(s.compliance...), f(s.ids...);
   }

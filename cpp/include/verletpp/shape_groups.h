@@ -43,6 +43,12 @@ template <int D> struct ShapeGroups {
   /// re-centred on what remains; with no dynamic member left it goes.
   void follow_particles(const std::vector<std::int64_t>& remap, const Particles<D>& particles);
 
+  /// Throws std::invalid_argument unless a snapshot's layout of this store is one add_* could
+  /// have made (sizes, rows within `particles`, values in range).
+  void check_snapshot_layout(std::size_t particles) const;
+  /// The same for the state fields of `state`, read for this layout.
+  void check_snapshot_state(const ShapeGroups& state) const;
+
   template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
     f(s.member_begin...), f(s.members...), f(s.rest_offset...), f(s.stiffness...), f(s.ids...);
     f(s.exclusion_begin...), f(s.exclusions...);

@@ -35,6 +35,11 @@ struct VolumeConstraints {
   /// particle is open and goes.
   void follow_particles(const std::vector<std::int64_t>& remap, int dimension);
 
+  /// Throws std::invalid_argument unless a snapshot's layout of this store is one add_* could
+  /// have made (sizes, rows within `particles`, values in range).
+  void check_snapshot_layout(std::size_t particles, int dimension) const;
+  void check_snapshot_state(const VolumeConstraints&) const {}  // no state fields
+
   template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
     f(s.member_begin...), f(s.members...), f(s.face_begin...), f(s.faces...), f(s.rest_volume...);
     f(s.pressure...), f(s.compliance...), f(s.ids...);
