@@ -531,10 +531,16 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           require_length(*path, 2 * n, "path");
           for (std::size_t k = 0; k < n; ++k) first.push_back(path->data()[2 * k]), last.push_back(path->data()[2 * k + 1]);
         }
-        return w.add_distance_constraints(n, a.data(), b.data(), rest ? rest->data() : nullptr, compliance.data(),
-                                          break_strain.data(), damping.data(), tether.data(),
-                                          path ? first.data() : nullptr, path ? last.data() : nullptr,
-                                          break_force ? break_force->data() : nullptr);
+        DistanceConstraintBatch batch{n, a.data(), b.data()};
+        batch.rest_lengths = rest ? rest->data() : nullptr;
+        batch.compliances = compliance.data();
+        batch.break_strains = break_strain.data();
+        batch.break_forces = break_force ? break_force->data() : nullptr;
+        batch.dampings = damping.data();
+        batch.tethers = tether.data();
+        batch.path_first = path ? first.data() : nullptr;
+        batch.path_last = path ? last.data() : nullptr;
+        return w.add_distance_constraints(batch);
       }, py::arg("a"), py::arg("b"), py::arg("rest"), py::arg("compliance"), py::arg("break_strain"), py::arg("damping"),
          py::arg("tether"), py::arg("path"), py::arg("break_force") = py::none())
       .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) { require_idle(w);
@@ -619,8 +625,8 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         if (min) require_length(*min, n, "min_angle");
         if (max) require_length(*max, n, "max_angle");
         require_length(compliance, n, "compliance");
-        return w.add_angle_constraints(n, a.data(), b.data(), c.data(), min ? min->data() : nullptr,
-                                       max ? max->data() : nullptr, compliance.data());
+        return w.add_angle_constraints({n, a.data(), b.data(), c.data(), min ? min->data() : nullptr,
+                                        max ? max->data() : nullptr, compliance.data()});
       }, py::arg("a"), py::arg("b"), py::arg("c"), py::arg("min_angle"), py::arg("max_angle"), py::arg("compliance"))
       .def("angle_constraints", [](const W& w) { require_idle(w);
         const AngleConstraints& c = w.angle_constraints();
@@ -637,9 +643,9 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         if (rest_offsets) require_length(*rest_offsets, static_cast<std::size_t>(total) * D, "rest_offsets");
         if (rotations) require_length(*rotations, sizes.size() * ShapeGroups<D>::rotation_width, "rotations");
         if (collide_within) require_length(*collide_within, sizes.size(), "collide_within");
-        return w.add_shape_groups(sizes.size(), sizes.data(), ids.data(), stiffness.data(),
-                                  rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr,
-                                  collide_within ? collide_within->data() : nullptr);
+        return w.add_shape_groups({static_cast<std::size_t>(sizes.size()), sizes.data(), ids.data(), stiffness.data(),
+                                   rest_offsets ? rest_offsets->data() : nullptr, rotations ? rotations->data() : nullptr,
+                                   collide_within ? collide_within->data() : nullptr});
       }, py::arg("sizes"), py::arg("ids"), py::arg("stiffness"), py::arg("rest_offsets"), py::arg("rotations"),
          py::arg("collide_within"))
       .def("shape_groups", [](const W& w) { require_idle(w);

@@ -142,10 +142,10 @@ template <int D> bool has_arms(const Particles<D>& p, std::size_t a, std::size_t
 
 }  // namespace
 
-template <int D>
-std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
-                                             const std::int64_t* c, const float* min_angles, const float* max_angles,
-                                             const float* compliances) {
+template <int D> std::int64_t World<D>::add_angle_constraints(const AngleConstraintBatch& batch) {
+  const std::size_t count = batch.count;
+  const std::int64_t *a = batch.a, *b = batch.b, *c = batch.c;
+  const float *min_angles = batch.min_angles, *max_angles = batch.max_angles, *compliances = batch.compliances;
   require((min_angles == nullptr) == (max_angles == nullptr), "min_angle and max_angle must be given together");
   std::vector<std::int32_t> ra(count), rb(count), rc(count);
   for (std::size_t k = 0; k < count; ++k) {
@@ -154,7 +154,7 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
     rc[k] = static_cast<std::int32_t>(particle_row(c[k], "c", k));
     require(ra[k] != rb[k] && rb[k] != rc[k] && ra[k] != rc[k],
             "angle constraint " + std::to_string(k) + " must join three different particles");
-    require_compliance(compliances[k], element("compliance", k));
+    if (compliances) require_compliance(compliances[k], element("compliance", k));
     if (!min_angles) {
       require(has_arms<D>(particles_, ra[k], rb[k], rc[k]),
               "angle constraint " + std::to_string(k) + " has a zero-length arm: no current angle to hold");
@@ -180,7 +180,7 @@ std::int64_t World<D>::add_angle_constraints(std::size_t count, const std::int64
     const float now = min_angles ? 0.0f : current_angle<D>(particles_, ra[k], rb[k], rc[k]);
     s.min_angle.push_back(min_angles ? min_angles[k] : now);
     s.max_angle.push_back(max_angles ? max_angles[k] : now);
-    s.compliance.push_back(compliances[k]);
+    s.compliance.push_back(compliances ? compliances[k] : 0.0f);
   }
   s.lambda.resize(s.size(), 0.0f);
   s.solve_order.dirty = true;
@@ -221,10 +221,8 @@ void AngleConstraints::check_snapshot_layout(std::size_t particles) const {
 
 template void solve_angles_pass<2>(Particles<2>&, AngleConstraints&, float, int);
 template void solve_angles_pass<3>(Particles<3>&, AngleConstraints&, float, int);
-template std::int64_t World<2>::add_angle_constraints(std::size_t, const std::int64_t*, const std::int64_t*,
-                                                      const std::int64_t*, const float*, const float*, const float*);
-template std::int64_t World<3>::add_angle_constraints(std::size_t, const std::int64_t*, const std::int64_t*,
-                                                      const std::int64_t*, const float*, const float*, const float*);
+template std::int64_t World<2>::add_angle_constraints(const AngleConstraintBatch&);
+template std::int64_t World<3>::add_angle_constraints(const AngleConstraintBatch&);
 template void World<2>::remove_angle_constraints(const std::int64_t*, std::size_t);
 template void World<3>::remove_angle_constraints(const std::int64_t*, std::size_t);
 

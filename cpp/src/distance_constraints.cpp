@@ -12,12 +12,12 @@
 
 namespace verletpp {
 
-template <int D>
-std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
-                                                const float* rest_lengths, const float* compliances,
-                                                const float* break_strains, const float* dampings,
-                                                const std::uint8_t* tethers, const std::int64_t* path_first,
-                                                const std::int64_t* path_last, const float* break_forces) {
+template <int D> std::int64_t World<D>::add_distance_constraints(const DistanceConstraintBatch& batch) {
+  const std::size_t count = batch.count;
+  const std::int64_t *a = batch.a, *b = batch.b, *path_first = batch.path_first, *path_last = batch.path_last;
+  const float *rest_lengths = batch.rest_lengths, *compliances = batch.compliances;
+  const float *break_strains = batch.break_strains, *break_forces = batch.break_forces, *dampings = batch.dampings;
+  const std::uint8_t* tethers = batch.tethers;
   require((path_first == nullptr) == (path_last == nullptr), "path_first and path_last must be given together");
   std::vector<std::int32_t> rows_a(count), rows_b(count);
   for (std::size_t k = 0; k < count; ++k) {
@@ -26,8 +26,8 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     require(rows_a[k] != rows_b[k], "constraint " + std::to_string(k) + " joins particle " + std::to_string(a[k]) + " to itself");
     if (rest_lengths) require_finite_at_least(rest_lengths[k], 0.0f, element("rest_length", k));
     if (rest_lengths) require_coordinate(rest_lengths[k], element("rest_length", k));
-    require_compliance(compliances[k], element("compliance", k));
-    require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
+    if (compliances) require_compliance(compliances[k], element("compliance", k));
+    if (break_strains) require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (break_forces) require_finite_at_least(break_forces[k], 0.0f, element("break_force", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
     if (tethers && tethers[k] > 2)
@@ -51,8 +51,8 @@ std::int64_t World<D>::add_distance_constraints(std::size_t count, const std::in
     c.rest_length.push_back(rest_lengths ? rest_lengths[k]
                                          : (row<D>(particles_.position.data(), rows_a[k]) -
                                             row<D>(particles_.position.data(), rows_b[k])).norm());
-    c.compliance.push_back(compliances[k]);
-    c.break_strain.push_back(break_strains[k]);
+    c.compliance.push_back(compliances ? compliances[k] : 0.0f);
+    c.break_strain.push_back(break_strains ? break_strains[k] : 0.0f);
     c.break_force.push_back(break_forces ? break_forces[k] : 0.0f);
     c.tension.push_back(0.0f);
     c.damping.push_back(dampings ? dampings[k] : 0.0f);
@@ -240,10 +240,7 @@ void DistanceConstraints::check_snapshot_state(const DistanceConstraints& state)
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
-  template std::int64_t World<D>::add_distance_constraints(std::size_t, const std::int64_t*, const std::int64_t*, \
-                                                           const float*, const float*, const float*,              \
-                                                           const float*, const std::uint8_t*, const std::int64_t*, \
-                                                           const std::int64_t*, const float*);                    \
+  template std::int64_t World<D>::add_distance_constraints(const DistanceConstraintBatch&);                     \
   template void World<D>::remove_distance_constraints(const std::int64_t*, std::size_t);                          \
   template void World<D>::remove_broken_constraints();                                                            \
   template void solve_distance_pass<D>(Particles<D>&, DistanceConstraints&, float, int);                          \

@@ -245,15 +245,17 @@ std::vector<std::uint64_t> touching_pairs(const Particles<D>& p, const std::int3
 
 }  // namespace
 
-template <int D>
-std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
-                                        const float* stiffnesses, const float* rest_offsets,
-                                        const float* rotations, const std::uint8_t* collide_within) {
+template <int D> std::int64_t World<D>::add_shape_groups(const ShapeGroupBatch<D>& batch) {
+  const std::size_t group_count = batch.count;
+  const std::int64_t *sizes = batch.sizes, *ids = batch.ids;
+  const float *stiffnesses = batch.stiffnesses, *rest_offsets = batch.rest_offsets, *rotations = batch.rotations;
+  const std::uint8_t* collide_within = batch.collide_within;
+  auto stiffness = [&](std::size_t g) { return stiffnesses ? stiffnesses[g] : 1.0f; };
   std::size_t total = 0;
   for (std::size_t g = 0; g < group_count; ++g) {
     require(sizes[g] >= 1, element("sizes", g) + " must be >= 1, got " + std::to_string(sizes[g]));
-    require(std::isfinite(stiffnesses[g]) && stiffnesses[g] >= 0.0f && stiffnesses[g] <= 1.0f,
-            element("stiffness", g) + " must be in [0, 1], got " + number(stiffnesses[g]));
+    require(std::isfinite(stiffness(g)) && stiffness(g) >= 0.0f && stiffness(g) <= 1.0f,
+            element("stiffness", g) + " must be in [0, 1], got " + number(stiffness(g)));
     total += static_cast<std::size_t>(sizes[g]);
   }
   std::vector<std::int32_t> rows(total);
@@ -293,7 +295,7 @@ std::int64_t World<D>::add_shape_groups(std::size_t group_count, const std::int6
     const std::size_t first = s.members.size();
     s.members.insert(s.members.end(), rows.begin() + at, rows.begin() + at + sizes[g]);
     s.member_begin.push_back(static_cast<std::int32_t>(s.members.size()));
-    s.stiffness.push_back(stiffnesses[g]);
+    s.stiffness.push_back(stiffness(g));
     s.rotation.resize(s.rotation.size() + width, 0.0f);
     if (D == 3) s.rotation.back() = 1.0f;  // identity quaternion (x, y, z, w)
     s.center.resize(s.center.size() + D, 0.0f);
@@ -420,10 +422,8 @@ template void solve_shape_groups_pass<2>(Particles<2>&, ShapeGroups<2>&, int);
 template void solve_shape_groups_pass<3>(Particles<3>&, ShapeGroups<3>&, int);
 template struct ShapeGroups<2>;
 template struct ShapeGroups<3>;
-template std::int64_t World<2>::add_shape_groups(std::size_t, const std::int64_t*, const std::int64_t*, const float*,
-                                                 const float*, const float*, const std::uint8_t*);
-template std::int64_t World<3>::add_shape_groups(std::size_t, const std::int64_t*, const std::int64_t*, const float*,
-                                                 const float*, const float*, const std::uint8_t*);
+template std::int64_t World<2>::add_shape_groups(const ShapeGroupBatch<2>&);
+template std::int64_t World<3>::add_shape_groups(const ShapeGroupBatch<3>&);
 template void World<2>::remove_shape_groups(const std::int64_t*, std::size_t);
 template void World<3>::remove_shape_groups(const std::int64_t*, std::size_t);
 

@@ -38,9 +38,10 @@ int main() {
   const std::int64_t first = world.add_particles(13, rope.data(), rope_radii.data(), rope_w.data(), rope_materials.data());
   std::vector<std::int64_t> a, b;
   for (int k = 0; k < 12; ++k) a.push_back(first + k), b.push_back(first + k + 1);
-  const std::vector<float> zero(12, 0.0f);
-  const std::vector<std::uint8_t> tether(12, 1);
-  world.add_distance_constraints(12, a.data(), b.data(), nullptr, zero.data(), zero.data(), nullptr, tether.data());
+  const std::vector<std::uint8_t> tether(12, 1);  // rope links: they resist stretching only
+  verletpp::DistanceConstraintBatch links{12, a.data(), b.data()};
+  links.tethers = tether.data();
+  world.add_distance_constraints(links);
 
   std::size_t began = 0;
   for (int frame = 0; frame < 120; ++frame) {

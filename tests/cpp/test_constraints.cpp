@@ -15,7 +15,9 @@ TEST(chain_converges_to_rest_lengths) {
   std::vector<std::int64_t> a, b;
   for (int i = 0; i < 9; ++i) a.push_back(i), b.push_back(i + 1);
   std::vector<float> rest(9, 0.5f), zero(9, 0.0f);
-  world.add_distance_constraints(9, a.data(), b.data(), rest.data(), zero.data(), zero.data());
+  DistanceConstraintBatch chain{9, a.data(), b.data()};
+  chain.rest_lengths = rest.data();
+  world.add_distance_constraints(chain);
   world.step(1.0f / 60.0f, 240);
   const float* p = world.particles().position.data();
   for (int i = 0; i < 9; ++i) CHECK_NEAR(std::hypot(p[2 * i + 2] - p[2 * i], p[2 * i + 3] - p[2 * i + 1]), 0.5, 1e-4);
@@ -33,7 +35,9 @@ TEST(pendulum_period_matches_small_angle_formula) {
   world.add_particles(2, x.data(), radii.data(), w.data(), m.data());
   const std::int64_t a = 0, b = 1;
   const float zero = 0.0f;
-  world.add_distance_constraints(1, &a, &b, &length, &zero, &zero);
+  DistanceConstraintBatch rod{1, &a, &b};
+  rod.rest_lengths = &length;
+  world.add_distance_constraints(rod);
   const float dt = 1.0f / 240.0f;
   std::vector<double> crossings;  // times of + to - crossings of x
   float last = world.particles().position[2];
@@ -60,7 +64,8 @@ static std::pair<int, float> hang(float compliance) {
   world.add_particles(2, x.data(), radii.data(), w.data(), m.data());
   const std::int64_t a = 0, b = 1;
   const float rest = 1.0f, strain = 0.025f;
-  world.add_distance_constraints(1, &a, &b, &rest, &compliance, &strain);
+  DistanceConstraintBatch link{1, &a, &b, &rest, &compliance, &strain};
+  world.add_distance_constraints(link);
   int broken = 0;
   for (int f = 0; f < 60; ++f) {
     world.step(1.0f / 60.0f);
@@ -96,8 +101,9 @@ static World<2> hanging_chain(int n, float mass, int substeps, float break_force
   std::vector<std::int64_t> a, b;
   for (int i = 0; i < n; ++i) a.push_back(i), b.push_back(i + 1);
   const std::vector<float> zero(n, 0.0f), force(n, break_force);
-  world.add_distance_constraints(n, a.data(), b.data(), nullptr, zero.data(), zero.data(), nullptr, nullptr, nullptr,
-                                 nullptr, force.data());
+  DistanceConstraintBatch links{n, a.data(), b.data()};
+  links.break_forces = force.data();
+  world.add_distance_constraints(links);
   return world;
 }
 
@@ -141,7 +147,9 @@ TEST(break_force_must_be_finite_and_not_negative) {
   const float zero = 0.0f, bad = -1.0f;
   int thrown = 0;
   try {
-    world.add_distance_constraints(1, &a, &b, nullptr, &zero, &zero, nullptr, nullptr, nullptr, nullptr, &bad);
+    DistanceConstraintBatch link{1, &a, &b};
+    link.break_forces = &bad;
+    world.add_distance_constraints(link);
   } catch (const std::invalid_argument&) {
     ++thrown;
   }

@@ -22,8 +22,8 @@ World<2> horizontal_arm(float compliance) {
   world.add_particles(3, x.data(), r.data(), w.data(), m.data());
   const std::int64_t a = 0, b = 1, c = 2;
   const float zero = 0.0f, rest = 1.0f;
-  world.add_distance_constraints(1, &b, &c, &rest, &zero, &zero);
-  world.add_angle_constraints(1, &a, &b, &c, nullptr, nullptr, &compliance);
+  world.add_distance_constraints({1, &b, &c, &rest});
+  world.add_angle_constraints({1, &a, &b, &c, nullptr, nullptr, &compliance});
   return world;
 }
 
@@ -52,7 +52,7 @@ TEST(shape_fit_recovers_rotation_and_centre) {
   const std::vector<std::int64_t> ids{0, 1, 2, 3};
   const std::int64_t size = 4;
   const float stiffness = 0.0f;  // watch only
-  world.add_shape_groups(1, &size, ids.data(), &stiffness);
+  world.add_shape_groups({1, &size, ids.data(), &stiffness});
   const float angle = 2.5f, c = std::cos(angle), sn = std::sin(angle);
   const ShapeGroups<2>& g = world.shape_groups();
   float* p = world.particles().position.data();
@@ -105,9 +105,9 @@ TEST(removal_drops_or_shrinks_only_what_lost_a_particle) {
     world.add_volume_constraint(6, faces.data(), 1.0f, 0.0f);
     const std::int64_t size = 6;
     const float stiffness = 1.0f;
-    world.add_shape_groups(1, &size, members.data(), &stiffness);
+    world.add_shape_groups({1, &size, members.data(), &stiffness});
     const std::int64_t a = first, b = first + 1, c = first + 2;
-    world.add_angle_constraints(1, &a, &b, &c, nullptr, nullptr, &stiffness);
+    world.add_angle_constraints({1, &a, &b, &c, nullptr, nullptr, &stiffness});
   }
   const std::vector<float> second_offsets(world.shape_groups().rest_offset.begin() + 12, world.shape_groups().rest_offset.end());
   const float second_rest = world.volume_constraints().rest_volume[1];
@@ -167,15 +167,18 @@ TEST(cutting_a_link_drops_the_attachments_across_it) {
   std::vector<std::int64_t> a, b;
   for (int k = 0; k < 6; ++k) a.push_back(k), b.push_back(k + 1);
   const std::vector<float> zero(6, 0.0f);
-  const std::int64_t first_link = world.add_distance_constraints(6, a.data(), b.data(), nullptr, zero.data(), zero.data());
+  const std::int64_t first_link = world.add_distance_constraints({6, a.data(), b.data()});
   // Attachments anchor -> particle k (k = 2..6), spanning links 0 .. k-1.
   std::vector<std::int64_t> anchor(5, 0), far, path_first(5, first_link), path_last;
   std::vector<float> rest;
   const std::vector<std::uint8_t> tether(5, 2);
   for (int k = 2; k <= 6; ++k) far.push_back(k), rest.push_back(0.5f * k), path_last.push_back(first_link + k - 1);
   const std::vector<float> zero5(5, 0.0f);
-  world.add_distance_constraints(5, anchor.data(), far.data(), rest.data(), zero5.data(), zero5.data(), nullptr,
-                                 tether.data(), path_first.data(), path_last.data());
+  DistanceConstraintBatch long_range{5, anchor.data(), far.data(), rest.data()};
+  long_range.tethers = tether.data();
+  long_range.path_first = path_first.data();
+  long_range.path_last = path_last.data();
+  world.add_distance_constraints(long_range);
   CHECK(world.distance_constraints().size() == 11);
   const std::int64_t cut = first_link + 3;  // between particles 3 and 4
   world.remove_distance_constraints(&cut, 1);
@@ -190,7 +193,10 @@ TEST(cutting_a_link_drops_the_attachments_across_it) {
   const std::uint8_t t2 = 2;
   bool threw = false;
   try {
-    world.add_distance_constraints(1, &a0, &b0, &rest6, zero.data(), zero.data(), nullptr, &t2, &gone, &gone);
+    DistanceConstraintBatch stray{1, &a0, &b0, &rest6};
+    stray.tethers = &t2;
+    stray.path_first = stray.path_last = &gone;
+    world.add_distance_constraints(stray);
   } catch (const std::invalid_argument&) {
     threw = true;
   }

@@ -15,7 +15,7 @@ TEST(removal_keeps_ids_stable_and_drops_attached_constraints) {
   test::add<2>(world, x, 0.1f);
   std::vector<std::int64_t> a{0, 1, 2}, b{1, 2, 3};
   std::vector<float> zero(3, 0.0f);
-  world.add_distance_constraints(3, a.data(), b.data(), nullptr, zero.data(), zero.data());
+  world.add_distance_constraints({3, a.data(), b.data()});
   const std::int64_t gone = 1;
   world.remove_particles(&gone, 1);
   CHECK(world.particles().size() == 3);
@@ -44,7 +44,7 @@ TEST(bad_input_throws_naming_the_argument_and_changes_nothing) {
   const std::int64_t fixed = world.add_particles(1, kinematic_x, &r, &no_mass, &m0);
   const std::int64_t a0 = 0, a1 = 1;
   const float zero = 0.0f;
-  world.add_distance_constraints(1, &a0, &a1, nullptr, &zero, &zero);
+  world.add_distance_constraints({1, &a0, &a1});
   world.step(1.0f / 60.0f, 3);
   auto state = [&] {
     return std::make_tuple(world.state_hash(), world.layout_fingerprint(), world.particles().size(),
@@ -63,23 +63,23 @@ TEST(bad_input_throws_naming_the_argument_and_changes_nothing) {
     std::function<void()> call;
   };
   const std::vector<Case> cases = {
-      {"a[0]", [&] { world.add_distance_constraints(1, &unknown, &a1, nullptr, &zero, &zero); }},
-      {"itself", [&] { world.add_distance_constraints(1, &a0, &a0, nullptr, &zero, &zero); }},
-      {"rest_length[0]", [&] { world.add_distance_constraints(1, &a0, &a1, &minus, &zero, &zero); }},
-      {"compliance[0]", [&] { world.add_distance_constraints(1, &a0, &a1, nullptr, &nan, &zero); }},
-      {"break_strain[0]", [&] { world.add_distance_constraints(1, &a0, &a1, nullptr, &zero, &minus); }},
-      {"damping[0]", [&] { world.add_distance_constraints(1, &a0, &a1, nullptr, &zero, &zero, &minus); }},
+      {"a[0]", [&] { world.add_distance_constraints({1, &unknown, &a1}); }},
+      {"itself", [&] { world.add_distance_constraints({1, &a0, &a0}); }},
+      {"rest_length[0]", [&] { world.add_distance_constraints({1, &a0, &a1, &minus}); }},
+      {"compliance[0]", [&] { world.add_distance_constraints({1, &a0, &a1, nullptr, &nan}); }},
+      {"break_strain[0]", [&] { world.add_distance_constraints({1, &a0, &a1, nullptr, nullptr, &minus}); }},
+      {"damping[0]", [&] { world.add_distance_constraints({1, &a0, &a1, nullptr, nullptr, nullptr, nullptr, &minus}); }},
       {"friction", [&] { world.add_material(Material{-0.1f, 0.0f}); }},
       {"restitution", [&] { world.add_material(Material{0.0f, 1.5f}); }},
-      {"three different", [&] { world.add_angle_constraints(1, &a0, &a0, &triple_c, nullptr, nullptr, &zero); }},
-      {"c[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &unknown, nullptr, nullptr, &zero); }},
-      {"min_angle[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, &nan, &nan, &zero); }},
-      {"max_angle[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, &lo, &hi, &zero); }},
-      {"max_angle[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, &far_lo, &far_hi, &zero); }},
-      {"compliance[0]", [&] { world.add_angle_constraints(1, &triple_a, &triple_b, &triple_c, nullptr, nullptr, &minus); }},
-      {"stiffness[0]", [&] { world.add_shape_groups(1, &size2, ring, &big); }},
-      {"ids of shape group 0", [&] { world.add_shape_groups(1, &size2, repeated, &lo); }},
-      {"ids of shape group 0", [&] { world.add_shape_groups(1, &size1, only_fixed, &lo); }},
+      {"three different", [&] { world.add_angle_constraints({1, &a0, &a0, &triple_c}); }},
+      {"c[0]", [&] { world.add_angle_constraints({1, &triple_a, &triple_b, &unknown}); }},
+      {"min_angle[0]", [&] { world.add_angle_constraints({1, &triple_a, &triple_b, &triple_c, &nan, &nan}); }},
+      {"max_angle[0]", [&] { world.add_angle_constraints({1, &triple_a, &triple_b, &triple_c, &lo, &hi}); }},
+      {"max_angle[0]", [&] { world.add_angle_constraints({1, &triple_a, &triple_b, &triple_c, &far_lo, &far_hi}); }},
+      {"compliance[0]", [&] { world.add_angle_constraints({1, &triple_a, &triple_b, &triple_c, nullptr, nullptr, &minus}); }},
+      {"stiffness[0]", [&] { world.add_shape_groups({1, &size2, ring, &big}); }},
+      {"ids of shape group 0", [&] { world.add_shape_groups({1, &size2, repeated}); }},
+      {"ids of shape group 0", [&] { world.add_shape_groups({1, &size1, only_fixed}); }},
       {"pressure", [&] { world.add_volume_constraint(3, ring, 0.0f, 0.0f); }},
       {"faces", [&] { world.add_volume_constraint(3, open_ring, 1.0f, 0.0f); }},
       {"rest_volume", [&] { world.add_volume_constraint(3, ring, 1.0f, 0.0f, &zero); }},
@@ -112,7 +112,7 @@ TEST(a_snapshot_restores_the_moment_and_its_future) {
   world.add_collider(floor);
   std::vector<std::int64_t> a{0, 1, 2}, b{1, 2, 3};
   std::vector<float> zero(3, 0.0f);
-  world.add_distance_constraints(3, a.data(), b.data(), nullptr, zero.data(), zero.data());
+  world.add_distance_constraints({3, a.data(), b.data()});
   world.step(1.0f / 60.0f, 30);
   const std::vector<std::uint8_t> full = world.snapshot(), state = world.snapshot(true);
   const std::uint64_t moment = world.state_hash();

@@ -9,6 +9,19 @@
 
 namespace verletpp {
 
+/// What World::add_angle_constraints takes: `count` angles at vertex b[k] between the arms
+/// to a[k] and c[k] (particle ids). Optional arrays (null: the default for every row):
+struct AngleConstraintBatch {
+  std::size_t count = 0;
+  const std::int64_t* a = nullptr;
+  const std::int64_t* b = nullptr;
+  const std::int64_t* c = nullptr;
+  /// Radians, given together; null: the current angle, held.
+  const float* min_angles = nullptr;
+  const float* max_angles = nullptr;
+  const float* compliances = nullptr;  ///< rad/(N m); null: 0 (rigid)
+};
+
 /// XPBD angle constraints at the vertex b between the arms b->a and b->c.
 /// 2D: the signed angle from arm a to arm c, counter-clockwise positive, in (-pi, pi].
 /// 3D: the unsigned angle in [0, pi] (bending; pi = straight).

@@ -12,6 +12,26 @@ namespace verletpp {
 /// Time constant (s) of the tension average: one frame at 60 Hz.
 inline constexpr float kTensionTimeConstant = 1.0f / 60.0f;
 
+/// What World::add_distance_constraints takes: `count` constraints between particle ids
+/// a[k] and b[k]. Every other array is optional (null: its default for every row), `count`
+/// entries long: `world.add_distance_constraints({n, a, b})` adds rigid links at the
+/// current distances.
+struct DistanceConstraintBatch {
+  std::size_t count = 0;
+  const std::int64_t* a = nullptr;
+  const std::int64_t* b = nullptr;
+  const float* rest_lengths = nullptr;   ///< m; null: the current distances
+  const float* compliances = nullptr;    ///< m/N; null: 0 (rigid)
+  const float* break_strains = nullptr;  ///< null: 0 (never breaks by strain)
+  const float* break_forces = nullptr;   ///< N; null: 0 (never breaks by force)
+  const float* dampings = nullptr;       ///< 1/s; null: 0
+  const std::uint8_t* tethers = nullptr; ///< see DistanceConstraints::tether; null: 0 (rigid)
+  /// For long-range attachments (tether 2): the id range of the links each depends on,
+  /// -1 for none; both null or both given.
+  const std::int64_t* path_first = nullptr;
+  const std::int64_t* path_last = nullptr;
+};
+
 /// XPBD distance constraints |x_a - x_b| = rest_length. Rows refer to particle rows.
 struct DistanceConstraints {
   std::vector<std::int32_t> a, b;

@@ -9,6 +9,24 @@
 
 namespace verletpp {
 
+/// What World::add_shape_groups takes: `count` groups, group g being the next sizes[g]
+/// particle ids of `ids`. Optional arrays (null: the default for every group):
+template <int D> struct ShapeGroupBatch {
+  std::size_t count = 0;
+  const std::int64_t* sizes = nullptr;
+  const std::int64_t* ids = nullptr;
+  const float* stiffnesses = nullptr;  ///< in [0, 1] per group; null: 1 (rigid)
+  /// D per member, about the group's centre of mass: a saved group's rest shape; null: the
+  /// current positions are the rest shape.
+  const float* rest_offsets = nullptr;
+  /// Per group (2D: an angle; 3D: a unit quaternion x, y, z, w), with rest_offsets only: the
+  /// saved fit's warm start; null: fitted now.
+  const float* rotations = nullptr;
+  /// Per group: 0 stops members that touch at rest (gaps within 10% of their radii, in the
+  /// rest shape) from colliding with each other while the group exists; null: all collide.
+  const std::uint8_t* collide_within = nullptr;
+};
+
 /// Shape matching (Mueller et al. 2005, "Meshless deformations based on shape matching"):
 /// each group pulls its members toward their rest shape moved by the best-fit rigid motion
 /// of the current positions. With stiffness 1 a group is a rigid body made of spheres; it

@@ -65,35 +65,16 @@ template <int D> class World {
   /// Marks particles as bullets (1) or not (0): see Particles::bullet.
   void set_bullets(const std::int64_t* ids, std::size_t count, const std::uint8_t* bullet);
 
-  /// Adds distance constraints between particle ids a[k], b[k]. rest_lengths null = current
-  /// distance. break_strains: 0 = unbreakable. Returns the first constraint id.
-  /// dampings (1/s) and tethers (1 = rope: resists stretching only; 2 = long-range
-  /// attachment, see DistanceConstraints) may be null (0). path_first/path_last (null = none)
-  /// give each long-range attachment the id range of the links it depends on. break_forces
-  /// (N, null or 0 = never) break a constraint whose tension exceeds it.
-  std::int64_t add_distance_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
-                                        const float* rest_lengths, const float* compliances,
-                                        const float* break_strains, const float* dampings = nullptr,
-                                        const std::uint8_t* tethers = nullptr, const std::int64_t* path_first = nullptr,
-                                        const std::int64_t* path_last = nullptr, const float* break_forces = nullptr);
+  /// Adds distance constraints (see DistanceConstraintBatch) and returns the first id (ids
+  /// are consecutive). A long-range attachment's path may name this call's own rows.
+  std::int64_t add_distance_constraints(const DistanceConstraintBatch& batch);
 
-  /// Angle constraints at vertex b[k] between arms to a[k] and c[k] (see AngleConstraints):
-  /// kept within [min_angles[k], max_angles[k]] (radians). min/max null = the current angle,
-  /// held. compliances in rad/(N m). Returns the first constraint id.
-  std::int64_t add_angle_constraints(std::size_t count, const std::int64_t* a, const std::int64_t* b,
-                                     const std::int64_t* c, const float* min_angles, const float* max_angles,
-                                     const float* compliances);
+  /// Angle constraints (see AngleConstraintBatch, AngleConstraints). Returns the first id.
+  std::int64_t add_angle_constraints(const AngleConstraintBatch& batch);
 
-  /// Shape-matched groups: group g is the next sizes[g] ids of `ids`, with stiffnesses[g] in
-  /// [0, 1] (1 = rigid). rest_offsets (D per member, centred on the group's centre of mass)
-  /// restore saved groups, with their rotations (ShapeGroups::rotation_width per group, the
-  /// fit's warm start; null = fitted now); rest_offsets null = the current positions are the
-  /// rest shape. Removing a member shrinks its group. collide_within[g] = 0 stops group g's
-  /// members that touch at rest (gaps within 10% of their radii, in the rest shape) from
-  /// colliding with each other while the group exists (null: all collide). Returns the first id.
-  std::int64_t add_shape_groups(std::size_t group_count, const std::int64_t* sizes, const std::int64_t* ids,
-                                const float* stiffnesses, const float* rest_offsets = nullptr,
-                                const float* rotations = nullptr, const std::uint8_t* collide_within = nullptr);
+  /// Shape-matched groups (see ShapeGroupBatch). Removing a member shrinks its group.
+  /// Returns the first id.
+  std::int64_t add_shape_groups(const ShapeGroupBatch<D>& batch);
 
   /// An area (2D: faces are edges, 2 ids each, counter-clockwise) or volume (3D: triangles,
   /// 3 ids each, outward) constraint over a closed boundary. rest_volume null = the current
