@@ -97,6 +97,7 @@ add_library(verletpp STATIC
   cpp/src/world.cpp
   cpp/src/collision_exclusions.cpp
   cpp/src/distance_constraints.cpp
+  cpp/src/long_range_attachments.cpp
   cpp/src/pins.cpp
   cpp/src/world_contacts.cpp
   cpp/src/world_game_loop.cpp

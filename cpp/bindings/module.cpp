@@ -515,8 +515,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       }, py::arg("ids"), py::arg("bullet"))
       .def("add_distance_constraints", [](W& w, Array<std::int64_t> a, Array<std::int64_t> b, std::optional<Array<float>> rest,
                                           Array<float> compliance, Array<float> break_strain, Array<float> damping,
-                                          Array<std::uint8_t> tether, std::optional<Array<std::int64_t>> path,
-                                          std::optional<Array<float>> break_force) { require_idle(w);
+                                          Array<std::uint8_t> tether, std::optional<Array<float>> break_force) { require_idle(w);
         const std::size_t n = a.size();
         require_length(b, n, "b");
         if (rest) require_length(*rest, n, "rest_length");
@@ -525,12 +524,6 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         require_length(damping, n, "damping");
         require_length(tether, n, "rope");
         if (break_force) require_length(*break_force, n, "break_force");
-        // path: (n, 2) link id ranges of long-range attachments, -1 for other rows.
-        std::vector<std::int64_t> first, last;
-        if (path) {
-          require_length(*path, 2 * n, "path");
-          for (std::size_t k = 0; k < n; ++k) first.push_back(path->data()[2 * k]), last.push_back(path->data()[2 * k + 1]);
-        }
         DistanceConstraintBatch batch{n, a.data(), b.data()};
         batch.rest_lengths = rest ? rest->data() : nullptr;
         batch.compliances = compliance.data();
@@ -538,11 +531,32 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         batch.break_forces = break_force ? break_force->data() : nullptr;
         batch.dampings = damping.data();
         batch.tethers = tether.data();
-        batch.path_first = path ? first.data() : nullptr;
-        batch.path_last = path ? last.data() : nullptr;
         return w.add_distance_constraints(batch);
       }, py::arg("a"), py::arg("b"), py::arg("rest"), py::arg("compliance"), py::arg("break_strain"), py::arg("damping"),
-         py::arg("tether"), py::arg("path"), py::arg("break_force") = py::none())
+         py::arg("tether"), py::arg("break_force") = py::none())
+      .def("add_long_range_attachments", [](W& w, Array<std::int64_t> anchors, Array<std::int64_t> particles,
+                                            std::optional<Array<float>> rest, std::optional<Array<std::int64_t>> path) {
+        require_idle(w);
+        const std::size_t n = anchors.size();
+        require_length(particles, n, "particles");
+        if (rest) require_length(*rest, n, "rest_length");
+        // path: (n, 2) link id ranges, -1 for none.
+        std::vector<std::int64_t> first, last;
+        if (path) {
+          require_length(*path, 2 * n, "path");
+          for (std::size_t k = 0; k < n; ++k) first.push_back(path->data()[2 * k]), last.push_back(path->data()[2 * k + 1]);
+        }
+        return w.add_long_range_attachments({n, anchors.data(), particles.data(), rest ? rest->data() : nullptr,
+                                             path ? first.data() : nullptr, path ? last.data() : nullptr});
+      }, py::arg("anchors"), py::arg("particles"), py::arg("rest"), py::arg("path"))
+      .def("long_range_attachments", [](const W& w) { require_idle(w);
+        // (ids, anchor ids, particle ids, rest lengths, path (n, 2) link ids) as arrays: a copy.
+        const LongRangeAttachments& c = w.long_range_attachments();
+        const std::size_t n = c.size();
+        Array<std::int64_t> path({static_cast<py::ssize_t>(n), py::ssize_t{2}});
+        for (std::size_t k = 0; k < n; ++k) path.mutable_data()[2 * k] = c.path_first[k], path.mutable_data()[2 * k + 1] = c.path_last[k];
+        return py::make_tuple(ids_of(c.ids), ids_of_rows(w, c.anchor), ids_of_rows(w, c.particle), copy_of(c.rest_length), path);
+      })
       .def("add_pins", [](W& w, Array<std::int64_t> ids, Array<float> targets, Array<float> compliance) { require_idle(w);
         require_length(targets, ids.size() * D, "targets");
         require_length(compliance, ids.size(), "compliance");
@@ -554,6 +568,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       }, py::arg("ids"), py::arg("targets"))
       .def("remove_pins", removal(&World<D>::remove_pins), py::arg("ids"))
       .def("remove_distance_constraints", removal(&World<D>::remove_distance_constraints), py::arg("ids"))
+      .def("remove_long_range_attachments", removal(&World<D>::remove_long_range_attachments), py::arg("ids"))
       .def("remove_angle_constraints", removal(&World<D>::remove_angle_constraints), py::arg("ids"))
       .def("remove_shape_groups", removal(&World<D>::remove_shape_groups), py::arg("ids"))
       .def("remove_volume_constraints", removal(&World<D>::remove_volume_constraints), py::arg("ids"))
@@ -579,7 +594,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
         w.include_collisions(a.data(), b.data(), a.size());
       }, py::arg("a"), py::arg("b"))
       .def("distance_constraints", [](const W& w) { require_idle(w);
-        // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1/2, path) as arrays: a copy.
+        // (ids, a ids, b ids, rest, compliance, break_strain, damping, tether 0/1) as arrays: a copy.
         const DistanceConstraints& c = w.distance_constraints();
         const std::size_t n = c.size();
         Array<std::int64_t> id(n), a(n), b(n);
@@ -595,9 +610,7 @@ template <int D> void bind_world(py::module_& m, const char* name) {
           damping.mutable_data()[k] = c.damping[k];
           tether.mutable_data()[k] = c.tether[k];
         }
-        Array<std::int64_t> path({static_cast<py::ssize_t>(n), py::ssize_t{2}});
-        for (std::size_t k = 0; k < n; ++k) path.mutable_data()[2 * k] = c.path_first[k], path.mutable_data()[2 * k + 1] = c.path_last[k];
-        return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether, path);
+        return py::make_tuple(id, a, b, rest, compliance, strain, damping, tether);
       })
       .def("constraint_tensions", [](const W& w) { require_idle(w);
         return copy_of(w.distance_constraints().tension);   // N, by row, averaged over ~1/60 s

@@ -37,6 +37,9 @@ void begin_distance_solve(DistanceConstraints& c, std::size_t particle_count);
 template <int D> void solve_distance_pass(Particles<D>& p, DistanceConstraints& c, float inverse_h2, int threads);
 template <int D> void end_distance_solve(Particles<D>& p, DistanceConstraints& c, float h);
 
+/// One pass over the long-range attachments, in row order (long_range_attachments.cpp).
+template <int D> void solve_long_range_pass(Particles<D>& p, const LongRangeAttachments& attachments);
+
 /// One XPBD pass over the pins, in row order (pins.cpp).
 template <int D> void solve_pins_pass(Particles<D>& p, Pins<D>& pins, float inverse_h2);
 

@@ -1,5 +1,5 @@
-// Distance constraints: adding them (with their checks), removing them, the XPBD pass of
-// stage 3 with damping and tension, and breaking.
+// Distance constraints (links, ropes, springs): adding them (with their checks), removing
+// them, the XPBD pass of stage 3 with damping and tension, and breaking.
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -14,11 +14,10 @@ namespace verletpp {
 
 template <int D> std::int64_t World<D>::add_distance_constraints(const DistanceConstraintBatch& batch) {
   const std::size_t count = batch.count;
-  const std::int64_t *a = batch.a, *b = batch.b, *path_first = batch.path_first, *path_last = batch.path_last;
+  const std::int64_t *a = batch.a, *b = batch.b;
   const float *rest_lengths = batch.rest_lengths, *compliances = batch.compliances;
   const float *break_strains = batch.break_strains, *break_forces = batch.break_forces, *dampings = batch.dampings;
   const std::uint8_t* tethers = batch.tethers;
-  require((path_first == nullptr) == (path_last == nullptr), "path_first and path_last must be given together");
   std::vector<std::int32_t> rows_a(count), rows_b(count);
   for (std::size_t k = 0; k < count; ++k) {
     rows_a[k] = static_cast<std::int32_t>(particle_row(a[k], "a", k));
@@ -30,19 +29,7 @@ template <int D> std::int64_t World<D>::add_distance_constraints(const DistanceC
     if (break_strains) require_finite_at_least(break_strains[k], 0.0f, element("break_strain", k));
     if (break_forces) require_finite_at_least(break_forces[k], 0.0f, element("break_force", k));
     if (dampings) require_finite_at_least(dampings[k], 0.0f, element("damping", k));
-    if (tethers && tethers[k] > 2)
-      throw std::invalid_argument(element("tether", k) + " must be 0 (rigid), 1 (rope) or 2 (long-range attachment)");
-    if (path_first && path_first[k] >= 0) {
-      require(tethers && tethers[k] == 2, element("path", k) + ": only long-range attachments have a path");
-      // Ids of this call's own rows count as existing (a scene adds links and attachments at once).
-      const IdMap& ids = constraints_.distance.ids;
-      auto exists = [&](std::int64_t id) {
-        return ids.index_of(id) >= 0 || (id >= ids.issued() && id < ids.issued() + static_cast<std::int64_t>(count));
-      };
-      require(path_first[k] <= path_last[k] && exists(path_first[k]) && exists(path_last[k]),
-              element("path", k) + " must name distance constraint ids first <= last, got " +
-                  std::to_string(path_first[k]) + ".." + std::to_string(path_last[k]));
-    }
+    if (tethers && tethers[k] > 1) throw std::invalid_argument(element("tether", k) + " must be 0 (rigid) or 1 (rope)");
   }
   DistanceConstraints& c = constraints_.distance;
   for (std::size_t k = 0; k < count; ++k) {
@@ -57,9 +44,6 @@ template <int D> std::int64_t World<D>::add_distance_constraints(const DistanceC
     c.tension.push_back(0.0f);
     c.damping.push_back(dampings ? dampings[k] : 0.0f);
     c.tether.push_back(tethers ? tethers[k] : 0);
-    const bool has_path = path_first && path_first[k] >= 0;
-    c.path_first.push_back(has_path ? path_first[k] : -1);
-    c.path_last.push_back(has_path ? path_last[k] : -1);
   }
   c.solve_order.dirty = true;
   wake_all();  // an edit may move what sleeps
@@ -67,31 +51,16 @@ template <int D> std::int64_t World<D>::add_distance_constraints(const DistanceC
 }
 
 template <int D> void World<D>::remove_distance_constraints(const std::int64_t* ids, std::size_t count) {
-  constraints_.distance.remove_rows(keep_all_but(constraints_.distance.ids, ids, count, "ids", "distance constraint"));
+  constraints_.remove_distance_rows(keep_all_but(constraints_.distance.ids, ids, count, "ids", "distance constraint"));
   wake_all();  // an edit may move what sleeps
 }
 
-// Also drops the long-range attachments whose path loses a link: with present[id] over the
-// ids that stay, a prefix sum tells in O(1) per attachment whether its id range is whole.
-void DistanceConstraints::remove_rows(std::vector<bool> keep) {
-  if (std::find_if(path_first.begin(), path_first.end(), [](std::int64_t f) { return f >= 0; }) != path_first.end()) {
-    const std::size_t issued = static_cast<std::size_t>(ids.issued());
-    std::vector<std::int64_t> present_before(issued + 1, 0);
-    std::vector<bool> present(issued, false);
-    for (std::size_t row = 0; row < size(); ++row) present[static_cast<std::size_t>(ids.id_of(row))] = keep[row];
-    for (std::size_t id = 0; id < issued; ++id) present_before[id + 1] = present_before[id] + present[id];
-    for (std::size_t row = 0; row < size(); ++row) {
-      const std::int64_t first = path_first[row], last = path_last[row];
-      if (first >= 0 && present_before[last + 1] - present_before[first] != last - first + 1) keep[row] = false;
-    }
-  }
+void DistanceConstraints::remove_rows(const std::vector<bool>& keep) {
   const std::vector<std::int64_t> remap = ids.compact(keep);
   for (auto* rows : {&a, &b}) compact_rows(*rows, remap);
   for (auto* values : {&rest_length, &compliance, &break_strain, &break_force, &tension, &damping})
     compact_rows(*values, remap);
   compact_rows(tether, remap);
-  compact_rows(path_first, remap);
-  compact_rows(path_last, remap);
   solve_order.dirty = true;
 }
 
@@ -215,7 +184,7 @@ template <int D> void World<D>::remove_broken_constraints() {
     broken_.push_back(BrokenConstraint{constraints_.distance.ids.id_of(static_cast<std::size_t>(k)), strain});
     keep[static_cast<std::size_t>(k)] = false;
   }
-  constraints_.distance.remove_rows(keep);
+  constraints_.remove_distance_rows(keep);
 }
 
 void DistanceConstraints::check_snapshot_layout(std::size_t particles) const {
@@ -224,12 +193,11 @@ void DistanceConstraints::check_snapshot_layout(std::size_t particles) const {
   require_size(b, m, "distance b"), require_size(rest_length, m, "rest_length");
   require_size(compliance, m, "compliance"), require_size(break_strain, m, "break_strain");
   require_size(break_force, m, "break_force"), require_size(damping, m, "damping");
-  require_size(tether, m, "tether"), require_size(path_first, m, "path_first");
-  require_size(path_last, m, "path_last");
+  require_size(tether, m, "tether");
   require_rows(a, particles, "a distance constraint"), require_rows(b, particles, "a distance constraint");
   require_ids(ids, m, "distance constraints");
   for (std::uint8_t t : tether)
-    if (t > 2) fail("a distance constraint's tether is out of range");
+    if (t > 1) fail("a distance constraint's tether is out of range");
   for (const auto* values : {&rest_length, &compliance, &break_strain, &break_force, &damping})
     require_all(*values, finite_at_least_0, "a distance constraint");
 }

@@ -147,6 +147,7 @@ template <int D> void World<D>::compute_islands() {
     if (c.normal_impulse > 0.0f) join(contacts_.rows[c.a], contacts_.rows[c.b]);
   const Constraints<D>& k = constraints_;
   for (std::size_t r = 0; r < k.distance.size(); ++r) join(k.distance.a[r], k.distance.b[r]);
+  for (std::size_t r = 0; r < k.long_range.size(); ++r) join(k.long_range.anchor[r], k.long_range.particle[r]);
   for (std::size_t r = 0; r < k.angles.size(); ++r) join(k.angles.a[r], k.angles.b[r]), join(k.angles.b[r], k.angles.c[r]);
   for (std::size_t g = 0; g < k.shapes.size(); ++g)
     for (std::int32_t m = k.shapes.member_begin[g] + 1; m < k.shapes.member_begin[g + 1]; ++m)

@@ -7,8 +7,10 @@
 
 namespace verletpp {
 
-// Pass order: distances (the structure), angles, volumes, shape groups (whole bodies), and
-// pins last, so that a dragged or anchored particle ends each pass where it is held.
+// Pass order: distances (the structure), long-range attachments (right after the links, so
+// that no pass ends with a rope longer than its attachments allow), angles, volumes, shape
+// groups (whole bodies), and pins last, so that a dragged or anchored particle ends each
+// pass where it is held.
 //
 // Shape-group members also meet the colliders in every pass. With the colliders only in
 // stage 4, after the fit, a body landing on the floor stayed compressed: each substep the
@@ -26,6 +28,7 @@ void solve_constraints(Particles<D>& particles, Constraints<D>& constraints, con
   const float inverse_h2 = 1.0f / (h * h);
   for (int pass = 0; pass < iterations; ++pass) {
     solve_distance_pass<D>(particles, constraints.distance, inverse_h2, threads);
+    if (constraints.long_range.size()) solve_long_range_pass<D>(particles, constraints.long_range);
     if (constraints.angles.size()) solve_angles_pass<D>(particles, constraints.angles, inverse_h2, threads);
     if (constraints.volumes.size()) solve_volumes_pass<D>(particles, constraints.volumes, inverse_h2);
     if (constraints.shapes.size()) {

@@ -85,7 +85,7 @@ def structure_scenes(frames: int) -> list[dict]:
     rows = []
     for name in STRUCTURE_SCENES:
         world = read_scene(name).build()
-        links = int(np.count_nonzero(~world.distance_constraints["long_range"]))
+        links = world.constraint_counts["distance"]
         history, times, stages, broken = History(), [], {}, 0
         for _ in range(frames):
             start = time.perf_counter()

@@ -225,9 +225,9 @@ def rope(world: World, start: npt.ArrayLike, end: npt.ArrayLike, segments: int, 
             if len(others):
                 # Links between the anchor and particle k: k.. below it, ..k-1 above it.
                 spans = np.column_stack([np.minimum(others, anchor), np.maximum(others, anchor) - 1])
-                attachments.append(world.add_distance_constraints(
+                attachments.append(world.add_long_range_attachments(
                     np.column_stack([np.full(len(others), ids[anchor]), ids[others]]),
-                    rest_length=np.abs(others - anchor) * link, long_range=True, path=links[spans]))
+                    rest_length=np.abs(others - anchor) * link, path=links[spans]))
     bending = np.zeros(0, np.int64)
     if bending_compliance is not None and segments >= 2:
         bending = world.add_angle_constraints(np.column_stack([ids[:-2], ids[1:-1], ids[2:]]),
@@ -277,10 +277,10 @@ def tie(world: World, made: RopeParts, load: npt.ArrayLike) -> TieParts:
     rest = dict(zip(c["ids"].tolist(), c["rest_length"].tolist()))
     rope_length = sum(rest[int(k)] for k in made["constraints"])
     # An attachment depends on an id range: the rope's first link up to its tether (so also
-    # on any constraint made in between, which the rope's own attachments usually are).
-    attachments = world.add_distance_constraints(
+    # on any distance constraint made in between).
+    attachments = world.add_long_range_attachments(
         np.column_stack([np.full(len(load), int(made["particles"][anchor])), load]),
-        rest_length=[rope_length + rest[int(t)] for t in ties], long_range=True,
+        rest_length=[rope_length + rest[int(t)] for t in ties],
         path=np.column_stack([np.full(len(load), int(made["constraints"][0])), ties]))
     return {"ties": ties, "long_range": attachments}
 

@@ -84,7 +84,7 @@ def _simulate(world, frames: int, dt: float, record: str | None) -> dict:
 
         recorder = Recorder(world, record, dt=dt)
         recorder(world)
-    links = int(np.count_nonzero(~world.distance_constraints["long_range"]))
+    links = world.constraint_counts["distance"]
     history, times, broken = History(), [], 0
     # A bar only on a terminal, so logs stay clean; cleared at the end, before the summary.
     for _ in tqdm(range(frames), unit="frame", leave=False, disable=not sys.stderr.isatty()):

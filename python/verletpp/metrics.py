@@ -342,12 +342,11 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
 
 
 def world_quality(world: World) -> dict[str, Any]:
-    """:func:`quality` of a verletpp World as it is now (long-range attachments left out)."""
+    """:func:`quality` of a verletpp World as it is now (its distance constraints; long-range
+    attachments are a store of their own)."""
     c = world.distance_constraints
-    links = ~c["long_range"]
-    pairs = c["pairs"][links]
-    return quality(world.positions, world.velocities, world.radii, world.masses, world.kinematic, _rows(world, pairs),
-                   c["rest_length"][links], world.colliders, rope=c["rope"][links],
+    return quality(world.positions, world.velocities, world.radii, world.masses, world.kinematic,
+                   _rows(world, c["pairs"]), c["rest_length"], world.colliders, rope=c["rope"],
                    excluded=_rows(world, world.excluded_pairs))
 
 

@@ -472,14 +472,13 @@ class Recorder:
         buf.add("world/particles", self._points, frame, n, **points)
 
         # constraints, coloured by strain
-        table = world.distance_constraints
-        visible = ~table["long_range"]                     # long-range attachments are not links
-        rows = world.rows(table["pairs"][visible].reshape(-1)).reshape(-1, 2)
+        table = world.distance_constraints                 # links only: attachments are not drawn
+        rows = world.rows(table["pairs"].reshape(-1)).reshape(-1, 2)
         max_strain = 0.0
         if len(rows) or self._constraints_seen:
             self._constraints_seen = True
-            strains = world.constraint_strains()[visible]
-            scale = np.where(table["break_strain"][visible] > 0, table["break_strain"][visible], self.strain_scale)
+            strains = world.constraint_strains()
+            scale = np.where(table["break_strain"] > 0, table["break_strain"], self.strain_scale)
             strips = x[rows.astype(np.intp)] if len(rows) else np.zeros((0, 2, self._dim), np.float32)
             buf.add("world/constraints", self._lines, frame, len(rows),
                     strips=strips, colors=_strain_colors(strains / scale))

@@ -158,15 +158,18 @@ class Scene:
             world.set_bullet(ids[np.asarray(self.bullet, bool)])
         if len(self.pairs):
             rest = scene_rest_lengths(self)
-            # Constraint k of the file gets id first + k, so a path of indices becomes one of ids.
-            path = None
-            if np.any(self.path >= 0):
-                next_id = world.next_distance_constraint_id
-                path = np.where(self.path >= 0, self.path + next_id, -1)
-            world.add_distance_constraints(ids[self.pairs], rest_length=rest, compliance=self.compliance,
-                                           break_strain=self.break_strain, break_force=self.break_force,
-                                           damping=self.damping, rope=self.rope,
-                                           long_range=self.long_range, path=path)
+            links, attached = ~self.long_range, self.long_range
+            link_ids = world.add_distance_constraints(
+                ids[self.pairs[links]], rest_length=rest[links], compliance=self.compliance[links],
+                break_strain=self.break_strain[links], break_force=self.break_force[links],
+                damping=self.damping[links], rope=self.rope[links])
+            if attached.any():
+                # A path names links by their index in the file; each got the next id in turn.
+                id_of_index = np.full(len(self.pairs), -1, np.int64)
+                id_of_index[links] = link_ids
+                path = self.path[attached]
+                world.add_long_range_attachments(ids[self.pairs[attached]], rest_length=rest[attached],
+                                                 path=np.where(path >= 0, id_of_index[np.maximum(path, 0)], -1))
         _add_structures(world, self, ids)
         for c in self.colliders:
             add_collider_document(world, c, index[c.get("material", next(iter(self.materials)))])
@@ -516,6 +519,12 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
                     or not 0 <= span[0] <= span[1] < m):
                 r.fail(f"{where}.path", f"must be [first, last] constraint indices of this file, got {span!r}")
             path[k] = span
+        if long_range[k] and (compliance[k] or break_strain[k] or break_force[k] or damping[k]):
+            r.fail(where, "is a long-range attachment: rigid, undamped and unbreakable (no compliance, "
+                          "break_strain, break_force or damping)")
+    for k in np.flatnonzero(long_range & (path[:, 0] >= 0)):
+        if long_range[path[k]].any():   # the links' ids are a range; attachments have ids of their own
+            r.fail(f"distance_constraints[{k}].path", f"must name links, not long-range attachments, got {path[k].tolist()}")
 
     structures = _read_structures(r, data, n, dim)
 
@@ -716,11 +725,17 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
         rows = [row_of[int(i)] for i in members if int(i) in row_of]
         group[rows] = g
     c = world.distance_constraints
-    pairs = np.array([[row_of[int(a)], row_of[int(b)]] for a, b in c["pairs"]], np.int64).reshape(-1, 2)
-    # Attachment paths as constraint indices of the file (the rows, which follow ids).
+    lr = world.long_range_attachments
+    # The file's distance constraints: the links, then the attachments (long_range), whose
+    # paths name links by their index in the file (the links' rows, which follow their ids).
+    pairs = np.array([[row_of[int(a)], row_of[int(b)]] for a, b in np.concatenate([c["pairs"], lr["pairs"]])],
+                     np.int64).reshape(-1, 2)
     index_of_id = {int(i): k for k, i in enumerate(c["ids"])}
-    path = np.array([[index_of_id[int(f)], index_of_id[int(l)]] if f >= 0 else [-1, -1] for f, l in c["path"]],
+    path = np.array([[-1, -1]] * len(c["ids"]) +
+                    [[index_of_id[int(f)], index_of_id[int(l)]] if f >= 0 else [-1, -1] for f, l in lr["path"]],
                     np.int64).reshape(-1, 2)
+    links, attachments = len(c["ids"]), len(lr["ids"])
+    link_rows = lambda values, fill: np.concatenate([values.astype(np.float64), np.full(attachments, fill)])  # noqa: E731
     colliders = []
     for index, d in enumerate(world.colliders):
         d = geometry.to_document(d)
@@ -772,10 +787,11 @@ def scene_from_world(world: World, name: str = "saved", frame_dt: float | None =
                  slow_time=world.slow_times.astype(np.float64) if world.slow_times.any() else None,
                  collision_group=world.collision_groups.astype(np.int64),
                  collision_mask=world.collision_masks.astype(np.int64),
-                 rest_length=c["rest_length"].astype(np.float64), compliance=c["compliance"].astype(np.float64),
-                 break_strain=c["break_strain"].astype(np.float64), break_force=c["break_force"].astype(np.float64),
-                 damping=c["damping"].astype(np.float64),
-                 rope=c["rope"], long_range=c["long_range"], path=path, colliders=colliders,
+                 rest_length=np.concatenate([c["rest_length"], lr["rest_length"]]).astype(np.float64),
+                 compliance=link_rows(c["compliance"], 0.0), break_strain=link_rows(c["break_strain"], 0.0),
+                 break_force=link_rows(c["break_force"], 0.0), damping=link_rows(c["damping"], 0.0),
+                 rope=np.concatenate([c["rope"], np.ones(attachments, bool)]),
+                 long_range=np.arange(links + attachments) >= links, path=path, colliders=colliders,
                  about=base.about if base else "", **structures)
 
 

@@ -399,7 +399,6 @@ class World(GameLoop):
                                  compliance: float | npt.ArrayLike = 0.0,
                                  break_strain: float | npt.ArrayLike | None = None, *,
                                  damping: float | npt.ArrayLike = 0.0, rope: bool | npt.ArrayLike = False,
-                                 long_range: bool | npt.ArrayLike = False, path: npt.ArrayLike | None = None,
                                  collide: bool = True, break_force: float | npt.ArrayLike | None = None) -> IdArray:
         """Joins particle ids pairwise with XPBD distance constraints; returns constraint ids.
 
@@ -411,12 +410,7 @@ class World(GameLoop):
                 reported in :attr:`broken_constraints`); None never breaks.
             damping: rate (1/s) at which relative speed along the constraint dies out.
             rope: True for ropes/tethers: they resist stretching only (slack when shorter).
-            long_range: True for long-range attachments: tethers from a rope's anchor to
-                particles down the rope (rest = the rope's length to there), which stop heavy
-                loads stretching it; not drawn in recordings. Implies ``rope``.
-            path: (M, 2) for long-range attachments: the first and last id of the (consecutive)
-                link constraints between anchor and particle; when any of them goes (cut,
-                broken, a particle removed) the attachment goes too. -1 rows have none.
+                (Long-range attachments: :meth:`add_long_range_attachments`.)
             collide: False stops the two joined particles colliding with each other.
             break_force: tension (N) at which a constraint breaks, scalar or (M,); None never
                 breaks. The tension (:meth:`constraint_tensions`) is the load the link carries,
@@ -436,16 +430,9 @@ class World(GameLoop):
         c = float_array(compliance, "compliance", (m,))
         b = np.zeros(m, np.float32) if break_strain is None else float_array(break_strain, "break_strain", (m,))
         d = float_array(damping, "damping", (m,))
-        flags = {}
-        for name, value in (("rope", rope), ("long_range", long_range)):
-            flags[name] = np.asarray(value)
-            if flags[name].dtype != bool:
-                raise TypeError(f"{name} must be a bool or an array of bools, got dtype {flags[name].dtype}")
-            flags[name] = np.broadcast_to(flags[name], (m,))
-        tether = np.where(flags["long_range"], 2, np.where(flags["rope"], 1, 0)).astype(np.uint8)
-        links = None if path is None else int_array(path, "path", (m, 2))
+        tether = _bools(rope, "rope", m).astype(np.uint8)
         force = None if break_force is None else float_array(break_force, "break_force", (m,))
-        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether, links, force)
+        first = self._core.add_distance_constraints(p[:, 0].copy(), p[:, 1].copy(), rest, c, b, d, tether, force)
         if not collide and m:
             self._core.exclude_collisions(p[:, 0].copy(), p[:, 1].copy())
         return np.arange(first, first + m, dtype=np.int64)
@@ -456,6 +443,39 @@ class World(GameLoop):
         k = float_array(stiffness, "stiffness", (len(np.asarray(pairs).reshape(-1, 2)),)).astype(np.float64)
         require(k > 0, "stiffness", "be > 0", k)
         return self.add_distance_constraints(pairs, rest_length, compliance=1.0 / k, damping=damping, collide=collide)
+
+    def add_long_range_attachments(self, pairs: npt.ArrayLike, rest_length: float | npt.ArrayLike | None = None, *,
+                                   path: npt.ArrayLike | None = None) -> IdArray:
+        """Long-range attachments (Kim et al. 2012); returns their ids.
+
+        Each is a rigid tether from an anchor to a particle further down a rope, slack while
+        the two are closer than ``rest_length`` (the rope's length to there): a heavy load
+        cannot stretch the rope however few iterations run. They are not links: never drawn,
+        no tension, never broken. :func:`verletpp.builders.rope` makes them.
+
+        Args:
+            pairs: (M, 2) particle ids, (anchor, particle).
+            rest_length: scalar or (M,), >= 0; None keeps the current distances.
+            path: (M, 2) distance constraint ids: the first and last link between anchor and
+                particle. When any constraint in that id range goes (cut, broken, a particle
+                removed) the attachment goes too. -1 rows (or None) have none.
+        """
+        p = int_array(pairs, "pairs", (None, 2))
+        m = p.shape[0]
+        if m:
+            self.rows(p[:, 0], "pairs[:, 0]")
+            self.rows(p[:, 1], "pairs[:, 1]")
+        rest = None if rest_length is None else float_array(rest_length, "rest_length", (m,))
+        links = None if path is None else int_array(path, "path", (m, 2))
+        first = self._core.add_long_range_attachments(p[:, 0].copy(), p[:, 1].copy(), rest, links)
+        return np.arange(first, first + m, dtype=np.int64)
+
+    @property
+    def long_range_attachments(self) -> dict[str, npt.NDArray[Any]]:
+        """Copies: ``ids``, ``pairs`` (M, 2) particle ids (anchor, particle), ``rest_length``,
+        ``path`` (M, 2) the distance constraint ids of each one's links (-1: none)."""
+        ids, anchors, particles, rest, path = self._core.long_range_attachments()
+        return {"ids": ids, "pairs": np.stack([anchors, particles], axis=1), "rest_length": rest, "path": path}
 
     def _particle_pairs(self, pairs: npt.ArrayLike) -> tuple[IdArray, IdArray]:
         """(M, 2) particle ids checked to exist, as two contiguous id columns."""
@@ -580,14 +600,17 @@ class World(GameLoop):
         return self._core.enclosed_volumes()
 
     def remove_constraints(self, kind: str, ids: npt.ArrayLike) -> None:
-        """Removes constraints of one kind by id: ``"distance"``, ``"angle"``, ``"shape"`` or
-        ``"volume"``. Other ids stay valid; an unknown id raises IndexError and removes nothing.
+        """Removes constraints of one kind by id: ``"distance"``, ``"long_range"``, ``"angle"``,
+        ``"shape"`` or ``"volume"``. Other ids stay valid; an unknown id raises IndexError and
+        removes nothing.
 
         Releasing a shape group lets its touching members collide with each other again (the
-        exclusions :meth:`add_shape_group` made go with it; the user's own stay). Removing a rope's link also removes
-        the long-range attachments that depended on it. Pins: :meth:`remove_pins`.
+        exclusions :meth:`add_shape_group` made go with it; the user's own stay). Removing a
+        rope's link also removes the long-range attachments whose path it was on. Pins:
+        :meth:`remove_pins`.
         """
-        remove = {"distance": self._core.remove_distance_constraints, "angle": self._core.remove_angle_constraints,
+        remove = {"distance": self._core.remove_distance_constraints,
+                  "long_range": self._core.remove_long_range_attachments, "angle": self._core.remove_angle_constraints,
                   "shape": self._core.remove_shape_groups, "volume": self._core.remove_volume_constraints}
         if kind not in remove:
             raise ValueError(f"kind must be one of {sorted(remove)}, got {kind!r}")
@@ -642,11 +665,11 @@ class World(GameLoop):
     @property
     def distance_constraints(self) -> dict[str, npt.NDArray[Any]]:
         """Copies: ``ids``, ``pairs`` (M, 2) particle ids, ``rest_length``, ``compliance``, ``break_strain``,
-        ``break_force``, ``damping``, ``rope`` and ``long_range`` flags, ``path`` (M, 2) link id ranges."""
-        ids, a, b, rest, compliance, strain, damping, tether, path = self._core.distance_constraints()
+        ``break_force``, ``damping``, ``rope`` flags."""
+        ids, a, b, rest, compliance, strain, damping, tether = self._core.distance_constraints()
         return {"ids": ids, "pairs": np.stack([a, b], axis=1), "rest_length": rest,
                 "compliance": compliance, "break_strain": strain, "break_force": self._core.distance_break_forces(),
-                "damping": damping, "rope": tether > 0, "long_range": tether == 2, "path": path}
+                "damping": damping, "rope": tether > 0}
 
     @property
     def next_distance_constraint_id(self) -> int:
@@ -658,7 +681,8 @@ class World(GameLoop):
     def constraint_counts(self) -> dict[str, int]:
         """How many constraints of each type the world holds."""
         c = self._core
-        return {"distance": len(c.distance_constraint_rows()), "angle": len(c.angle_constraints()[0]),
+        return {"distance": len(c.distance_constraint_rows()), "long_range": len(c.long_range_attachments()[0]),
+                "angle": len(c.angle_constraints()[0]),
                 "shape": len(c.shape_groups()[0]), "volume": len(c.volume_constraints()[0]), "pin": len(c.pins()[0])}
 
     def constraint_tensions(self) -> FloatArray:

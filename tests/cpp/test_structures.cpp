@@ -166,41 +166,36 @@ TEST(cutting_a_link_drops_the_attachments_across_it) {
   world.add_particles(7, x.data(), r.data(), w.data(), m.data());
   std::vector<std::int64_t> a, b;
   for (int k = 0; k < 6; ++k) a.push_back(k), b.push_back(k + 1);
-  const std::vector<float> zero(6, 0.0f);
   const std::int64_t first_link = world.add_distance_constraints({6, a.data(), b.data()});
   // Attachments anchor -> particle k (k = 2..6), spanning links 0 .. k-1.
   std::vector<std::int64_t> anchor(5, 0), far, path_first(5, first_link), path_last;
   std::vector<float> rest;
-  const std::vector<std::uint8_t> tether(5, 2);
   for (int k = 2; k <= 6; ++k) far.push_back(k), rest.push_back(0.5f * k), path_last.push_back(first_link + k - 1);
-  const std::vector<float> zero5(5, 0.0f);
-  DistanceConstraintBatch long_range{5, anchor.data(), far.data(), rest.data()};
-  long_range.tethers = tether.data();
-  long_range.path_first = path_first.data();
-  long_range.path_last = path_last.data();
-  world.add_distance_constraints(long_range);
-  CHECK(world.distance_constraints().size() == 11);
+  world.add_long_range_attachments({5, anchor.data(), far.data(), rest.data(), path_first.data(), path_last.data()});
+  CHECK(world.long_range_attachments().size() == 5);
+  // The end hangs at the rope's length, the attachments holding it there.
+  world.step(1.0f / 60.0f, 60);
+  CHECK_NEAR(world.particles().position[2 * 6 + 1], -3.0f, 1e-3f);
   const std::int64_t cut = first_link + 3;  // between particles 3 and 4
   world.remove_distance_constraints(&cut, 1);
   // Left: links 0-2 and 4-5, attachments to particles 2 and 3.
-  CHECK(world.distance_constraints().size() == 7);
-  int attachments = 0;
-  for (std::size_t k = 0; k < world.distance_constraints().size(); ++k) attachments += world.distance_constraints().tether[k] == 2;
-  CHECK(attachments == 2);
+  CHECK(world.distance_constraints().size() == 5);
+  CHECK(world.long_range_attachments().size() == 2);
+  CHECK(world.long_range_attachments().particle[0] == 2 && world.long_range_attachments().particle[1] == 3);
   // An attachment whose path names a missing id is refused, and nothing changes.
   const std::int64_t gone = cut, a0 = 0, b0 = 6;
   const float rest6 = 3.0f;
-  const std::uint8_t t2 = 2;
   bool threw = false;
   try {
-    DistanceConstraintBatch stray{1, &a0, &b0, &rest6};
-    stray.tethers = &t2;
-    stray.path_first = stray.path_last = &gone;
-    world.add_distance_constraints(stray);
+    world.add_long_range_attachments({1, &a0, &b0, &rest6, &gone, &gone});
   } catch (const std::invalid_argument&) {
     threw = true;
   }
-  CHECK(threw && world.distance_constraints().size() == 7);
+  CHECK(threw && world.long_range_attachments().size() == 2);
+  // Removing a particle drops the attachments to it.
+  const std::int64_t third = 3;
+  world.remove_particles(&third, 1);
+  CHECK(world.long_range_attachments().size() == 1);
 }
 
 // Excluding and including a pair again: it stops and starts colliding.

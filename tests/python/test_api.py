@@ -115,9 +115,11 @@ BAD_CALLS = [
     ("triples", lambda w: w.add_angle_constraints([[0, 0, 1]])),
     ("triples", lambda w: w.add_angle_constraints([[0, 1, 99]])),
     ("triples", lambda w: w.add_angle_constraints([[0, 1]])),
-    ("path", lambda w: w.add_distance_constraints([[0, 2]], path=[[0, 0]])),                      # not long_range
-    ("path", lambda w: w.add_distance_constraints([[0, 2]], long_range=True, path=[[0, 99]])),
-    ("path", lambda w: w.add_distance_constraints([[0, 2]], long_range=True, path=[0, 0, 0])),
+    ("path", lambda w: w.add_long_range_attachments([[0, 2]], path=[[0, 99]])),                   # no such link
+    ("path", lambda w: w.add_long_range_attachments([[0, 2]], path=[0, 0, 0])),
+    ("particles", lambda w: w.add_long_range_attachments([[1, 1]])),                             # its own anchor
+    ("rest_length", lambda w: w.add_long_range_attachments([[0, 2]], rest_length=-1.0)),
+    ("pairs", lambda w: w.add_long_range_attachments([[0, 99]])),
     ("angle", lambda w: w.add_angle_constraints([[0, 1, 2]], angle=NAN)),
     ("max_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=1.0, max_angle=0.5)),
     ("max_angle", lambda w: w.add_angle_constraints([[0, 1, 2]], min_angle=-4.0, max_angle=4.0)),
@@ -165,6 +167,7 @@ def test_bad_input_raises_naming_the_argument_and_changes_nothing(argument, call
         return (world.state_hash(), len(world), len(world.distance_constraints["ids"]), len(world.colliders),
                 len(world.materials), world.settings, len(world.angle_constraints["ids"]),
                 len(world.shape_groups["ids"]), len(world.volume_constraints["ids"]), len(world.pins["ids"]),
+                len(world.long_range_attachments["ids"]),
                 world.excluded_pairs.tolist())
 
     before = snapshot()

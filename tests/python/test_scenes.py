@@ -102,7 +102,7 @@ def test_a_hand_written_structure_scene(tmp_path):
     path = tmp_path / "hand.json"
     path.write_text(json.dumps(doc))
     world = vp.load_scene(path)
-    assert world.constraint_counts == {"distance": 0, "angle": 1, "shape": 1, "volume": 1, "pin": 1}
+    assert world.constraint_counts == {"distance": 0, "long_range": 0, "angle": 1, "shape": 1, "volume": 1, "pin": 1}
     assert world.angle_constraints["min_angle"][0] == pytest.approx(3.0)
     np.testing.assert_array_equal(world.pins["targets"], [[0.0, 1.0]])    # pinned where it is
     assert len(world.excluded_pairs) > 0                                   # the group's touching members
@@ -190,6 +190,10 @@ BAD_FIELDS = [
     ("shape_groups[0].rotation", lambda d: d.update(shape_groups=[{"particles": [0, 1], "rotation": [0.5]}])),
     ("angle_constraints[0].max_angle", lambda d: d.update(
         angle_constraints=[{"particles": [0, 1, 2], "min_angle": -4.0, "max_angle": 4.0}])),
+    # Long-range attachments are rigid and unbreakable, and their paths name links only.
+    ("distance_constraints[1]", lambda d: d["distance_constraints"][1].update(long_range=True, compliance=0.01)),
+    ("distance_constraints[1].path", lambda d: (d["distance_constraints"][0].update(long_range=True),
+                                                d["distance_constraints"][1].update(long_range=True, path=[0, 0]))),
 ]
 
 

@@ -497,8 +497,8 @@ def test_cutting_a_rope_and_releasing_a_body():
     builders.cut(world, hanging, 5)     # the link, the 5 attachments reaching past it, 2 bends
     world.remove_constraints("volume", [blob["volume"]])
     world.remove_constraints("shape", [crate["shape"]])
-    assert world.constraint_counts == {**counts, "distance": counts["distance"] - 6, "angle": counts["angle"] - 2,
-                                       "volume": 0, "shape": 0}
+    assert world.constraint_counts == {**counts, "distance": counts["distance"] - 1, "angle": counts["angle"] - 2,
+                                       "long_range": counts["long_range"] - 5, "volume": 0, "shape": 0}
     with pytest.raises(ValueError, match="already cut"):
         builders.cut(world, hanging, 5)
     assert cut not in world.distance_constraints["ids"]
@@ -549,7 +549,7 @@ def test_a_rope_cut_by_hand_falls_its_attachments_go_with_the_link(how):
         world.remove_constraints("distance", [made["constraints"][4]])        # between particles 4 and 5
     else:
         world.remove_particles([made["particles"][5]])
-    left = np.isin(world.distance_constraints["ids"], made["long_range"]).sum()
+    left = np.isin(world.long_range_attachments["ids"], made["long_range"]).sum()
     assert left == 3 == attachments - 6     # only those to particles 2..4 span no removed link
     world.step(1 / 60, 90)
     tail = world.positions[world.rows(made["particles"][-1:])[0]]
@@ -561,19 +561,19 @@ def test_a_rope_with_attachments_round_trips_and_still_cuts(tmp_path):
     builders.rope(world, (0, 6), (3, 6), 8, 0.05, long_range=True, pinned=(True, True))
     world.step(1 / 60, 20)
     again = vp.load_scene(vp.save_scene(world, tmp_path / "rope.json"))
-    np.testing.assert_array_equal(again.distance_constraints["long_range"], world.distance_constraints["long_range"])
-    same = again.distance_constraints["path"] - again.distance_constraints["ids"][0]
-    np.testing.assert_array_equal(np.where(same >= 0, same, -1),
-                                  np.where(world.distance_constraints["path"] >= 0,
-                                           world.distance_constraints["path"] - world.distance_constraints["ids"][0], -1))
+    np.testing.assert_array_equal(again.long_range_attachments["pairs"] - again.ids[0],
+                                  world.long_range_attachments["pairs"] - world.ids[0])
+    np.testing.assert_array_equal(again.long_range_attachments["path"] - again.distance_constraints["ids"][0],
+                                  world.long_range_attachments["path"] - world.distance_constraints["ids"][0])
     world.step(1 / 60, 20)
     again.step(1 / 60, 20)
     assert again.state_hash() == world.state_hash()
-    before = len(again.distance_constraints["ids"])
+    before = again.constraint_counts
     again.remove_constraints("distance", [again.distance_constraints["ids"][3]])   # a link in the middle
     # Of 2 x 6 attachments (both ends pinned, none to the other end): each anchor loses those
     # reaching past link 3, i.e. 4 from the start side (to particles 4..7) and 3 from the end side.
-    assert before - len(again.distance_constraints["ids"]) == 1 + 4 + 3
+    assert again.constraint_counts == {**before, "distance": before["distance"] - 1,
+                                       "long_range": before["long_range"] - 4 - 3}
 
 
 def test_an_events_callback_gets_every_frames_contacts_and_breaks():
@@ -740,7 +740,7 @@ def test_a_heavy_load_tied_to_a_rope_stretches_neither(dim):
         peak_link, peak_tie = max(peak_link, links.max()), max(peak_tie, tie.max())
     assert peak_tie < 0.01 and peak_link < 0.02 and links.max() < 0.01
     builders.cut(world, rope, 10)
-    assert not np.isin(made["long_range"], world.distance_constraints["ids"]).any()
+    assert not np.isin(made["long_range"], world.long_range_attachments["ids"]).any()
     vy = world.velocities[world.rows(ball)[0], 1]
     world.step(1 / 60, 30)         # held by nothing but its half of the rope (1% of its mass): it falls
     assert world.velocities[world.rows(ball)[0], 1] - vy == pytest.approx(-9.81 * 0.5, rel=0.05)

@@ -8,6 +8,7 @@
 
 #include "verletpp/angle_constraints.h"
 #include "verletpp/distance_constraints.h"
+#include "verletpp/long_range_attachments.h"
 #include "verletpp/particles.h"
 #include "verletpp/pins.h"
 #include "verletpp/shape_groups.h"
@@ -18,16 +19,24 @@ namespace verletpp {
 /// Every constraint of a world, solved together in stage 3.
 template <int D> struct Constraints {
   DistanceConstraints distance;
+  LongRangeAttachments long_range;
   AngleConstraints angles;
   ShapeGroups<D> shapes;
   VolumeConstraints volumes;
   Pins<D> pins;
 
   std::size_t size() const {
-    return distance.size() + angles.size() + shapes.size() + volumes.size() + pins.size();
+    return distance.size() + long_range.size() + angles.size() + shapes.size() + volumes.size() + pins.size();
+  }
+  /// Removes distance rows (cut, broken) and the long-range attachments whose path they were on.
+  void remove_distance_rows(const std::vector<bool>& keep) {
+    distance.remove_rows(keep);
+    long_range.follow_links(distance.ids);
   }
   void follow_particles(const std::vector<std::int64_t>& remap, const Particles<D>& particles) {
     distance.follow_particles(remap);
+    long_range.follow_particles(remap);
+    long_range.follow_links(distance.ids);
     angles.follow_particles(remap);
     shapes.follow_particles(remap, particles);
     volumes.follow_particles(remap, D);
@@ -40,6 +49,7 @@ template <int D> struct Constraints {
     shapes.check_snapshot_layout(particles);
     volumes.check_snapshot_layout(particles, D);
     pins.check_snapshot_layout(particles);
+    long_range.check_snapshot_layout(particles);
   }
   void check_snapshot_state(const Constraints& state) const {
     distance.check_snapshot_state(state.distance);
@@ -55,6 +65,7 @@ template <int D> struct Constraints {
     ShapeGroups<D>::layout_fields(f, c.shapes...);
     VolumeConstraints::layout_fields(f, c.volumes...);
     Pins<D>::layout_fields(f, c.pins...);
+    LongRangeAttachments::layout_fields(f, c.long_range...);
   }
   template <typename F, typename... C> static void state_fields(F&& f, C&... c) {
     DistanceConstraints::state_fields(f, c.distance...);

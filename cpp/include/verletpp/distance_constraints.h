@@ -1,5 +1,5 @@
 #pragma once
-/// Distance constraints: links, ropes, springs and long-range attachments (the store; its
+/// Distance constraints: links, ropes and springs (the store; its
 /// add, removal, solve and breaking are in cpp/src/distance_constraints.cpp).
 #include <cstdint>
 #include <vector>
@@ -25,11 +25,7 @@ struct DistanceConstraintBatch {
   const float* break_strains = nullptr;  ///< null: 0 (never breaks by strain)
   const float* break_forces = nullptr;   ///< N; null: 0 (never breaks by force)
   const float* dampings = nullptr;       ///< 1/s; null: 0
-  const std::uint8_t* tethers = nullptr; ///< see DistanceConstraints::tether; null: 0 (rigid)
-  /// For long-range attachments (tether 2): the id range of the links each depends on,
-  /// -1 for none; both null or both given.
-  const std::int64_t* path_first = nullptr;
-  const std::int64_t* path_last = nullptr;
+  const std::uint8_t* tethers = nullptr; ///< 1: a rope link (see DistanceConstraints::tether); null: 0 (rigid)
 };
 
 /// XPBD distance constraints |x_a - x_b| = rest_length. Rows refer to particle rows.
@@ -49,16 +45,9 @@ struct DistanceConstraints {
   std::vector<float> tension;
   /// Damping rate (1/s) of the relative speed along the constraint: a damped spring.
   std::vector<float> damping;
-  /// 1 = a rope or tether: it resists stretching only and is slack when shorter than rest.
-  /// 2 = a long-range attachment: a tether from a rope's anchor to a particle further down,
-  /// with the rope's length to there as rest (Kim et al. 2012): heavy loads cannot stretch
-  /// the rope however few iterations run. Solved like 1; not a visible link.
+  /// 1 = a rope or tether: it resists stretching only and is slack when shorter than rest;
+  /// 0 = rigid both ways. (Long-range attachments are their own type: long_range_attachments.h.)
   std::vector<std::uint8_t> tether;
-  /// For a long-range attachment: the ids [path_first, path_last] of the links between its
-  /// anchor and its particle. When any of them is removed (cut, broken, a particle gone)
-  /// the attachment goes too, so it never holds a rope that is no longer connected.
-  /// -1 for every other row.
-  std::vector<std::int64_t> path_first, path_last;
   IdMap ids;
   ColouredOrder solve_order;
 
@@ -74,8 +63,7 @@ struct DistanceConstraints {
   std::vector<Packed> packed;
 
   std::size_t size() const { return a.size(); }
-  /// Keeps the rows with keep[row], and drops the long-range attachments whose path lost a link.
-  void remove_rows(std::vector<bool> keep);
+  void remove_rows(const std::vector<bool>& keep);
   /// Follows a particle removal (remap: old row -> new row or -1); rows that lost an end go.
   void follow_particles(const std::vector<std::int64_t>& remap);
 
@@ -88,7 +76,7 @@ struct DistanceConstraints {
 
   template <typename F, typename... S> static void layout_fields(F&& f, S&... s) {
     f(s.a...), f(s.b...), f(s.rest_length...), f(s.compliance...), f(s.break_strain...), f(s.break_force...);
-    f(s.damping...), f(s.tether...), f(s.path_first...), f(s.path_last...), f(s.ids...);
+    f(s.damping...), f(s.tether...), f(s.ids...);
   }
   template <typename F, typename... S> static void state_fields(F&& f, S&... s) { f(s.tension...); }
 };

@@ -66,8 +66,12 @@ template <int D> class World {
   void set_bullets(const std::int64_t* ids, std::size_t count, const std::uint8_t* bullet);
 
   /// Adds distance constraints (see DistanceConstraintBatch) and returns the first id (ids
-  /// are consecutive). A long-range attachment's path may name this call's own rows.
+  /// are consecutive).
   std::int64_t add_distance_constraints(const DistanceConstraintBatch& batch);
+
+  /// Long-range attachments (see LongRangeAttachmentBatch, LongRangeAttachments); their
+  /// paths name existing distance constraints. Returns the first id.
+  std::int64_t add_long_range_attachments(const LongRangeAttachmentBatch& batch);
 
   /// Angle constraints (see AngleConstraintBatch, AngleConstraints). Returns the first id.
   std::int64_t add_angle_constraints(const AngleConstraintBatch& batch);
@@ -87,6 +91,7 @@ template <int D> class World {
   /// Removes constraints by id (cutting a rope, releasing a body); other ids stay valid.
   /// Throws std::out_of_range for an unknown id before removing anything.
   void remove_distance_constraints(const std::int64_t* ids, std::size_t count);
+  void remove_long_range_attachments(const std::int64_t* ids, std::size_t count);
   void remove_angle_constraints(const std::int64_t* ids, std::size_t count);
   void remove_shape_groups(const std::int64_t* ids, std::size_t count);
   void remove_volume_constraints(const std::int64_t* ids, std::size_t count);
@@ -228,6 +233,7 @@ template <int D> class World {
   Particles<D>& particles() { return particles_; }
   const Particles<D>& particles() const { return particles_; }
   const DistanceConstraints& distance_constraints() const { return constraints_.distance; }
+  const LongRangeAttachments& long_range_attachments() const { return constraints_.long_range; }
   const AngleConstraints& angle_constraints() const { return constraints_.angles; }
   const ShapeGroups<D>& shape_groups() const { return constraints_.shapes; }
   const VolumeConstraints& volume_constraints() const { return constraints_.volumes; }
