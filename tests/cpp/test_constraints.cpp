@@ -14,7 +14,7 @@ TEST(chain_converges_to_rest_lengths) {
   test::add<2>(world, x, 0.05f);
   std::vector<std::int64_t> a, b;
   for (int i = 0; i < 9; ++i) a.push_back(i), b.push_back(i + 1);
-  std::vector<float> rest(9, 0.5f), zero(9, 0.0f);
+  std::vector<float> rest(9, 0.5f);
   DistanceConstraintBatch chain{9, a.data(), b.data()};
   chain.rest_lengths = rest.data();
   world.add_distance_constraints(chain);
@@ -34,7 +34,6 @@ TEST(pendulum_period_matches_small_angle_formula) {
   const std::vector<std::uint32_t> m{0, 0};
   world.add_particles(2, x.data(), radii.data(), w.data(), m.data());
   const std::int64_t a = 0, b = 1;
-  const float zero = 0.0f;
   DistanceConstraintBatch rod{1, &a, &b};
   rod.rest_lengths = &length;
   world.add_distance_constraints(rod);
@@ -100,8 +99,8 @@ static World<2> hanging_chain(int n, float mass, int substeps, float break_force
   world.add_particles(n + 1, x.data(), radii.data(), w.data(), m.data());
   std::vector<std::int64_t> a, b;
   for (int i = 0; i < n; ++i) a.push_back(i), b.push_back(i + 1);
-  const std::vector<float> zero(n, 0.0f), force(n, break_force);
-  DistanceConstraintBatch links{n, a.data(), b.data()};
+  const std::vector<float> force(n, break_force);
+  DistanceConstraintBatch links{static_cast<std::size_t>(n), a.data(), b.data()};
   links.break_forces = force.data();
   world.add_distance_constraints(links);
   return world;
@@ -144,7 +143,7 @@ TEST(hanging_chain_breaks_by_force_at_its_top_link_at_the_closed_form_load) {
 TEST(break_force_must_be_finite_and_not_negative) {
   World<2> world = hanging_chain(2, 1.0f, 8, 0.0f);
   const std::int64_t a = 0, b = 2;
-  const float zero = 0.0f, bad = -1.0f;
+  const float bad = -1.0f;
   int thrown = 0;
   try {
     DistanceConstraintBatch link{1, &a, &b};

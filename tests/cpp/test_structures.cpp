@@ -21,7 +21,7 @@ World<2> horizontal_arm(float compliance) {
   const std::vector<std::uint32_t> m(3, 0);
   world.add_particles(3, x.data(), r.data(), w.data(), m.data());
   const std::int64_t a = 0, b = 1, c = 2;
-  const float zero = 0.0f, rest = 1.0f;
+  const float rest = 1.0f;
   world.add_distance_constraints({1, &b, &c, &rest});
   world.add_angle_constraints({1, &a, &b, &c, nullptr, nullptr, &compliance});
   return world;

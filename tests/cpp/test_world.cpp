@@ -14,7 +14,6 @@ TEST(removal_keeps_ids_stable_and_drops_attached_constraints) {
   const std::vector<float> x{0, 0, 1, 0, 2, 0, 3, 0};
   test::add<2>(world, x, 0.1f);
   std::vector<std::int64_t> a{0, 1, 2}, b{1, 2, 3};
-  std::vector<float> zero(3, 0.0f);
   world.add_distance_constraints({3, a.data(), b.data()});
   const std::int64_t gone = 1;
   world.remove_particles(&gone, 1);
@@ -111,7 +110,6 @@ TEST(a_snapshot_restores_the_moment_and_its_future) {
   floor.half_extents = Vec<3>(3.0f, 0.5f, 3.0f);
   world.add_collider(floor);
   std::vector<std::int64_t> a{0, 1, 2}, b{1, 2, 3};
-  std::vector<float> zero(3, 0.0f);
   world.add_distance_constraints({3, a.data(), b.data()});
   world.step(1.0f / 60.0f, 30);
   const std::vector<std::uint8_t> full = world.snapshot(), state = world.snapshot(true);
