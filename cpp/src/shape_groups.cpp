@@ -314,6 +314,7 @@ template <int D> std::int64_t World<D>::add_shape_groups(const ShapeGroupBatch<D
     for (std::size_t m = first; m < s.members.size(); ++m)
       row<D>(s.rest_offset.data(), m) = row<D>(particles_.position.data(), s.members[m]) - center;
   }
+  const std::size_t pairs_before = s.exclusions.size();
   for (std::size_t g = 0, at = 0; g < group_count; at += static_cast<std::size_t>(sizes[g]), ++g) {
     if (!(collide_within && !collide_within[g])) {
       s.exclusion_begin.push_back(static_cast<std::int32_t>(s.exclusions.size()));
@@ -336,15 +337,16 @@ template <int D> std::int64_t World<D>::add_shape_groups(const ShapeGroupBatch<D
     s.exclusions.insert(s.exclusions.end(), pairs.begin(), pairs.end());
     s.exclusion_begin.push_back(static_cast<std::int32_t>(s.exclusions.size()));
   }
-  rebuild_excluded();
+  if (s.exclusions.size() != pairs_before) rebuild_excluded();  // these groups keep pairs apart
   wake_all();  // an edit may move what sleeps
   return s.ids.append(group_count);
 }
 
 template <int D> void World<D>::remove_shape_groups(const std::int64_t* ids, std::size_t count) {
+  const std::size_t pairs = constraints_.shapes.exclusions.size();
   constraints_.shapes.remove_rows(keep_all_but(constraints_.shapes.ids, ids, count, "ids", "shape group"),
                                   std::vector<std::int64_t>(constraints_.shapes.members.size(), 0));
-  rebuild_excluded();
+  if (constraints_.shapes.exclusions.size() != pairs) rebuild_excluded();  // a released group had pairs
   forget_frame_start();
   wake_all();  // an edit may move what sleeps
 }

@@ -79,8 +79,9 @@ template <int D> void World<D>::remove_particles(const std::int64_t* ids, std::s
   forget_frame_start();
   wake_all();
   max_radius_ = p.radius.empty() ? 0.0f : *std::max_element(p.radius.begin(), p.radius.end());
+  const std::size_t pairs = constraints_.shapes.exclusions.size();
   constraints_.follow_particles(remap, particles_);
-  rebuild_excluded();
+  if (constraints_.shapes.exclusions.size() != pairs) rebuild_excluded();  // a group went with its pairs
 }
 
 template <int D> void World<D>::get_velocities(float* out) const {
