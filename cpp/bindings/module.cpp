@@ -698,7 +698,6 @@ template <int D> void bind_world(py::module_& m, const char* name) {
       .def("enclosed_volumes", [](const W& w) { require_idle(w); return copy_of(w.enclosed_volumes()); })
       .def("update_contact_events", [](W& w) { require_idle(w); w.update_contact_events(); })
       .def("contact_events", [](const W& w) { require_idle(w); return events_dict<D>(w.contact_events()); })
-      .def("next_distance_constraint_id", [](const W& w) { require_idle(w); return w.distance_constraints().ids.issued(); })
       .def("distance_constraint_rows", [](const W& w) { require_idle(w);
         const DistanceConstraints& c = w.distance_constraints();
         Array<std::int32_t> out({static_cast<py::ssize_t>(c.size()), py::ssize_t{2}});

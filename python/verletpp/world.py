@@ -672,12 +672,6 @@ class World(GameLoop):
                 "damping": damping, "rope": tether > 0}
 
     @property
-    def next_distance_constraint_id(self) -> int:
-        """The id the next distance constraint will get (ids count up and are never reused), so
-        that a path of link indices can name links about to be added."""
-        return int(self._core.next_distance_constraint_id())
-
-    @property
     def constraint_counts(self) -> dict[str, int]:
         """How many constraints of each type the world holds."""
         c = self._core
