@@ -10,6 +10,7 @@
 #include "contact.h"
 #include "contact_solver.h"
 #include "neighbour_ranges.h"
+#include "pair_interleave.h"
 #include "parallel.h"
 #include "stages.h"
 
@@ -333,6 +334,8 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
       PairContact<D>& c = out.back();
       carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
     });
+    thread_local std::vector<PairContact<D>> reordered;
+    interleave_pairs(out, reordered);
   });
   concatenate(list, static_cast<std::size_t>(columns), threads);
   carried.append_resting(list, p.asleep, reach.same_frame);

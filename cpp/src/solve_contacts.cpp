@@ -85,9 +85,10 @@ inline Vec<D> impulse_change(Contact& c, float separation, const Vec<D>& n, cons
       // change above does not touch the tangential motion).
       const Vec<D> slide = relative - approach * n;
       Vec<D> friction = c.tangent_impulse - slide * inverse_sum;
+      // Compared squared: a contact that sticks (most of a pile) takes no square root.
       const float limit = c.friction * c.normal_impulse;
-      const float length = friction.norm();
-      if (length > limit) friction *= limit / length;
+      const float length_squared = friction.squaredNorm();
+      if (length_squared > limit * limit) friction *= limit / std::sqrt(length_squared);
       change += friction - c.tangent_impulse;
       c.tangent_impulse = friction;
     }
