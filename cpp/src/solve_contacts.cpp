@@ -304,22 +304,11 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
                              bool restitute, int threads) {
   ContactCounts counts;
   if (list.pairs.empty() && list.collider_contacts.empty()) return counts;
-  const std::int64_t n = static_cast<std::int64_t>(p.size());
   const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
-  SlotArrays s{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()};
-  // Motion into slot order (neighbours adjacent in memory), and back after the passes;
-  // sleepers' stays as the list found it.
-  const bool all = list.awake_slots.empty();
-  const std::int64_t copied = all ? n : static_cast<std::int64_t>(list.awake_slots.size());
-  if (!list.identity_order) {
-    parallel_for(copied, nt, [&](std::int64_t j) {
-      const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
-      row<D>(sorted.position.data(), k) = row<D>(p.position.data(), i);
-      row<D>(sorted.displacement.data(), k) = row<D>(p.displacement.data(), i);
-    });
-    s = SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
+  const SlotArrays s = list.identity_order
+      ? SlotArrays{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()}
+      : SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
                    sorted.inverse_mass.data(), list.rows.data()};
-  }
   using Clock = std::chrono::steady_clock;
   auto timed = [&](auto&& pass) {
     const Clock::time_point start = Clock::now();
@@ -346,20 +335,39 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
       timed([&] { return collider_pass<D, Pass::Restitution>(list, s, colliders, soft, nt); });
     }
   }
-  if (!list.identity_order) {
-    parallel_for(copied, nt, [&](std::int64_t j) {
-      const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
-      row<D>(p.position.data(), i) = row<D>(sorted.position.data(), k);
-      row<D>(p.displacement.data(), i) = row<D>(sorted.displacement.data(), k);
-    });
-  }
   return counts;
+}
+
+template <int D>
+void copy_motion_to_slots(const ContactList<D>& list, const Particles<D>& p, SortedParticles<D>& sorted, int threads) {
+  const bool all = list.awake_slots.empty();
+  const std::int64_t copied = all ? static_cast<std::int64_t>(list.rows.size()) : static_cast<std::int64_t>(list.awake_slots.size());
+  const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
+  parallel_for(copied, nt, [&](std::int64_t j) {
+    const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
+    row<D>(sorted.position.data(), k) = row<D>(p.position.data(), i);
+    row<D>(sorted.displacement.data(), k) = row<D>(p.displacement.data(), i);
+  });
+}
+
+template <int D>
+void copy_motion_to_rows(const ContactList<D>& list, const SortedParticles<D>& sorted, Particles<D>& p, int threads) {
+  const bool all = list.awake_slots.empty();
+  const std::int64_t copied = all ? static_cast<std::int64_t>(list.rows.size()) : static_cast<std::int64_t>(list.awake_slots.size());
+  const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
+  parallel_for(copied, nt, [&](std::int64_t j) {
+    const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
+    row<D>(p.position.data(), i) = row<D>(sorted.position.data(), k);
+    row<D>(p.displacement.data(), i) = row<D>(sorted.displacement.data(), k);
+  });
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                              \
   template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
                                            const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
-                                           bool, int);
+                                           bool, int);                                                 \
+  template void copy_motion_to_slots<D>(const ContactList<D>&, const Particles<D>&, SortedParticles<D>&, int); \
+  template void copy_motion_to_rows<D>(const ContactList<D>&, const SortedParticles<D>&, Particles<D>&, int);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

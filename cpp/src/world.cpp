@@ -42,6 +42,17 @@ template <int D> void World<D>::step(float dt, int frames) {
     substep_dt_ = h;
   }
   const ParallelMinItemsScope parallel(settings_.parallel_min_items);
+  try {
+    step_frames(dt, frames);
+  } catch (...) {
+    motion_to_rows();  // a frame stopped by a throw leaves the rows current
+    motion_at_ = MotionAt::Rows;
+    throw;
+  }
+}
+
+template <int D> void World<D>::step_frames(float dt, int frames) {
+  const float h = substep_dt_;
   for (int frame = 0; frame < frames; ++frame) {
     const Clock::time_point start = Clock::now();
     stats_ = FrameStats{};
@@ -62,6 +73,8 @@ template <int D> void World<D>::step(float dt, int frames) {
         }
         substep(h, s + 1 == settings_.substeps);
       }
+      motion_to_rows();
+      motion_at_ = MotionAt::Rows;  // between frames the rows are the motion (users write them)
       end_sleep_frame(dt);
     }
     end_collider_frame();
@@ -78,6 +91,7 @@ template <int D> void World<D>::step(float dt, int frames) {
 }
 
 template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame) {
+  motion_to_rows();  // the build reads rows and copies what the passes read into slot order
   Clock::time_point t = Clock::now();
   const ContactContext context = contact_context(h);
   const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
@@ -87,6 +101,7 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
                                settings_.cell_size, thread_count());
   else
     build_contact_list_brute_force<D>(contacts_, particles_, colliders_, context, reach);
+  motion_at_ = contacts_.identity_order ? MotionAt::Rows : MotionAt::Both;
   stats_.time.broadphase_ms += elapsed_ms(t);
 }
 
@@ -97,10 +112,23 @@ template <int D> void World<D>::substep(float h, bool last) {
   for (int k = 0; k < D; ++k) gravity[k] = settings_.gravity[k];
   Clock::time_point t = Clock::now();
 
-  const std::int64_t fast = integrate<D>(particles_, gravity * (h * h), std::exp(-settings_.damping * h), threads);
+  // Where the motion is: in slots from the list's build until the constraints need rows.
+  const bool in_slots = motion_at_ != MotionAt::Rows;
+  Particles<D>& p = particles_;
+  float* x = in_slots ? sorted_.position.data() : p.position.data();
+  float* d = in_slots ? sorted_.displacement.data() : p.displacement.data();
+  const float* w = in_slots ? sorted_.inverse_mass.data() : p.inverse_mass.data();
+  const float* r = in_slots ? sorted_.radius.data() : p.radius.data();
+  const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity * (h * h),
+                                         std::exp(-settings_.damping * h), threads);
+  motion_at_ = in_slots ? MotionAt::Slots : MotionAt::Rows;
   stats_.time.integrate_ms += elapsed_ms(t);
 
-  sweep_fast_particles<D>(particles_, fast, context, max_radius_, settings_.continuous, threads);
+  if (fast > 0) {
+    motion_to_rows();  // rare: the sweep walks rows
+    sweep_fast_particles<D>(particles_, fast, context, max_radius_, settings_.continuous, threads);
+    motion_at_ = MotionAt::Rows;
+  }
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
   const float hertz = std::min(settings_.contact_hertz, 0.25f / h);
@@ -110,6 +138,7 @@ template <int D> void World<D>::substep(float h, bool last) {
   soft.continuous = settings_.continuous;
   // Relax after the constraints, so that it sees the positions the substep ends with.
   const bool constrained = constraints_.size() > 0;
+  motion_to_slots();
   const ContactCounts counts = solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft,
                                                  constrained ? ContactPhase::Solve : ContactPhase::Whole, last, threads);
   stats_.contacts = counts.pairs;
@@ -119,14 +148,31 @@ template <int D> void World<D>::substep(float h, bool last) {
   stats_.time.collide_particles_ms += elapsed_ms(t) - counts.collider_ms;
 
   if (constrained) {
+    motion_to_rows();
     solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
     remove_broken_constraints();
+    motion_at_ = MotionAt::Rows;
     stats_.time.solve_constraints_ms += elapsed_ms(t);
+    motion_to_slots();
     const ContactCounts relaxed =
         solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft, ContactPhase::Relax, last, threads);
     stats_.time.collide_colliders_ms += relaxed.collider_ms;
     stats_.time.collide_particles_ms += elapsed_ms(t) - relaxed.collider_ms;
   }
+}
+
+template <int D> void World<D>::motion_to_rows() {
+  if (motion_at_ != MotionAt::Slots) return;
+  copy_motion_to_rows<D>(contacts_, sorted_, particles_, thread_count());
+  motion_at_ = MotionAt::Both;
+}
+
+// For a pass that writes the slots. Nothing to solve (or a list in row order): the motion
+// stays where it is.
+template <int D> void World<D>::motion_to_slots() {
+  if (contacts_.identity_order || (contacts_.pairs.empty() && contacts_.collider_contacts.empty())) return;
+  if (motion_at_ == MotionAt::Rows) copy_motion_to_slots<D>(contacts_, particles_, sorted_, thread_count());
+  motion_at_ = MotionAt::Slots;
 }
 
 // Speeds become displacements per substep of length h.
@@ -139,6 +185,12 @@ template <int D> ContactContext World<D>::contact_context(float h) const {
 template ContactContext World<2>::contact_context(float) const;
 template ContactContext World<3>::contact_context(float) const;
 template void World<2>::step(float, int);
+template void World<3>::step_frames(float, int);
+template void World<2>::step_frames(float, int);
+template void World<2>::motion_to_rows();
+template void World<3>::motion_to_rows();
+template void World<2>::motion_to_slots();
+template void World<3>::motion_to_slots();
 template void World<3>::step(float, int);
 template void World<2>::substep(float, bool);
 template void World<3>::substep(float, bool);

@@ -27,9 +27,9 @@ template <int D> struct Grid {
   std::int64_t cells_per_column() const { return cell_count / dims[0]; }
 };
 
-/// What the contact passes read, copied into grid order so that they read contiguous
-/// memory: radius, inverse mass and skin once per frame, position and displacement every
-/// substep (and written back after it). Materials and filters are read by row, at the build.
+/// What the contact passes read, copied into grid order at the list's build so that they
+/// read contiguous memory; position and displacement stay current here while the substeps
+/// need no rows (World::motion_at_). Materials and filters are read by row, at the build.
 template <int D> struct SortedParticles {
   std::vector<float> position, displacement, radius, inverse_mass, skin, collider_skin;
 };

@@ -245,7 +245,14 @@ template <int D> class World {
   void refresh_previous_positions();
 
  private:
+  void step_frames(float dt, int frames);
   void substep(float h, bool last);
+  // Where the frame's motion is current: contacts are solved in the list's slot order, the
+  // constraints and everything outside a frame read rows, and integration runs where the
+  // motion is, so that a substep without constraints copies nothing (world.cpp).
+  enum class MotionAt : std::uint8_t { Rows, Slots, Both };
+  void motion_to_rows();
+  void motion_to_slots();
   // Sleeping (sleeping.cpp): checks at the frame's start, sleepers held still during it,
   // timers and islands after it.
   void begin_sleep_frame();
@@ -293,6 +300,7 @@ template <int D> class World {
   Grid<D> grid_;
   SortedParticles<D> sorted_;
   ContactList<D> contacts_;
+  MotionAt motion_at_ = MotionAt::Rows;  // Both only inside a frame, after a copy
   FrameStats stats_;
   std::vector<BrokenConstraint> broken_;
   ContactEvents<D> events_;
