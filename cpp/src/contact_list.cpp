@@ -187,6 +187,27 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   return k;
 }
 
+/// Calls add(i, j) for every slot j in [begin, end), ascending, whose gap to slot i is
+/// within the two skins. The distance tests run first, over blocks of slots, without a
+/// branch (most candidates are too far), and only the near ones go on.
+template <int D, typename Add>
+inline void for_each_within(const float* x, const float* r, const float* s, std::uint32_t i, std::uint32_t begin,
+                            std::uint32_t end, Add&& add) {
+  constexpr std::uint32_t kBlock = 32;
+  const Vec<D> at = row<D>(x, i);
+  std::uint32_t near[kBlock];
+  for (std::uint32_t first = begin; first < end; first += kBlock) {
+    const std::uint32_t last = std::min(end, first + kBlock);
+    std::uint32_t count = 0;
+    for (std::uint32_t j = first; j < last; ++j) {
+      const float within = r[i] + r[j] + s[i] + s[j];
+      near[count] = j;
+      count += (at - row<D>(x, j)).squaredNorm() < within * within;
+    }
+    for (std::uint32_t k = 0; k < count; ++k) add(i, near[k]);
+  }
+}
+
 /// Copies motion, radius and inverse mass into slot order and computes the skins there.
 template <int D>
 void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std::vector<std::uint32_t>& rows,
@@ -325,14 +346,19 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   parallel_for(columns, nt, [&](std::int64_t column) {
     std::vector<PairContact<D>>& out = list.scratch[column];
     out.clear();
-    for_each_pair_in_column<D>(grid, column, [&](std::uint32_t i, std::uint32_t j) {
+    auto add = [&](std::uint32_t i, std::uint32_t j) {
       if (p.asleep[rows[i]] && p.asleep[rows[j]]) return;  // carried below
-      const float within = r[i] + r[j] + s[i] + s[j];
-      if ((row<D>(x, i) - row<D>(x, j)).squaredNorm() >= within * within) return;
       if (!may_collide<D>(p, rows[i], rows[j], context)) return;
       out.push_back(make_pair<D>(x, d, i, j, rows[i], rows[j], p, context));
       PairContact<D>& c = out.back();
       carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
+    };
+    for_each_cell_in_column<D>(grid, column, [&](std::int64_t cell, const ForwardNeighbours<D>& ranges) {
+      for (std::uint32_t i = grid.cell_begin[cell], end = grid.cell_begin[cell + 1]; i < end; ++i) {
+        for_each_within<D>(x, r, s, i, i + 1, ranges.range[0].end, add);
+        for (int k = 1; k < ranges.count; ++k)
+          for_each_within<D>(x, r, s, i, ranges.range[k].begin, ranges.range[k].end, add);
+      }
     });
     thread_local std::vector<PairContact<D>> reordered;
     interleave_pairs(out, reordered);
