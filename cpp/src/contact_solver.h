@@ -78,15 +78,13 @@ struct ContactCounts {
 /// Copies the frame's motion (positions and displacements) into the list's slot order, or
 /// back to rows, for a list in grid order: the awake slots only, since a sleeper's motion
 /// does not change during a frame (solve_contacts.cpp).
+enum class MotionCopy { ToSlots, ToRows };
 template <int D>
-void copy_motion_to_slots(const ContactList<D>& list, const Particles<D>& particles, SortedParticles<D>& sorted,
-                          int threads);
-template <int D>
-void copy_motion_to_rows(const ContactList<D>& list, const SortedParticles<D>& sorted, Particles<D>& particles,
-                         int threads);
+void copy_motion(const ContactList<D>& list, Particles<D>& particles, SortedParticles<D>& sorted,
+                 MotionCopy direction, int threads);
 
 /// Returns the overlapping pairs and particle-collider contacts the solve pass met. The
-/// motion is read and written in slot order: `sorted`'s (copy_motion_to_slots first), or the
+/// motion is read and written in slot order: `sorted`'s (copy_motion to slots first), or the
 /// particles' own for a list in row order.
 template <int D>
 ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& particles, SortedParticles<D>& sorted,

@@ -339,26 +339,21 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
 }
 
 template <int D>
-void copy_motion_to_slots(const ContactList<D>& list, const Particles<D>& p, SortedParticles<D>& sorted, int threads) {
+void copy_motion(const ContactList<D>& list, Particles<D>& p, SortedParticles<D>& sorted, MotionCopy direction,
+                 int threads) {
+  float* by_row[2] = {p.position.data(), p.displacement.data()};
+  float* by_slot[2] = {sorted.position.data(), sorted.displacement.data()};
   const bool all = list.awake_slots.empty();
-  const std::int64_t copied = all ? static_cast<std::int64_t>(list.rows.size()) : static_cast<std::int64_t>(list.awake_slots.size());
+  const std::int64_t copied = static_cast<std::int64_t>(all ? list.rows.size() : list.awake_slots.size());
   const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
   parallel_for(copied, nt, [&](std::int64_t j) {
     const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
-    row<D>(sorted.position.data(), k) = row<D>(p.position.data(), i);
-    row<D>(sorted.displacement.data(), k) = row<D>(p.displacement.data(), i);
-  });
-}
-
-template <int D>
-void copy_motion_to_rows(const ContactList<D>& list, const SortedParticles<D>& sorted, Particles<D>& p, int threads) {
-  const bool all = list.awake_slots.empty();
-  const std::int64_t copied = all ? static_cast<std::int64_t>(list.rows.size()) : static_cast<std::int64_t>(list.awake_slots.size());
-  const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
-  parallel_for(copied, nt, [&](std::int64_t j) {
-    const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
-    row<D>(p.position.data(), i) = row<D>(sorted.position.data(), k);
-    row<D>(p.displacement.data(), i) = row<D>(sorted.displacement.data(), k);
+    for (int field = 0; field < 2; ++field) {
+      if (direction == MotionCopy::ToSlots)
+        row<D>(by_slot[field], k) = row<D>(by_row[field], i);
+      else
+        row<D>(by_row[field], i) = row<D>(by_slot[field], k);
+    }
   });
 }
 
@@ -366,8 +361,7 @@ void copy_motion_to_rows(const ContactList<D>& list, const SortedParticles<D>& s
   template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
                                            const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
                                            bool, int);                                                 \
-  template void copy_motion_to_slots<D>(const ContactList<D>&, const Particles<D>&, SortedParticles<D>&, int); \
-  template void copy_motion_to_rows<D>(const ContactList<D>&, const SortedParticles<D>&, Particles<D>&, int);
+  template void copy_motion<D>(const ContactList<D>&, Particles<D>&, SortedParticles<D>&, MotionCopy, int);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

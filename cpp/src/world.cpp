@@ -163,7 +163,7 @@ template <int D> void World<D>::substep(float h, bool last) {
 
 template <int D> void World<D>::motion_to_rows() {
   if (motion_at_ != MotionAt::Slots) return;
-  copy_motion_to_rows<D>(contacts_, sorted_, particles_, thread_count());
+  copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToRows, thread_count());
   motion_at_ = MotionAt::Both;
 }
 
@@ -171,7 +171,7 @@ template <int D> void World<D>::motion_to_rows() {
 // stays where it is.
 template <int D> void World<D>::motion_to_slots() {
   if (contacts_.identity_order || (contacts_.pairs.empty() && contacts_.collider_contacts.empty())) return;
-  if (motion_at_ == MotionAt::Rows) copy_motion_to_slots<D>(contacts_, particles_, sorted_, thread_count());
+  if (motion_at_ == MotionAt::Rows) copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, thread_count());
   motion_at_ = MotionAt::Slots;
 }
 
