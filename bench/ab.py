@@ -1,0 +1,96 @@
+"""Two builds of verletpp side by side on the same cases: the A/B behind issue 10's tables.
+
+    python bench/ab.py OLD_DIR NEW_DIR [--cases reference pile_pkg pile_100000_2d ...]
+                       [--threads 1 2] [--repeats 3]
+
+OLD_DIR and NEW_DIR each hold a `verletpp` package with its built `_core` module, for example
+`pip install --no-deps --no-build-isolation --target OLD_DIR .` run in a worktree of the old
+commit, or python/verletpp with build/dev's _core*.so copied into it. Each measurement runs
+in its own process (`--case`), old and new taking turns, so that a machine whose speed drifts
+tilts neither side. An editable install's import hook would shadow the directories, so each
+child drops it. Cases:
+  reference        the reference scene, sleep off, frames 100-400
+  pile_pkg         the packaged pile (10k), sleep off, frames 300-360 (at rest)
+  pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
+                   frames 20-27 (the pour landing)
+Prints the median wall and CPU ms a frame of each side, and every wall time.
+"""
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+# Run in the child: drop any editable finder, so that PYTHONPATH decides which build loads.
+_CHILD_PRELUDE = ("import sys; sys.meta_path[:] = [f for f in sys.meta_path "
+                  "if 'editable' not in type(f).__module__.lower()]")
+
+
+def measure(case: str, threads: int) -> tuple[float, float]:
+    """ms a frame (wall, CPU) of one case in this process's verletpp."""
+    from verletpp.scene_library import pile
+    from verletpp.scenes import read_scene
+
+    if case == "reference":
+        world, warm, frames = read_scene("reference").build(threads=threads, sleep=False), 100, 300
+    elif case == "pile_pkg":
+        world, warm, frames = read_scene("pile").build(threads=threads, sleep=False), 300, 60
+    elif case.startswith("pile_"):
+        _, n, dim = case.split("_")
+        scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)
+        world, warm, frames = scene.build(threads=threads, sleep=False), 20, 8
+    else:
+        raise SystemExit(f"unknown case {case!r}")
+    world.step(1 / 60, warm)
+    wall, cpu = time.perf_counter(), time.process_time()
+    world.step(1 / 60, frames)
+    return (time.perf_counter() - wall) * 1e3 / frames, (time.process_time() - cpu) * 1e3 / frames
+
+
+def run_child(directory: str, case: str, threads: int) -> tuple[float, float]:
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(directory))
+    code = f"{_CHILD_PRELUDE}; sys.argv = ['ab', '--case', {case!r}, '--threads', '{threads}']; " \
+           f"exec(open({os.path.abspath(__file__)!r}).read())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
+    wall, cpu, module = out.split()[-3:]
+    if not module.startswith(os.path.abspath(directory)):
+        raise SystemExit(f"{directory}: the child loaded {module} instead")
+    return float(wall), float(cpu)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("old", nargs="?")
+    parser.add_argument("new", nargs="?")
+    parser.add_argument("--cases", nargs="+", default=["reference", "pile_pkg", "pile_10000_2d", "pile_100000_2d"])
+    parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--case", help=argparse.SUPPRESS)  # a child's one measurement
+    args = parser.parse_args()
+    if args.case:
+        import verletpp._core
+
+        print("%.4f %.4f %s" % (*measure(args.case, args.threads[0]), verletpp._core.__file__))
+        return 0
+    if not (args.old and args.new):
+        parser.error("OLD_DIR and NEW_DIR are required")
+    policy = os.environ.get("OMP_WAIT_POLICY", "default")
+    for case in args.cases:
+        for threads in args.threads:
+            runs: dict[str, list[tuple[float, float]]] = {"old": [], "new": []}
+            for _ in range(args.repeats):
+                for side, directory in (("old", args.old), ("new", args.new)):
+                    runs[side].append(run_child(directory, case, threads))
+            cells = []
+            for side, values in runs.items():
+                walls = ", ".join("%.3f" % w for w, _ in values)
+                cells.append("%s %.3f ms (CPU %.3f; runs %s)" % (side, statistics.median(w for w, _ in values),
+                                                                statistics.median(c for _, c in values), walls))
+            print(f"{case}, {threads} thread(s), OMP_WAIT_POLICY={policy}: " + " | ".join(cells), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
