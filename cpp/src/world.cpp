@@ -46,7 +46,6 @@ template <int D> void World<D>::step(float dt, int frames) {
     step_frames(dt, frames);
   } catch (...) {
     motion_to_rows();  // a frame stopped by a throw leaves the rows current
-    motion_at_ = MotionAt::Rows;
     throw;
   }
 }
@@ -73,8 +72,7 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
         }
         substep(h, s + 1 == settings_.substeps);
       }
-      motion_to_rows();
-      motion_at_ = MotionAt::Rows;  // between frames the rows are the motion (users write them)
+      motion_to_rows();  // between frames the rows are the motion (users write them)
       end_sleep_frame(dt);
     }
     end_collider_frame();
@@ -127,7 +125,6 @@ template <int D> void World<D>::substep(float h, bool last) {
   if (fast > 0) {
     motion_to_rows();  // rare: the sweep walks rows
     sweep_fast_particles<D>(particles_, fast, context, max_radius_, settings_.continuous, threads);
-    motion_at_ = MotionAt::Rows;
   }
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
@@ -151,7 +148,6 @@ template <int D> void World<D>::substep(float h, bool last) {
     motion_to_rows();
     solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
     remove_broken_constraints();
-    motion_at_ = MotionAt::Rows;
     stats_.time.solve_constraints_ms += elapsed_ms(t);
     motion_to_slots();
     const ContactCounts relaxed =
@@ -161,14 +157,14 @@ template <int D> void World<D>::substep(float h, bool last) {
   }
 }
 
+// Each for a pass that writes where the motion goes (the rows, or the slots), so the other
+// copy is stale after it.
 template <int D> void World<D>::motion_to_rows() {
-  if (motion_at_ != MotionAt::Slots) return;
-  copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToRows, thread_count());
-  motion_at_ = MotionAt::Both;
+  if (motion_at_ == MotionAt::Slots) copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToRows, thread_count());
+  motion_at_ = MotionAt::Rows;
 }
 
-// For a pass that writes the slots. Nothing to solve (or a list in row order): the motion
-// stays where it is.
+// Nothing to solve (or a list in row order): the motion stays where it is.
 template <int D> void World<D>::motion_to_slots() {
   if (contacts_.identity_order || (contacts_.pairs.empty() && contacts_.collider_contacts.empty())) return;
   if (motion_at_ == MotionAt::Rows) copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, thread_count());
@@ -185,13 +181,13 @@ template <int D> ContactContext World<D>::contact_context(float h) const {
 template ContactContext World<2>::contact_context(float) const;
 template ContactContext World<3>::contact_context(float) const;
 template void World<2>::step(float, int);
-template void World<3>::step_frames(float, int);
+template void World<3>::step(float, int);
 template void World<2>::step_frames(float, int);
+template void World<3>::step_frames(float, int);
 template void World<2>::motion_to_rows();
 template void World<3>::motion_to_rows();
 template void World<2>::motion_to_slots();
 template void World<3>::motion_to_slots();
-template void World<3>::step(float, int);
 template void World<2>::substep(float, bool);
 template void World<3>::substep(float, bool);
 template void World<2>::build_contact_list(float, int, bool);

@@ -300,7 +300,7 @@ template <int D> class World {
   Grid<D> grid_;
   SortedParticles<D> sorted_;
   ContactList<D> contacts_;
-  MotionAt motion_at_ = MotionAt::Rows;  // Both only inside a frame, after a copy
+  MotionAt motion_at_ = MotionAt::Rows;  // Both only after the list's build (it copies)
   FrameStats stats_;
   std::vector<BrokenConstraint> broken_;
   ContactEvents<D> events_;
