@@ -23,11 +23,6 @@ import subprocess
 import sys
 import time
 
-# Run in the child: drop any editable finder, so that PYTHONPATH decides which build loads.
-_CHILD_PRELUDE = ("import sys; sys.meta_path[:] = [f for f in sys.meta_path "
-                  "if 'editable' not in type(f).__module__.lower()]")
-
-
 def measure(case: str, threads: int) -> tuple[float, float]:
     """ms a frame (wall, CPU) of one case in this process's verletpp."""
     from verletpp.scene_library import pile
@@ -51,9 +46,8 @@ def measure(case: str, threads: int) -> tuple[float, float]:
 
 def run_child(directory: str, case: str, threads: int) -> tuple[float, float]:
     env = dict(os.environ, PYTHONPATH=os.path.abspath(directory))
-    code = f"{_CHILD_PRELUDE}; sys.argv = ['ab', '--case', {case!r}, '--threads', '{threads}']; " \
-           f"exec(open({os.path.abspath(__file__)!r}).read())"
-    out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
+    command = [sys.executable, os.path.abspath(__file__), "--case", case, "--threads", str(threads)]
+    out = subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout
     wall, cpu, module = out.split()[-3:]
     if not module.startswith(os.path.abspath(directory)):
         raise SystemExit(f"{directory}: the child loaded {module} instead")
@@ -70,6 +64,8 @@ def main() -> int:
     parser.add_argument("--case", help=argparse.SUPPRESS)  # a child's one measurement
     args = parser.parse_args()
     if args.case:
+        # An editable install's finder comes before PYTHONPATH: drop it, so that the directory decides.
+        sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()]
         import verletpp._core
 
         print("%.4f %.4f %s" % (*measure(args.case, args.threads[0]), verletpp._core.__file__))
