@@ -1,7 +1,7 @@
 """Two builds of verletpp side by side on the same cases: the A/B behind issue 10's tables.
 
     python bench/ab.py OLD_DIR NEW_DIR [--cases reference pile_pkg pile_100000_2d ...]
-                       [--threads 1 2] [--repeats 3]
+                       [--threads 1 2] [--repeats 3] [--in-process [--rounds 20] [--chunk 3]]
 
 OLD_DIR and NEW_DIR each hold a `verletpp` package with its built `_core` module, for example
 `pip install --no-deps --no-build-isolation --target OLD_DIR .` run in a worktree of the old
@@ -14,20 +14,27 @@ child drops it. Cases:
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
                    frames 20-27 (the pour landing)
 Prints the median wall and CPU ms a frame of each side, and every wall time.
+
+--in-process loads both builds into one process instead (as packages of their own) and
+steps the two worlds in turns of --chunk frames, --rounds times: a machine whose speed swings
+between processes (a shared VM) then tilts both sides alike. Prints each side's fastest and
+median turn, and the median of the turns' old/new ratios.
 """
 
 import argparse
+import importlib
+import importlib.util
 import os
 import statistics
 import subprocess
 import sys
 import time
 
-def measure(case: str, threads: int) -> tuple[float, float]:
-    """ms a frame (wall, CPU) of one case in this process's verletpp."""
-    from verletpp.scene_library import pile
-    from verletpp.scenes import read_scene
-
+def make_world(case: str, threads: int, package: str = "verletpp"):
+    """The case's world in `package` (a verletpp build), stepped to where it is timed, and
+    how many frames to time."""
+    pile = importlib.import_module(package + ".scene_library").pile
+    read_scene = importlib.import_module(package + ".scenes").read_scene
     if case == "reference":
         world, warm, frames = read_scene("reference").build(threads=threads, sleep=False), 100, 300
     elif case == "pile_pkg":
@@ -39,9 +46,41 @@ def measure(case: str, threads: int) -> tuple[float, float]:
     else:
         raise SystemExit(f"unknown case {case!r}")
     world.step(1 / 60, warm)
+    return world, frames
+
+
+def measure(case: str, threads: int) -> tuple[float, float]:
+    """ms a frame (wall, CPU) of one case in this process's verletpp."""
+    world, frames = make_world(case, threads)
     wall, cpu = time.perf_counter(), time.process_time()
     world.step(1 / 60, frames)
     return (time.perf_counter() - wall) * 1e3 / frames, (time.process_time() - cpu) * 1e3 / frames
+
+
+def load_build(directory: str, package: str) -> None:
+    """Imports the verletpp package in `directory` as `package`."""
+    root = os.path.join(os.path.abspath(directory), "verletpp")
+    spec = importlib.util.spec_from_file_location(package, os.path.join(root, "__init__.py"),
+                                                  submodule_search_locations=[root])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[package] = module
+    spec.loader.exec_module(module)
+    core = importlib.import_module(package + "._core").__file__
+    if not core.startswith(root):
+        raise SystemExit(f"{directory}: loaded {core} instead")
+
+
+def in_process(args, case: str, threads: int) -> str:
+    worlds = {side: make_world(case, threads, package)[0] for side, package in (("old", "ab_old"), ("new", "ab_new"))}
+    turns: dict[str, list[float]] = {"old": [], "new": []}
+    for k in range(args.rounds):
+        for side in ("old", "new") if k % 2 == 0 else ("new", "old"):
+            start = time.perf_counter()
+            worlds[side].step(1 / 60, args.chunk)
+            turns[side].append((time.perf_counter() - start) * 1e3 / args.chunk)
+    ratio = statistics.median(a / b for a, b in zip(turns["old"], turns["new"]))
+    cells = ["%s fastest %.3f ms, median %.3f" % (side, min(t), statistics.median(t)) for side, t in turns.items()]
+    return " | ".join(cells) + " | old/new %.3fx" % ratio
 
 
 def run_child(directory: str, case: str, threads: int) -> tuple[float, float]:
@@ -61,6 +100,9 @@ def main() -> int:
     parser.add_argument("--cases", nargs="+", default=["reference", "pile_pkg", "pile_10000_2d", "pile_100000_2d"])
     parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--in-process", action="store_true", help="both builds in this process, in turns")
+    parser.add_argument("--rounds", type=int, default=20, help="turns per side (--in-process)")
+    parser.add_argument("--chunk", type=int, default=3, help="frames a turn (--in-process)")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # a child's one measurement
     args = parser.parse_args()
     if args.case:
@@ -73,6 +115,15 @@ def main() -> int:
     if not (args.old and args.new):
         parser.error("OLD_DIR and NEW_DIR are required")
     policy = os.environ.get("OMP_WAIT_POLICY", "default")
+    if args.in_process:
+        sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()]
+        load_build(args.old, "ab_old")
+        load_build(args.new, "ab_new")
+        for case in args.cases:
+            for threads in args.threads:
+                print(f"{case}, {threads} thread(s), OMP_WAIT_POLICY={policy}: " + in_process(args, case, threads),
+                      flush=True)
+        return 0
     for case in args.cases:
         for threads in args.threads:
             runs: dict[str, list[tuple[float, float]]] = {"old": [], "new": []}

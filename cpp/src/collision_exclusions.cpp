@@ -43,6 +43,7 @@ template <int D> void World<D>::include_collisions(const std::int64_t* a, const 
 }
 
 template <int D> void World<D>::rebuild_excluded() {
+  contacts_.keepable = false;  // its pairs were filtered by the old exclusions
   const std::vector<std::uint64_t>& groups = constraints_.shapes.exclusions;
   excluded_.assign(user_excluded_.begin(), user_excluded_.end());
   excluded_.insert(excluded_.end(), groups.begin(), groups.end());

@@ -6,6 +6,7 @@
 // new search: the search runs once per frame instead of once per substep.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "contact.h"
 #include "contact_solver.h"
@@ -20,6 +21,11 @@ namespace {
 /// Extra reach on top of the predicted motion, as a fraction of the radius: contacts
 /// change speeds during the frame, and a pair just outside the list would overlap unseen.
 constexpr float kSkinMargin = 0.1f;
+/// Extra reach of a grid-built list, as a fraction of the radius: the room its particles
+/// have to drift before a later frame must search again (keep_contact_list). A pile at
+/// rest drifts a few micrometres a frame, so its list lasts hundreds of frames; the cost is
+/// the few more pairs just out of reach that each pass skips.
+constexpr float kKeepMargin = 0.1f;
 
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
 template <int D>
@@ -143,24 +149,33 @@ template <int D> struct Skins {
   float substeps = 1.0f;         // the list's lifetime, as a factor
   float fall = 0.0f;             // a free fall from rest over the lifetime
   float cap = 0.0f;
+  float keep = 0.0f;             // room to drift, of the radius (kKeepMargin, or none)
   float largest = 0.0f;          // the largest pair skin
 
-  float pair(const Particles<D>& p, std::size_t i) const {
-    const bool kinematic = p.inverse_mass[i] <= 0.0f;
-    const float relative = (row<D>(p.displacement.data(), i) - mean).norm();
-    return std::min(substeps * relative + (kinematic ? fall : 0.0f) + kSkinMargin * p.radius[i], cap);
+  /// What the lifetime's motion needs, for a particle of displacement d, radius r and inverse mass w.
+  template <typename V> float pair_needed(const V& d, float r, float w) const {
+    const float relative = (Vec<D>(d) - mean).norm();
+    return std::min(substeps * relative + (w <= 0.0f ? fall : 0.0f) + kSkinMargin * r, cap);
   }
-  float collider(const Particles<D>& p, std::size_t i) const {
+  float pair(const Particles<D>& p, std::size_t i) const {
+    const float needed = pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
+    return std::min(needed + keep * p.radius[i], cap);
+  }
+  float collider_needed(const Particles<D>& p, std::size_t i) const {
     const bool kinematic = p.inverse_mass[i] <= 0.0f;
     return substeps * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + kSkinMargin * p.radius[i];
   }
+  float collider(const Particles<D>& p, std::size_t i) const { return collider_needed(p, i) + keep * p.radius[i]; }
 };
 
 /// The skins of a list that lasts as many substeps as keep every pair skin under `cap` (a
 /// fast landing front rebuilds it every few substeps, not every one); skins that still
-/// exceed `cap` over one substep are capped. Returns the substeps the list lasts.
+/// exceed `cap` over one substep are capped. The room to drift (`keep`) is given only when
+/// every particle moves less than it in a frame (relative to the common motion), and takes
+/// what the cap leaves, never substeps. Returns the substeps the list lasts.
 template <int D>
-int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, Skins<D>& skins) {
+int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, float keep,
+                  Skins<D>& skins) {
   Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
   std::size_t dynamic = 0;
   for (std::size_t i = 0; i < n; ++i)
@@ -170,8 +185,10 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
   // kinematic ones) + margin, must stay under the cap.
   float lifetime = static_cast<float>(substeps);
+  bool still = true;  // every particle drifts less than its room to drift in a frame
   for (std::size_t i = 0; i < n; ++i) {
     const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
+    still = still && static_cast<float>(substeps) * relative <= keep * p.radius[i];
     const float room = cap - kSkinMargin * p.radius[i];
     const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
     if (fall > 0.0f)
@@ -180,6 +197,8 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
       lifetime = room / relative;
   }
   const int k = std::clamp(static_cast<int>(lifetime), 1, substeps);
+  // Room to drift pays only where the next frame can keep the list: not while anything moves.
+  skins.keep = still ? keep : 0.0f;
   skins.substeps = static_cast<float>(k);
   skins.fall = 0.5f * skins.substeps * skins.substeps * gravity_h2;
   skins.largest = 0.0f;
@@ -219,9 +238,11 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   s.inverse_mass.resize(n);
   s.skin.resize(n);
   s.collider_skin.resize(n);
+  s.origin.resize(n * D);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
+    row<D>(s.origin.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
@@ -242,6 +263,38 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
   parallel_count(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     std::copy(list.scratch[g].begin(), list.scratch[g].end(), list.pairs.begin() + list.group_begin[g]);
+    return std::int64_t{0};
+  }, /*min_items=*/2);
+}
+
+/// Moves each group's pairs that cannot touch before the list's lifetime ends (apart by more
+/// than what `frame`'s skins need, and carrying nothing) behind the others, where the passes
+/// do not visit them (`group_awake_end`): the room to drift would cost every pass of every
+/// substep otherwise. Stable, so the pairs are solved in the order they were found.
+template <int D>
+void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, const Skins<D>& frame, int threads) {
+  const std::size_t groups = list.group_begin.size() - 1;
+  list.group_awake_end.resize(groups);
+  const float* x = sorted.position.data();
+  const float* d = sorted.displacement.data();
+  const float* r = sorted.radius.data();
+  const float* w = sorted.inverse_mass.data();
+  auto skin = [&](std::uint32_t k) { return frame.pair_needed(row<D>(d, k), r[k], w[k]); };
+  const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
+  parallel_count(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
+    thread_local std::vector<PairContact<D>> parked;
+    parked.clear();
+    std::uint32_t end = list.group_begin[g];
+    for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
+      const PairContact<D>& c = list.pairs[e];
+      const float reach = r[c.a] + r[c.b] + skin(c.a) + skin(c.b);
+      if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach)
+        list.pairs[end++] = c;
+      else
+        parked.push_back(c);
+    }
+    std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
+    list.group_awake_end[g] = end;
     return std::int64_t{0};
   }, /*min_items=*/2);
 }
@@ -329,12 +382,15 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   carried.collect(list, n, reach.same_frame);
   // The skins decide the cell size, and the grid decides the slot order.
   Skins<D> skins;
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skins);
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius,
+                                   kKeepMargin, skins);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
   list.rows = grid.sorted;
   list.identity_order = false;
+  // With sleepers it lacks the pairs of two sleepers that carry nothing.
+  list.keepable = skins.keep > 0.0f && !reach.any_asleep;
   const std::int64_t columns = grid.dims[0];
   if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
   const float* x = sorted.position.data();
@@ -364,10 +420,61 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     interleave_pairs(out, reordered);
   });
   concatenate(list, static_cast<std::size_t>(columns), threads);
+  if (skins.keep > 0.0f) park_out_of_reach(list, sorted, skins, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
                              reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
+}
+
+template <int D>
+bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& p,
+                       const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads) {
+  const std::size_t n = p.size();
+  if (!list.keepable || list.rows.size() != n || sorted.origin.size() != n * D) return false;
+  const std::uint32_t* rows = list.rows.data();
+  const float* origin = sorted.origin.data();
+  // The common drift of the dynamic particles since the build: a pile that slides as one
+  // keeps its pairs (in slot order and in double, so the sum is the same at any thread count).
+  Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
+  std::size_t dynamic = 0;
+  for (std::size_t k = 0; k < n; ++k)
+    if (p.inverse_mass[rows[k]] > 0.0f)
+      sum += (row<D>(p.position.data(), rows[k]) - row<D>(origin, k)).template cast<double>(), ++dynamic;
+  const Vec<D> common = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+  // What this frame needs, as the build would predict it, without the room to drift.
+  Skins<D> need;
+  compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, std::numeric_limits<float>::infinity(), 0.0f, need);
+  const std::int64_t short_of_reach = parallel_count(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
+    const std::size_t i = rows[k];
+    // Radius and mass are the build's, or the list's pairs and skins are not.
+    if (p.radius[i] != sorted.radius[k] || p.inverse_mass[i] != sorted.inverse_mass[k]) return std::int64_t{1};
+    const Vec<D> drift = row<D>(p.position.data(), i) - row<D>(origin, k);
+    if ((drift - common).norm() + need.pair(p, i) > sorted.skin[k]) return std::int64_t{1};
+    return std::int64_t{!colliders.empty() && drift.norm() + need.collider(p, i) > sorted.collider_skin[k]};
+  });
+  if (short_of_reach > 0) return false;
+  // The frame starts as after a build: the motion in slot order, and restitution's notes
+  // as a new entry's (the impulses carry over where they are).
+  const float* x = p.position.data();
+  const float* d = p.displacement.data();
+  parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
+    row<D>(sorted.position.data(), k) = row<D>(x, rows[k]);
+    row<D>(sorted.displacement.data(), k) = row<D>(d, rows[k]);
+  });
+  const float* xs = sorted.position.data();
+  const float* ds = sorted.displacement.data();
+  const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
+  parallel_for(static_cast<std::int64_t>(list.pairs.size()), nt, [&](std::int64_t e) {
+    PairContact<D>& c = list.pairs[e];
+    const Vec<D> delta = row<D>(xs, c.a) - row<D>(xs, c.b);
+    c.approach = (row<D>(ds, c.a) - row<D>(ds, c.b)).dot(pair_normal<D>(delta, delta.norm(), rows[c.a], rows[c.b]));
+    c.max_normal_impulse = 0.0f;
+  });
+  for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;
+  park_out_of_reach(list, sorted, need, threads);
+  list.lifetime = reach.substeps;
+  return true;
 }
 
 template <int D>
@@ -378,12 +485,13 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
   Skins<D> skins;
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, skins);
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, 0.0f, skins);
   std::vector<float> skin(n), collider_skin(n);  // the reference: by row, kept simple
   for (std::size_t i = 0; i < n; ++i) skin[i] = skins.pair(p, i), collider_skin[i] = skins.collider(p, i);
   list.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) list.rows[i] = static_cast<std::uint32_t>(i);
   list.identity_order = true;
+  list.keepable = false;  // the reference searches every frame
   if (list.scratch.empty()) list.scratch.resize(1);
   std::vector<PairContact<D>>& out = list.scratch[0];
   out.clear();
@@ -465,6 +573,8 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
                                            const std::vector<Collider<D>>&, ColliderGrid<D>&,                \
                                            const ContactContext&,                                            \
                                            const ListReach&, float, int);                                    \
+  template bool keep_contact_list<D>(ContactList<D>&, SortedParticles<D>&, const Particles<D>&,               \
+                                     const std::vector<Collider<D>>&, const ListReach&, int);                \
   template void build_contact_list_brute_force<D>(ContactList<D>&, const Particles<D>&,                      \
                                                   const std::vector<Collider<D>>&, const ContactContext&,    \
                                                   const ListReach&);                                         \

@@ -21,6 +21,7 @@ struct ListReach {
   float max_radius = 0.0f;  // caps a skin (and so the cell size) at the largest radius
   bool same_frame = false;  // a rebuild inside a frame: keep the frame's restitution data
   bool collider_grid = true;  // WorldSettings::collider_grid
+  bool any_asleep = false;    // the build leaves out what sleepers need only awake
 };
 
 /// Soft contact coefficients for one substep (Box2D v3's soft step, in displacement units):
@@ -53,6 +54,17 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
                              const Particles<D>& particles, const std::vector<Collider<D>>& colliders,
                              ColliderGrid<D>& collider_grid, const ContactContext& context, const ListReach& reach,
                              float requested_cell, int threads);
+
+/// Keeps a list built in an earlier frame for this one when every particle's drift since
+/// that build, plus the motion this frame may add (the skins the build would give it now),
+/// stays within the skin it was built with, and radii and masses are the same: no pair left
+/// out can then touch. The common drift of the dynamic particles does not count, as a pair
+/// closes only by what its two particles move apart from it (colliders are still and count
+/// it). Returns false, changing nothing, when the frame needs a new list; else copies the
+/// motion into slot order and resets restitution's notes as a new frame's build does.
+template <int D>
+bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,
+                       const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads);
 
 template <int D>
 void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& particles,

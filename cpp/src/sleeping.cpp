@@ -43,6 +43,7 @@ struct UnionFind {
 }  // namespace
 
 template <int D> void World<D>::wake_all() {
+  contacts_.keepable = false;  // every edit wakes all, and its pairs' materials or filters may be the old world's
   std::fill(particles_.asleep.begin(), particles_.asleep.end(), 0);
   std::fill(particles_.slow_time.begin(), particles_.slow_time.end(), 0.0f);
   sleepers_ = 0;

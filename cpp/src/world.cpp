@@ -40,6 +40,7 @@ template <int D> void World<D>::step(float dt, int frames) {
       c.tangent_impulse *= scale * scale;
     }
     substep_dt_ = h;
+    contacts_.keepable = false;  // its skins were for the old substep
   }
   const ParallelMinItemsScope parallel(settings_.parallel_min_items);
   try {
@@ -63,7 +64,7 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
         place_colliders_for_substep(s, settings_.substeps);
         if (s == rebuild) {
           if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
-          build_contact_list(h, settings_.substeps - s, s > 0);
+          if (s > 0 || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
           // The list leaves out what sleepers need only awake (their pairs with each other
           // that carry nothing, their collider contacts): the woken get a list of their own.
           if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
@@ -88,12 +89,28 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
   }
 }
 
+template <int D> ListReach World<D>::list_reach(float h, int substeps, bool same_frame) const {
+  const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
+  return ListReach{substeps, g.norm() * h * h, max_radius_, same_frame, settings_.collider_grid, sleepers_ > 0};
+}
+
+template <int D> bool World<D>::keep_contact_list(float h) {
+  if (settings_.broadphase != Broadphase::Grid || sleepers_ > 0) return false;
+  motion_to_rows();
+  Clock::time_point t = Clock::now();
+  const bool kept = verletpp::keep_contact_list<D>(contacts_, sorted_, particles_, colliders_,
+                                                   list_reach(h, settings_.substeps, false), thread_count());
+  if (kept) motion_at_ = MotionAt::Both;
+  stats_.time.broadphase_ms += elapsed_ms(t);
+  return kept;
+}
+
 template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame) {
   motion_to_rows();  // the build reads rows and copies what the passes read into slot order
   Clock::time_point t = Clock::now();
   const ContactContext context = contact_context(h);
-  const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
-  const ListReach reach{substeps, g.norm() * h * h, max_radius_, same_frame, settings_.collider_grid};
+  const ListReach reach = list_reach(h, substeps, same_frame);
+  ++stats_.list_builds;
   if (settings_.broadphase == Broadphase::Grid)
     build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, collider_grid_, context, reach,
                                settings_.cell_size, thread_count());
@@ -191,6 +208,10 @@ template void World<3>::motion_to_slots();
 template void World<2>::substep(float, bool);
 template void World<3>::substep(float, bool);
 template void World<2>::build_contact_list(float, int, bool);
+template bool World<2>::keep_contact_list(float);
+template bool World<3>::keep_contact_list(float);
+template ListReach World<2>::list_reach(float, int, bool) const;
+template ListReach World<3>::list_reach(float, int, bool) const;
 template void World<3>::build_contact_list(float, int, bool);
 
 }  // namespace verletpp

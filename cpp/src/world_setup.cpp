@@ -53,6 +53,7 @@ template <int D> void World<D>::set_material(std::size_t index, const Material& 
 // Mixing rules (as Box2D): friction is the geometric mean, so a frictionless side makes a
 // frictionless contact; restitution is the maximum, so one bouncy side bounces.
 template <int D> void World<D>::rebuild_contact_materials() {
+  contacts_.keepable = false;  // its pairs hold the old materials
   const std::size_t m = materials_.size();
   contact_materials_.resize(m * m);
   for (std::size_t a = 0; a < m; ++a)

@@ -64,6 +64,9 @@ template <int D> struct ContactList {
   /// for that; the list is then rebuilt after `lifetime` substeps (the impulses carry over
   /// as across frames).
   int lifetime = 1;
+  /// A grid-built list of a world with no sleepers: a later frame may keep it while every
+  /// particle stays within its skin (keep_contact_list). An edit of the world retires it.
+  bool keepable = false;
   /// Per-column scratch of the build, kept for its capacity.
   std::vector<std::vector<PairContact<D>>> scratch;
   /// The colliders each slot found near it while counting, up to kNearKept a slot (a slot
@@ -83,6 +86,7 @@ template <int D> struct ContactList {
   }
 
   void clear() {
+    keepable = false;
     pairs.clear();
     group_begin.assign(1, 0);
     group_awake_end.clear();

@@ -27,6 +27,8 @@ struct FrameStats {
   /// Particle-particle contacts summed over all substeps of the frame.
   std::int64_t contacts_all_substeps = 0;
   std::int64_t grid_cells = 0;
+  /// Contact-list searches this frame: 0 when the frame kept the last frame's list.
+  int list_builds = 0;
   std::int64_t broken_constraints = 0;
   int substeps = 0;
   int threads = 0;

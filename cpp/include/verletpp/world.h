@@ -20,6 +20,7 @@
 namespace verletpp {
 
 struct ContactContext;  // the contact loops' view of materials and exclusions (cpp/src/stages.h)
+struct ListReach;       // how far a contact list reaches (cpp/src/contact_solver.h)
 
 /// A distance constraint that broke during the last frame.
 struct BrokenConstraint {
@@ -272,6 +273,10 @@ template <int D> class World {
   std::uint64_t sleepers_checksum() const;
   /// Finds the candidate pairs for the coming frame (or substep: `substeps` = 1).
   void build_contact_list(float h, int substeps, bool same_frame);
+  /// Keeps the last frame's list for this frame when no particle has left its skin; false
+  /// when the frame needs a new one.
+  bool keep_contact_list(float h);
+  ListReach list_reach(float h, int substeps, bool same_frame) const;
   void rebuild_contact_materials();
   void remove_broken_constraints();
   /// Throws std::invalid_argument naming the first particle whose position or velocity is not finite.
