@@ -3,7 +3,8 @@
 //
 // A pair enters the list when its gap is smaller than the distance both particles can
 // travel this frame (their skins), so the list stays right for every substep without a
-// new search: the search runs once per frame instead of once per substep.
+// new search: the search runs once per frame instead of once per substep, and not at all
+// in a frame that keeps the last frame's list (keep_contact_list).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -24,7 +25,8 @@ constexpr float kSkinMargin = 0.1f;
 /// Extra reach of a grid-built list, as a fraction of the radius: the room its particles
 /// have to drift before a later frame must search again (keep_contact_list). A pile at
 /// rest drifts a few micrometres a frame, so its list lasts hundreds of frames; the cost is
-/// the few more pairs just out of reach that each pass skips.
+/// the few more pairs just out of reach, which the pair passes do not visit
+/// (park_out_of_reach), and the collider contacts in the extra reach, which they do.
 constexpr float kKeepMargin = 0.1f;
 
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
@@ -173,14 +175,18 @@ template <int D> struct Skins {
 /// exceed `cap` over one substep are capped. The room to drift (`keep`) is given only when
 /// every particle moves less than it in a frame (relative to the common motion), and takes
 /// what the cap leaves, never substeps. Returns the substeps the list lasts.
-template <int D>
-int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, float keep,
-                  Skins<D>& skins) {
+template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::size_t n) {
   Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
   std::size_t dynamic = 0;
   for (std::size_t i = 0; i < n; ++i)
     if (p.inverse_mass[i] > 0.0f) sum += row<D>(p.displacement.data(), i).template cast<double>(), ++dynamic;
-  skins.mean = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+  return dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+}
+
+template <int D>
+int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, float keep,
+                  Skins<D>& skins) {
+  skins.mean = mean_dynamic_displacement(p, n);
   skins.cap = cap;
   // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
   // kinematic ones) + margin, must stay under the cap.
@@ -239,6 +245,7 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   s.skin.resize(n);
   s.collider_skin.resize(n);
   s.origin.resize(n * D);
+  s.frame_skin.resize(n);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
@@ -247,6 +254,7 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
     s.skin[k] = skins.pair(p, i);
+    s.frame_skin[k] = skins.pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
     s.collider_skin[k] = skins.collider(p, i);
   });
 }
@@ -255,7 +263,7 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
 /// a pile's pairs are megabytes).
 template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int threads) {
   list.group_begin.assign(groups + 1, 0);
-  list.group_awake_end.clear();  // a new list: hold_sleepers sets these again
+  list.group_awake_end.clear();  // a new list: park_out_of_reach or hold_sleepers sets these again
   list.awake_slots.clear();
   for (std::size_t g = 0; g < groups; ++g)
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
@@ -268,26 +276,27 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
 }
 
 /// Moves each group's pairs that cannot touch before the list's lifetime ends (apart by more
-/// than what `frame`'s skins need, and carrying nothing) behind the others, where the passes
+/// than their two `frame_skin`s, and carrying nothing) behind the others, where the passes
 /// do not visit them (`group_awake_end`): the room to drift would cost every pass of every
-/// substep otherwise. Stable, so the pairs are solved in the order they were found.
+/// substep otherwise. Stable: the pairs in reach keep their order (a pair that comes back
+/// into reach in a kept list goes behind them). `new_frame`: also give every pair restitution's notes as a new frame's (no push yet, no
+/// approach: note_approaches notes it before the pair's first push).
 template <int D>
-void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, const Skins<D>& frame, int threads) {
+void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, bool new_frame, int threads) {
   const std::size_t groups = list.group_begin.size() - 1;
   list.group_awake_end.resize(groups);
   const float* x = sorted.position.data();
-  const float* d = sorted.displacement.data();
   const float* r = sorted.radius.data();
-  const float* w = sorted.inverse_mass.data();
-  auto skin = [&](std::uint32_t k) { return frame.pair_needed(row<D>(d, k), r[k], w[k]); };
+  const float* skin = sorted.frame_skin.data();
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
   parallel_count(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
     std::uint32_t end = list.group_begin[g];
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
-      const PairContact<D>& c = list.pairs[e];
-      const float reach = r[c.a] + r[c.b] + skin(c.a) + skin(c.b);
+      PairContact<D>& c = list.pairs[e];
+      if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
+      const float reach = r[c.a] + r[c.b] + skin[c.a] + skin[c.b];
       if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach)
         list.pairs[end++] = c;
       else
@@ -382,15 +391,16 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   carried.collect(list, n, reach.same_frame);
   // The skins decide the cell size, and the grid decides the slot order.
   Skins<D> skins;
+  // With sleepers the list cannot be kept (it lacks the pairs of two sleepers that carry
+  // nothing), so it gets no room to drift.
   list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius,
-                                   kKeepMargin, skins);
+                                   reach.any_asleep ? 0.0f : kKeepMargin, skins);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
   list.rows = grid.sorted;
   list.identity_order = false;
-  // With sleepers it lacks the pairs of two sleepers that carry nothing.
-  list.keepable = skins.keep > 0.0f && !reach.any_asleep;
+  list.keepable = skins.keep > 0.0f;
   const std::int64_t columns = grid.dims[0];
   if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
   const float* x = sorted.position.data();
@@ -420,7 +430,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     interleave_pairs(out, reordered);
   });
   concatenate(list, static_cast<std::size_t>(columns), threads);
-  if (skins.keep > 0.0f) park_out_of_reach(list, sorted, skins, threads);
+  if (skins.keep > 0.0f) park_out_of_reach(list, sorted, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
@@ -444,35 +454,29 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   const Vec<D> common = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
   // What this frame needs, as the build would predict it, without the room to drift.
   Skins<D> need;
-  compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, std::numeric_limits<float>::infinity(), 0.0f, need);
+  need.mean = mean_dynamic_displacement(p, n);
+  need.substeps = static_cast<float>(reach.substeps);
+  need.fall = 0.5f * need.substeps * need.substeps * reach.gravity_h2;
+  need.cap = std::numeric_limits<float>::infinity();
+  // The check copies the motion into slot order as it goes: the slots are stale at a frame's
+  // start, and a build that follows a failed check copies it again.
+  const float* x = p.position.data();
+  const float* d = p.displacement.data();
   const std::int64_t short_of_reach = parallel_count(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
     const std::size_t i = rows[k];
+    row<D>(sorted.position.data(), k) = row<D>(x, i);
+    row<D>(sorted.displacement.data(), k) = row<D>(d, i);
     // Radius and mass are the build's, or the list's pairs and skins are not.
     if (p.radius[i] != sorted.radius[k] || p.inverse_mass[i] != sorted.inverse_mass[k]) return std::int64_t{1};
-    const Vec<D> drift = row<D>(p.position.data(), i) - row<D>(origin, k);
-    if ((drift - common).norm() + need.pair(p, i) > sorted.skin[k]) return std::int64_t{1};
+    const Vec<D> drift = row<D>(x, i) - row<D>(origin, k);
+    sorted.frame_skin[k] = need.pair(p, i);
+    if ((drift - common).norm() + sorted.frame_skin[k] > sorted.skin[k]) return std::int64_t{1};
     return std::int64_t{!colliders.empty() && drift.norm() + need.collider(p, i) > sorted.collider_skin[k]};
   });
   if (short_of_reach > 0) return false;
-  // The frame starts as after a build: the motion in slot order, and restitution's notes
-  // as a new entry's (the impulses carry over where they are).
-  const float* x = p.position.data();
-  const float* d = p.displacement.data();
-  parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
-    row<D>(sorted.position.data(), k) = row<D>(x, rows[k]);
-    row<D>(sorted.displacement.data(), k) = row<D>(d, rows[k]);
-  });
-  const float* xs = sorted.position.data();
-  const float* ds = sorted.displacement.data();
-  const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
-  parallel_for(static_cast<std::int64_t>(list.pairs.size()), nt, [&](std::int64_t e) {
-    PairContact<D>& c = list.pairs[e];
-    const Vec<D> delta = row<D>(xs, c.a) - row<D>(xs, c.b);
-    c.approach = (row<D>(ds, c.a) - row<D>(ds, c.b)).dot(pair_normal<D>(delta, delta.norm(), rows[c.a], rows[c.b]));
-    c.max_normal_impulse = 0.0f;
-  });
+  // The impulses carry over where they are; restitution's notes start as a new frame's.
   for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;
-  park_out_of_reach(list, sorted, need, threads);
+  park_out_of_reach(list, sorted, /*new_frame=*/true, threads);
   list.lifetime = reach.substeps;
   return true;
 }

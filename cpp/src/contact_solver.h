@@ -60,8 +60,8 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
 /// stays within the skin it was built with, and radii and masses are the same: no pair left
 /// out can then touch. The common drift of the dynamic particles does not count, as a pair
 /// closes only by what its two particles move apart from it (colliders are still and count
-/// it). Returns false, changing nothing, when the frame needs a new list; else copies the
-/// motion into slot order and resets restitution's notes as a new frame's build does.
+/// it). Returns false, the list unchanged, when the frame needs a new list; else the motion
+/// is in slot order and restitution's notes are a new frame's, as after a build.
 template <int D>
 bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,
                        const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads);

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "parallel.h"
 #include "validate.h"
@@ -18,8 +19,18 @@ template <int D> World<D>::World(const WorldSettings& settings) : settings_(sett
 
 template <int D> void World<D>::set_settings(const WorldSettings& settings) {
   settings.validate();
+  // Settings that change no result (threads) or only what is reported (events) keep the
+  // contact list, so that turning them on mid-run leaves the motion's bits as they were.
+  bool list_neutral = true;
+  for_each_setting([&](const char* name, auto field) {
+    const std::string_view n(name);
+    if (n != "threads" && n != "parallel_min_items" && n != "contact_events" && !(settings.*field == settings_.*field))
+      list_neutral = false;
+  });
+  const bool keepable = contacts_.keepable;
   settings_ = settings;
   wake_all();  // an edit may move what sleeps
+  if (list_neutral) contacts_.keepable = keepable;
 }
 
 template <int D> int World<D>::thread_count() const {

@@ -118,3 +118,35 @@ def test_a_pile_that_keeps_its_list_rests_as_one_that_searches_every_frame():
     assert heights[0] == pytest.approx(heights[1], abs=0.05 * 0.05)  # within 5% of r
     speeds = [np.linalg.norm(w.velocities, axis=1).max() for w in worlds]
     assert max(speeds) < 0.01
+
+
+@pytest.mark.parametrize("how", ["snapshot", "deepcopy", "state_only"])
+def test_a_copy_of_a_world_that_keeps_its_list_goes_on_with_the_same_bits(how):
+    import copy
+
+    world = resting_pile()
+    world.step(1 / 60, 150)
+    assert world.stats["list_builds"] == 0
+    if how == "snapshot":
+        twin = vp.World.from_snapshot(world.snapshot())
+    elif how == "deepcopy":
+        twin = copy.deepcopy(world)
+    else:
+        twin = resting_pile()
+        twin.restore(world.snapshot(state_only=True))
+    for _ in range(60):
+        world.step(1 / 60)
+        twin.step(1 / 60)
+        assert twin.state_hash() == world.state_hash()
+    assert world.stats["list_builds"] == 0  # and both keep their lists again
+
+
+def test_turning_on_events_or_threads_mid_run_leaves_the_bits_as_they_were():
+    worlds = [resting_pile(), resting_pile()]
+    for world in worlds:
+        world.step(1 / 60, 120)
+    worlds[1].set_settings(threads=2, contact_events=True)
+    for world in worlds:
+        world.step(1 / 60, 20)
+    assert worlds[1].stats["list_builds"] == 0
+    assert worlds[0].state_hash() == worlds[1].state_hash()

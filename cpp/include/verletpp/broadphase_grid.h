@@ -32,7 +32,8 @@ template <int D> struct Grid {
 /// need no rows (World::motion_at_). Materials and filters are read by row, at the build.
 template <int D> struct SortedParticles {
   std::vector<float> position, displacement, radius, inverse_mass, skin, collider_skin;
-  std::vector<float> origin;  // the positions at the build, which a kept list's skins are measured from
+  std::vector<float> origin;      // the positions at the build, which a kept list's skins are measured from
+  std::vector<float> frame_skin;  // the pair skin this frame's motion needs, without the room to drift
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

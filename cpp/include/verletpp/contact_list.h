@@ -42,8 +42,9 @@ template <int D> struct ContactList {
   /// pairs of colour group g are [group_begin[g], group_begin[g + 1]); groups 0, 2, 4, ...
   /// are one parity, 1, 3, ... the other. Brute force has a single group.
   std::vector<std::uint32_t> group_begin;
-  /// The passes solve [group_begin[g], group_awake_end[g]): a group's pairs of two sleepers
-  /// come after, kept only for the impulses they carry (empty: every pair is solved).
+  /// The passes solve [group_begin[g], group_awake_end[g]): after it come a group's pairs of
+  /// two sleepers, kept only for the impulses they carry, and the pairs that cannot touch
+  /// before the list's lifetime ends, which carry nothing (empty: every pair is solved).
   std::vector<std::uint32_t> group_awake_end;
   /// The slots the substeps copy in and out of slot order, ascending: a sleeper's motion
   /// does not change during a frame (empty: every slot).
@@ -65,8 +66,10 @@ template <int D> struct ContactList {
   /// as across frames).
   int lifetime = 1;
   /// A grid-built list of a world with no sleepers: a later frame may keep it while every
-  /// particle stays within its skin (keep_contact_list). An edit of the world retires it.
-  bool keepable = false;
+  /// particle stays within its skin (keep_contact_list). An edit of the world retires it, and
+  /// so does a snapshot (mutable for that): a restored copy starts from a new search, and so
+  /// must the original for the two to go on with the same bits.
+  mutable bool keepable = false;
   /// Per-column scratch of the build, kept for its capacity.
   std::vector<std::vector<PairContact<D>>> scratch;
   /// The colliders each slot found near it while counting, up to kNearKept a slot (a slot
