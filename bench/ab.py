@@ -105,9 +105,10 @@ def main() -> int:
     parser.add_argument("--chunk", type=int, default=3, help="frames a turn (--in-process)")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # a child's one measurement
     args = parser.parse_args()
+    # An editable install's finder comes before PYTHONPATH and the loaded builds: drop it, so
+    # that the directories decide.
+    sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()]
     if args.case:
-        # An editable install's finder comes before PYTHONPATH: drop it, so that the directory decides.
-        sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()]
         import verletpp._core
 
         print("%.4f %.4f %s" % (*measure(args.case, args.threads[0]), verletpp._core.__file__))
@@ -116,7 +117,6 @@ def main() -> int:
         parser.error("OLD_DIR and NEW_DIR are required")
     policy = os.environ.get("OMP_WAIT_POLICY", "default")
     if args.in_process:
-        sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()]
         load_build(args.old, "ab_old")
         load_build(args.new, "ab_new")
         for case in args.cases:

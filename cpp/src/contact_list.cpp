@@ -159,10 +159,12 @@ template <int D> struct Skins {
     const float relative = (Vec<D>(d) - mean).norm();
     return std::min(substeps * relative + (w <= 0.0f ? fall : 0.0f) + kSkinMargin * r, cap);
   }
-  float pair(const Particles<D>& p, std::size_t i) const {
-    const float needed = pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
-    return std::min(needed + keep * p.radius[i], cap);
+  float pair_needed(const Particles<D>& p, std::size_t i) const {
+    return pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
   }
+  /// The list's skin: what the motion needs and the room to drift.
+  float with_room(float needed, float r) const { return std::min(needed + keep * r, cap); }
+  float pair(const Particles<D>& p, std::size_t i) const { return with_room(pair_needed(p, i), p.radius[i]); }
   float collider_needed(const Particles<D>& p, std::size_t i) const {
     const bool kinematic = p.inverse_mass[i] <= 0.0f;
     return substeps * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + kSkinMargin * p.radius[i];
@@ -170,19 +172,27 @@ template <int D> struct Skins {
   float collider(const Particles<D>& p, std::size_t i) const { return collider_needed(p, i) + keep * p.radius[i]; }
 };
 
+/// The mean of vector_of(k) over k in [0, n) where row_of(k) is a dynamic particle, summed
+/// in double in that order (serially, so the bits do not depend on threads).
+template <int D, typename RowOf, typename VectorOf>
+Vec<D> mean_over_dynamic(const Particles<D>& p, std::size_t n, RowOf&& row_of, VectorOf&& vector_of) {
+  Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
+  std::size_t dynamic = 0;
+  for (std::size_t k = 0; k < n; ++k)
+    if (p.inverse_mass[row_of(k)] > 0.0f) sum += Vec<D>(vector_of(k)).template cast<double>(), ++dynamic;
+  return dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+}
+
+template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::size_t n) {
+  return mean_over_dynamic<D>(p, n, [](std::size_t i) { return i; },
+                              [&](std::size_t i) { return row<D>(p.displacement.data(), i); });
+}
+
 /// The skins of a list that lasts as many substeps as keep every pair skin under `cap` (a
 /// fast landing front rebuilds it every few substeps, not every one); skins that still
 /// exceed `cap` over one substep are capped. The room to drift (`keep`) is given only when
 /// every particle moves less than it in a frame (relative to the common motion), and takes
 /// what the cap leaves, never substeps. Returns the substeps the list lasts.
-template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::size_t n) {
-  Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
-  std::size_t dynamic = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    if (p.inverse_mass[i] > 0.0f) sum += row<D>(p.displacement.data(), i).template cast<double>(), ++dynamic;
-  return dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
-}
-
 template <int D>
 int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, float keep,
                   Skins<D>& skins) {
@@ -253,8 +263,8 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
-    s.skin[k] = skins.pair(p, i);
-    s.frame_skin[k] = skins.pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
+    s.frame_skin[k] = skins.pair_needed(p, i);
+    s.skin[k] = skins.with_room(s.frame_skin[k], p.radius[i]);
     s.collider_skin[k] = skins.collider(p, i);
   });
 }
@@ -279,8 +289,9 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
 /// than their two `frame_skin`s, and carrying nothing) behind the others, where the passes
 /// do not visit them (`group_awake_end`): the room to drift would cost every pass of every
 /// substep otherwise. Stable: the pairs in reach keep their order (a pair that comes back
-/// into reach in a kept list goes behind them). `new_frame`: also give every pair restitution's notes as a new frame's (no push yet, no
-/// approach: note_approaches notes it before the pair's first push).
+/// into reach in a kept list goes behind them). `new_frame`: also give every pair
+/// restitution's notes as a new frame's (no push yet, no approach: note_approaches notes it
+/// before the pair's first push).
 template <int D>
 void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, bool new_frame, int threads) {
   const std::size_t groups = list.group_begin.size() - 1;
@@ -441,17 +452,14 @@ template <int D>
 bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& p,
                        const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads) {
   const std::size_t n = p.size();
-  if (!list.keepable || list.rows.size() != n || sorted.origin.size() != n * D) return false;
+  if (!list.keepable || list.rows.size() != n) return false;  // a grid build sized the slot arrays for n
   const std::uint32_t* rows = list.rows.data();
   const float* origin = sorted.origin.data();
   // The common drift of the dynamic particles since the build: a pile that slides as one
-  // keeps its pairs (in slot order and in double, so the sum is the same at any thread count).
-  Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
-  std::size_t dynamic = 0;
-  for (std::size_t k = 0; k < n; ++k)
-    if (p.inverse_mass[rows[k]] > 0.0f)
-      sum += (row<D>(p.position.data(), rows[k]) - row<D>(origin, k)).template cast<double>(), ++dynamic;
-  const Vec<D> common = dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
+  // keeps its pairs.
+  const Vec<D> common = mean_over_dynamic<D>(p, n, [&](std::size_t k) { return rows[k]; }, [&](std::size_t k) {
+    return Vec<D>(row<D>(p.position.data(), rows[k]) - row<D>(origin, k));
+  });
   // What this frame needs, as the build would predict it, without the room to drift.
   Skins<D> need;
   need.mean = mean_dynamic_displacement(p, n);

@@ -208,10 +208,10 @@ template void World<3>::motion_to_slots();
 template void World<2>::substep(float, bool);
 template void World<3>::substep(float, bool);
 template void World<2>::build_contact_list(float, int, bool);
+template void World<3>::build_contact_list(float, int, bool);
 template bool World<2>::keep_contact_list(float);
 template bool World<3>::keep_contact_list(float);
 template ListReach World<2>::list_reach(float, int, bool) const;
 template ListReach World<3>::list_reach(float, int, bool) const;
-template void World<3>::build_contact_list(float, int, bool);
 
 }  // namespace verletpp
