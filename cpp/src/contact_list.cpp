@@ -420,7 +420,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const float* s = sorted.skin.data();
   const std::uint32_t* rows = grid.sorted.data();
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
-  parallel_for(columns, nt, [&](std::int64_t column) {
+  parallel_count(columns, nt, [&](std::int64_t column) {
     std::vector<PairContact<D>>& out = list.scratch[column];
     out.clear();
     auto add = [&](std::uint32_t i, std::uint32_t j) {
@@ -439,7 +439,8 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     });
     thread_local std::vector<PairContact<D>> reordered;
     interleave_pairs(out, reordered);
-  });
+    return std::int64_t{0};
+  }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   concatenate(list, static_cast<std::size_t>(columns), threads);
   if (skins.keep > 0.0f) park_out_of_reach(list, sorted, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
