@@ -53,11 +53,11 @@ struct ParallelMinItemsScope {
 inline std::size_t min_parallel_items(Work work) {
   if (forced_min_parallel_items > 0) return forced_min_parallel_items;
   switch (work) {
-    case Work::Heavy: return 4096;
-    case Work::Light: return 16384;
+    case Work::Heavy: return 1024;
+    case Work::Light: return 4096;
     case Work::Trivial: break;
   }
-  return 65536;
+  return 8192;
 }
 
 inline int available_threads() {
