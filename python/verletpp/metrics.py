@@ -39,7 +39,7 @@ Collider = Mapping[str, Any]
 
 __all__ = ["ENGINE_SHAPES", "ESCAPE_MARGIN", "FLOOR_SPAN", "PEAK_METRICS", "History", "close_pairs", "collider_bounds",
            "collider_sdf", "engine_sdf", "in_engine",
-           "container_bounds", "escaped", "judged_particles", "link_strains", "motion", "penetration", "quality",
+           "container_bounds", "escaped", "judged_particles", "link_strains", "motion", "outside", "penetration", "quality",
            "volume_error", "volume_error_pct", "world_quality"]
 
 UP = 1                 # the vertical axis
@@ -170,12 +170,23 @@ def container_bounds(colliders: Sequence[Collider]) -> tuple[Floats, Floats] | N
 
 def escaped(positions: npt.ArrayLike, colliders: Sequence[Collider], margin: float = ESCAPE_MARGIN) -> int | None:
     """How many particles left the colliders' container, or None where there is none."""
-    region = container_bounds(colliders)
+    return outside(positions, container_bounds(colliders), margin)
+
+
+def outside(positions: npt.ArrayLike, region: tuple[Floats, Floats] | None, margin: float = ESCAPE_MARGIN) -> int | None:
+    """How many positions lie outside `region` (container_bounds' corners, the top open), or None without one."""
     if region is None:
         return None
     x = np.asarray(positions)
-    low, high = region[0] - margin, region[1] + margin
+    low, high = region[0] - margin, region[1] + margin   # new arrays: the region is not changed
     high[UP] = np.inf                                     # the open top
+    if len(x) == 0:
+        return 0
+    # Everything inside (the usual case) needs no row-wise pass: each column's extremes do
+    # (NaN carries through min and max, and fails the comparisons).
+    if all(low[k] <= x[:, k].min() and x[:, k].max() <= min(high[k], np.finfo(np.float64).max)
+           for k in range(x.shape[1])):
+        return 0
     inside = np.all((x >= low) & (x <= high) & np.isfinite(x), axis=1)
     return int(len(x) - np.count_nonzero(inside))
 

@@ -116,6 +116,7 @@ class World(GameLoop):
         self._callbacks: list[tuple[Callable[..., object], Callable[[World], object]]] = []
         self._first_unchecked_id: int | None = None   # particles from this id on are not overlap-checked
         self._overlap_warned = False
+        self._container: tuple[list, Any] | None = None   # (colliders, their container_bounds), for stats
         #: The Scene this world was built from (its names, timing, text), or None;
         #: :func:`verletpp.save_scene` writes them back.
         self.scene: Any = None
@@ -971,10 +972,15 @@ class World(GameLoop):
     def stats(self) -> dict:
         """Counts and per-stage times (ms, summed over substeps) of the last frame, and ``escaped``:
         particles outside the colliders' container now (None without one; see :mod:`verletpp.metrics`)."""
-        from .metrics import escaped
+        from .metrics import container_bounds, outside
 
         stats = self._core.stats()
-        stats["escaped"] = escaped(self.positions, self.colliders)
+        # The container's corners take longer than the frame of a small scene: they are found
+        # again only when a collider changed (or moved).
+        colliders = self._core.colliders()
+        if self._container is None or self._container[0] != colliders:
+            self._container = (colliders, container_bounds(colliders))
+        stats["escaped"] = outside(self.positions, self._container[1])
         return stats
 
     # ----------------------------------------------------------------- snapshots

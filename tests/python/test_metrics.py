@@ -186,6 +186,32 @@ def test_world_stats_report_escaped_only_with_a_container():
     assert world.stats["escaped"] == 1
 
 
+def test_world_stats_escaped_follows_new_colliders_and_written_positions():
+    # stats keeps the container's corners between reads: a new collider must renew them.
+    world = vp.World(dim=2, gravity=[0.0, 0.0])
+    world.add_particles([[0.0, 1.0], [3.5, 1.0]], radius=0.1)
+    world.add_box([0.0, -0.5], [2.0, 0.5])
+    assert world.stats["escaped"] == 1                     # x = 3.5 is 1.5 m past the floor's end
+    world.add_box([0.0, -1.5], [4.0, 0.5])                # a wider floor under it
+    assert world.stats["escaped"] == 0 == metrics.escaped(world.positions, world.colliders)
+    world.positions[0] = [np.nan, 1.0]
+    assert world.stats["escaped"] == 1 == metrics.escaped(world.positions, world.colliders)
+
+
+def test_outside_fast_path_agrees_with_the_row_wise_count():
+    region = metrics.container_bounds([FLOOR, *WALLS])
+    rng = np.random.default_rng(4)
+    for value in (np.nan, np.inf, -np.inf, 1e6, -1e6, 3e38):
+        for column in (0, 1):
+            x = rng.uniform(-4.0, 4.0, (50, 2))
+            x[[3, 7], column] = value
+            low, high = region[0] - 1.0, region[1] + 1.0
+            high[1] = np.inf
+            expected = int(np.count_nonzero(~np.all((x >= low) & (x <= high) & np.isfinite(x), axis=1)))
+            assert metrics.outside(x, region) == expected, (value, column)
+    assert metrics.outside(np.zeros((0, 2)), region) == 0 and metrics.outside(np.zeros((3, 2)), None) is None
+
+
 def test_volume_error_only_with_volume_constraints():
     assert metrics.volume_error_pct(vp.load_scene("reference")) is None
     blobs = vp.load_scene("blobs")              # built at rest volume; the target is rest volume x pressure
