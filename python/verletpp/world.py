@@ -976,7 +976,8 @@ class World(GameLoop):
 
         stats = self._core.stats()
         # The container's corners take longer than the frame of a small scene: they are found
-        # again only when a collider changed (or moved).
+        # again only when the colliders change (colliders() gives each as it was added, so a
+        # moving one counts where it started, as metrics.escaped always did).
         colliders = self._core.colliders()
         if self._container is None or self._container[0] != colliders:
             self._container = (colliders, container_bounds(colliders))
