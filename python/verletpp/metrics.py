@@ -183,9 +183,12 @@ def outside(positions: npt.ArrayLike, region: tuple[Floats, Floats] | None, marg
     if len(x) == 0:
         return 0
     # Everything inside (the usual case) needs no row-wise pass: each column's extremes do
-    # (NaN carries through min and max, and fails the comparisons).
-    if all(low[k] <= x[:, k].min() and x[:, k].max() <= min(high[k], np.finfo(np.float64).max)
-           for k in range(x.shape[1])):
+    # (NaN carries through min and max, and fails the comparisons; +inf fails the last).
+    def column_inside(k: int) -> bool:
+        top = x[:, k].max()
+        return bool(low[k] <= x[:, k].min() and top <= high[k] and top < np.inf)
+
+    if all(column_inside(k) for k in range(x.shape[1])):
         return 0
     inside = np.all((x >= low) & (x <= high) & np.isfinite(x), axis=1)
     return int(len(x) - np.count_nonzero(inside))
