@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "contact.h"
 #include "contact_solver.h"
@@ -195,30 +196,52 @@ template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::si
 /// what the cap leaves, never substeps. Returns the substeps the list lasts.
 template <int D>
 int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, float keep,
-                  Skins<D>& skins) {
+                  Skins<D>& skins, int threads) {
   skins.mean = mean_dynamic_displacement(p, n);
   skins.cap = cap;
+  const float all = static_cast<float>(substeps);
   // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
-  // kinematic ones) + margin, must stay under the cap.
-  float lifetime = static_cast<float>(substeps);
-  bool still = true;  // every particle drifts less than its room to drift in a frame
-  for (std::size_t i = 0; i < n; ++i) {
-    const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
-    still = still && static_cast<float>(substeps) * relative <= keep * p.radius[i];
-    const float room = cap - kSkinMargin * p.radius[i];
-    const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
-    if (fall > 0.0f)
-      lifetime = std::min(lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
-    else if (relative * lifetime > room)
-      lifetime = room / relative;
-  }
-  const int k = std::clamp(static_cast<int>(lifetime), 1, substeps);
+  // kinematic ones) + margin, must stay under the cap. Each particle's limit is its own, so
+  // the shortest is the same whatever blocks the particles are taken in (min, max and
+  // "and" are exact in any order), and the blocks go to the threads.
+  constexpr std::int64_t kBlock = 2048;
+  const std::int64_t blocks = (static_cast<std::int64_t>(n) + kBlock - 1) / kBlock;
+  struct Limits {
+    float lifetime, largest;
+    bool still;  // every particle drifts less than its room to drift in a frame
+  };
+  std::vector<Limits> limits(blocks, Limits{all, 0.0f, true});
+  auto block_range = [&](std::int64_t b) {
+    return std::pair<std::size_t, std::size_t>(b * kBlock, std::min<std::size_t>(n, (b + 1) * kBlock));
+  };
+  const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
+  parallel_for(blocks, nt, [&](std::int64_t b) {
+    Limits& block = limits[b];
+    for (auto [i, end] = block_range(b); i < end; ++i) {
+      const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
+      block.still = block.still && all * relative <= keep * p.radius[i];
+      const float room = cap - kSkinMargin * p.radius[i];
+      const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
+      if (fall > 0.0f)
+        block.lifetime = std::min(
+            block.lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
+      else if (relative * all > room)
+        block.lifetime = std::min(block.lifetime, room / relative);
+    }
+  }, /*min_items=*/2);
+  float lifetime = all;
+  bool still = true;
+  for (const Limits& block : limits) lifetime = std::min(lifetime, block.lifetime), still = still && block.still;
+  const int k = std::clamp(static_cast<int>(std::max(lifetime, 1.0f)), 1, substeps);
   // Room to drift pays only where the next frame can keep the list: not while anything moves.
   skins.keep = still ? keep : 0.0f;
   skins.substeps = static_cast<float>(k);
   skins.fall = 0.5f * skins.substeps * skins.substeps * gravity_h2;
+  parallel_for(blocks, nt, [&](std::int64_t b) {
+    for (auto [i, end] = block_range(b); i < end; ++i) limits[b].largest = std::max(limits[b].largest, skins.pair(p, i));
+  }, /*min_items=*/2);
   skins.largest = 0.0f;
-  for (std::size_t i = 0; i < n; ++i) skins.largest = std::max(skins.largest, skins.pair(p, i));
+  for (const Limits& block : limits) skins.largest = std::max(skins.largest, block.largest);
   return k;
 }
 
@@ -279,9 +302,8 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
   list.pairs.resize(list.group_begin[groups]);
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
-  parallel_count(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
+  parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     std::copy(list.scratch[g].begin(), list.scratch[g].end(), list.pairs.begin() + list.group_begin[g]);
-    return std::int64_t{0};
   }, /*min_items=*/2);
 }
 
@@ -300,7 +322,7 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
   const float* r = sorted.radius.data();
   const float* skin = sorted.frame_skin.data();
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
-  parallel_count(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
+  parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
     std::uint32_t end = list.group_begin[g];
@@ -315,7 +337,6 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
     }
     std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
     list.group_awake_end[g] = end;
-    return std::int64_t{0};
   }, /*min_items=*/2);
 }
 
@@ -405,7 +426,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   // With sleepers the list cannot be kept (it lacks the pairs of two sleepers that carry
   // nothing), so it gets no room to drift.
   list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius,
-                                   reach.any_asleep ? 0.0f : kKeepMargin, skins);
+                                   reach.any_asleep ? 0.0f : kKeepMargin, skins, threads);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
@@ -420,7 +441,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const float* s = sorted.skin.data();
   const std::uint32_t* rows = grid.sorted.data();
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
-  parallel_count(columns, nt, [&](std::int64_t column) {
+  parallel_for(columns, nt, [&](std::int64_t column) {
     std::vector<PairContact<D>>& out = list.scratch[column];
     out.clear();
     auto add = [&](std::uint32_t i, std::uint32_t j) {
@@ -439,7 +460,6 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     });
     thread_local std::vector<PairContact<D>> reordered;
     interleave_pairs(out, reordered);
-    return std::int64_t{0};
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   concatenate(list, static_cast<std::size_t>(columns), threads);
   if (skins.keep > 0.0f) park_out_of_reach(list, sorted, false, threads);
@@ -498,7 +518,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
   Skins<D> skins;
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, 0.0f, skins);
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, 0.0f, skins, 1);
   std::vector<float> skin(n), collider_skin(n);  // the reference: by row, kept simple
   for (std::size_t i = 0; i < n; ++i) skin[i] = skins.pair(p, i), collider_skin[i] = skins.collider(p, i);
   list.rows.resize(n);

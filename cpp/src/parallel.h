@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <string>
+#include <utility>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -108,9 +109,9 @@ inline std::int64_t chunks_for(std::int64_t count, int threads) {
 /// body(i) for i in [0, count), in contiguous chunks handed out to the threads as they come;
 /// loops under `min_items` run inline (a job costs a microsecond or two even when the
 /// workers are awake, most of a substep on a scene of a few hundred particles).
+/// Items that are themselves big (columns of cells, blocks of particles) give `min_items`.
 template <typename Body>
-inline void parallel_for(std::int64_t count, int threads, Body&& body, Work work = Work::Light) {
-  const std::size_t min_items = min_parallel_items(work);
+inline void parallel_for(std::int64_t count, int threads, Body&& body, std::size_t min_items) {
   const int nt = threads_for(static_cast<std::size_t>(count), threads, min_items);
   if (nt == 1) {
     for (std::int64_t i = 0; i < count; ++i) body(i);
@@ -120,6 +121,11 @@ inline void parallel_for(std::int64_t count, int threads, Body&& body, Work work
   for_each_chunk(chunks, nt, [&](std::int64_t c) {
     for (std::int64_t i = count * c / chunks, end = count * (c + 1) / chunks; i < end; ++i) body(i);
   });
+}
+
+template <typename Body>
+inline void parallel_for(std::int64_t count, int threads, Body&& body, Work work = Work::Light) {
+  parallel_for(count, threads, std::forward<Body>(body), min_parallel_items(work));
 }
 
 /// The sum of body(i) (an integer count: any order gives the same sum) over [0, count), as

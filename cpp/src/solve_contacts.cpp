@@ -149,20 +149,29 @@ template <int D> inline Vec<D> slot_normal(const SlotArrays& s, const PairContac
 /// that have not pushed yet this frame note it first. Read-only on the particles.
 template <int D>
 void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
-                     int threads) {
+                     const SoftContact& soft, int threads) {
+  // An approach noted only matters once it reaches the threshold (bounces()), and
+  // |relative . n| <= |relative|_1: a slower pair notes zero without its normal. Most of a
+  // pile's pairs move together, so this skips their positions and square roots. (The factor
+  // leaves room for the rounding of n, so no pair that could bounce is missed.)
+  const float slowest_bounce = 0.999f * soft.restitution_threshold;
   // Pairs of two sleepers need no note: both keep zero displacements all frame, so their
   // approach is the zero the list gave them.
-  parallel_count(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
+  parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
     for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
       PairContact<D>& c = list.pairs[p];
       if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
-      // A pair that cannot touch this substep notes its approach in a later one.
       const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
-      const float reach = s.radius[c.a] + s.radius[c.b] + relative.cwiseAbs().sum();
+      const float speed = relative.cwiseAbs().sum();
+      if (speed < slowest_bounce) {
+        c.approach = 0.0f;  // an earlier substep's note must not outlive this one
+        continue;
+      }
+      // A pair that cannot touch this substep notes its approach in a later one.
+      const float reach = s.radius[c.a] + s.radius[c.b] + speed;
       if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) continue;
       c.approach = relative.dot(slot_normal<D>(s, c));
     }
-    return std::int64_t{0};
   }, /*min_items=*/2);  // a group is a column of cells: big items
   const std::uint32_t* begin = list.collider_begin.data();
   const std::uint32_t* slots = list.collider_slots.data();
@@ -255,10 +264,9 @@ std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftCont
 template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s, int threads) {
   const std::int64_t groups = static_cast<std::int64_t>(list.group_begin.size()) - 1;
   for (int parity = 0; parity < 2; ++parity)
-    parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
+    parallel_for((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
       for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) warm_start_pair<D>(s, list.pairs[p]);
-      return std::int64_t{0};
     }, /*min_items=*/2);
 }
 
@@ -317,7 +325,7 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     return found;
   };
   if (phase != ContactPhase::Relax) {
-    note_approaches<D>(list, s, colliders, nt);
+    note_approaches<D>(list, s, colliders, soft, nt);
     warm_start_pairs<D>(list, s, nt);
     counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous); });
     counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
