@@ -215,19 +215,22 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
     return std::pair<std::size_t, std::size_t>(b * kBlock, std::min<std::size_t>(n, (b + 1) * kBlock));
   };
   const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
+  // Each block works in locals and writes its limits once (neighbouring blocks share a cache line).
   parallel_for(blocks, nt, [&](std::int64_t b) {
-    Limits& block = limits[b];
+    float lifetime = all;
+    bool still = true;
     for (auto [i, end] = block_range(b); i < end; ++i) {
       const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
-      block.still = block.still && all * relative <= keep * p.radius[i];
+      still = still && all * relative <= keep * p.radius[i];
       const float room = cap - kSkinMargin * p.radius[i];
       const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
       if (fall > 0.0f)
-        block.lifetime = std::min(
-            block.lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
+        lifetime = std::min(lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
       else if (relative * all > room)
-        block.lifetime = std::min(block.lifetime, room / relative);
+        lifetime = std::min(lifetime, room / relative);
     }
+    limits[b].lifetime = lifetime;
+    limits[b].still = still;
   }, /*min_items=*/2);
   float lifetime = all;
   bool still = true;
@@ -238,7 +241,9 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   skins.substeps = static_cast<float>(k);
   skins.fall = 0.5f * skins.substeps * skins.substeps * gravity_h2;
   parallel_for(blocks, nt, [&](std::int64_t b) {
-    for (auto [i, end] = block_range(b); i < end; ++i) limits[b].largest = std::max(limits[b].largest, skins.pair(p, i));
+    float largest = 0.0f;
+    for (auto [i, end] = block_range(b); i < end; ++i) largest = std::max(largest, skins.pair(p, i));
+    limits[b].largest = largest;
   }, /*min_items=*/2);
   skins.largest = 0.0f;
   for (const Limits& block : limits) skins.largest = std::max(skins.largest, block.largest);
