@@ -297,6 +297,20 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   });
 }
 
+/// True when the search may skip what it would read by row for each candidate (asleep,
+/// filter bits, exclusions): no particle sleeps, none is in an excluded pair, and all
+/// share one group and one mask that overlap, so only the inverse masses decide.
+template <int D> bool pairs_need_no_rows(const Particles<D>& p, const ContactContext& context) {
+  if (context.excluded_count > 0) return false;
+  if (p.size() == 0) return true;
+  const std::uint32_t group = p.collision_group[0], mask = p.collision_mask[0];
+  if (!(group & mask)) return false;
+  bool plain = true;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    plain &= (p.collision_group[i] == group) & (p.collision_mask[i] == mask) & (p.asleep[i] == 0);
+  return plain;
+}
+
 /// Lays the per-group scratch lists out one after the other (the groups' copies in parallel:
 /// a pile's pairs are megabytes).
 template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int threads) {
@@ -444,14 +458,22 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const float* d = sorted.displacement.data();
   const float* r = sorted.radius.data();
   const float* s = sorted.skin.data();
+  const float* w = sorted.inverse_mass.data();
   const std::uint32_t* rows = grid.sorted.data();
+  // A candidate's rows are scattered in memory: most worlds need only the inverse masses,
+  // which are in slot order.
+  const bool plain = pairs_need_no_rows(p, context);
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
   parallel_for(columns, nt, [&](std::int64_t column) {
     std::vector<PairContact<D>>& out = list.scratch[column];
     out.clear();
     auto add = [&](std::uint32_t i, std::uint32_t j) {
-      if (p.asleep[rows[i]] && p.asleep[rows[j]]) return;  // carried below
-      if (!may_collide<D>(p, rows[i], rows[j], context)) return;
+      if (plain) {
+        if (!(w[i] + w[j] > 0.0f)) return;  // what may_collide tests of such a world
+      } else {
+        if (p.asleep[rows[i]] && p.asleep[rows[j]]) return;  // carried below
+        if (!may_collide<D>(p, rows[i], rows[j], context)) return;
+      }
       out.push_back(make_pair<D>(x, d, i, j, rows[i], rows[j], p, context));
       PairContact<D>& c = out.back();
       carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
