@@ -297,18 +297,15 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   });
 }
 
-/// True when the search may skip what it would read by row for each candidate (asleep,
-/// filter bits, exclusions): no particle sleeps, none is in an excluded pair, and all
-/// share one group and one mask that overlap, so only the inverse masses decide.
-template <int D> bool pairs_need_no_rows(const Particles<D>& p, const ContactContext& context) {
-  if (context.excluded_count > 0) return false;
+/// True when every pair passes the collision filters: all particles share one group and
+/// one mask, and the two overlap.
+template <int D> bool filters_pass_all(const Particles<D>& p) {
   if (p.size() == 0) return true;
   const std::uint32_t group = p.collision_group[0], mask = p.collision_mask[0];
   if (!(group & mask)) return false;
-  bool plain = true;
-  for (std::size_t i = 0; i < p.size(); ++i)
-    plain &= (p.collision_group[i] == group) & (p.collision_mask[i] == mask) & (p.asleep[i] == 0);
-  return plain;
+  bool same = true;
+  for (std::size_t i = 0; i < p.size(); ++i) same &= (p.collision_group[i] == group) & (p.collision_mask[i] == mask);
+  return same;
 }
 
 /// Lays the per-group scratch lists out one after the other (the groups' copies in parallel:
@@ -460,9 +457,10 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const float* s = sorted.skin.data();
   const float* w = sorted.inverse_mass.data();
   const std::uint32_t* rows = grid.sorted.data();
-  // A candidate's rows are scattered in memory: most worlds need only the inverse masses,
+  // A candidate's rows are scattered in memory: a world where no particle sleeps, none is
+  // in an excluded pair and no filter tells pairs apart needs only the inverse masses,
   // which are in slot order.
-  const bool plain = pairs_need_no_rows(p, context);
+  const bool plain = !reach.any_asleep && context.excluded_count == 0 && filters_pass_all(p);
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
   parallel_for(columns, nt, [&](std::int64_t column) {
     std::vector<PairContact<D>>& out = list.scratch[column];
