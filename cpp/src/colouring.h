@@ -44,8 +44,12 @@ void colour_rows(ColouredOrder& out, std::size_t count, int arity, std::size_t p
 /// solve(s) for every slot s of the solve order (row order.order[s]), colour after colour;
 /// the slots of one colour may run in parallel.
 template <typename Solve> void for_each_coloured(const ColouredOrder& order, int threads, Solve&& solve) {
+  // Colours fill from the lowest, so the first colour that starts at the end is past the
+  // last used one (chains use 2 of the 64; each empty colour would still cost a loop setup).
+  const std::int64_t total = order.colour_begin[kMaxColours];
   for (int col = 0; col < kMaxColours; ++col) {
     const std::int64_t begin = order.colour_begin[col], end = order.colour_begin[col + 1];
+    if (begin == total) break;
     // The overflow colour may share particles between rows: it always runs serially.
     if (col == kMaxColours - 1) {
       for (std::int64_t s = begin; s < end; ++s) solve(s);

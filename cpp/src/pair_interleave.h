@@ -13,12 +13,14 @@ namespace verletpp {
 /// running one long chain through a particle's position. Pairs move only a few places, so
 /// the group keeps its cell order (a pile is solved bottom up, as it is supported).
 /// Deterministic: a function of the group's pairs alone.
-template <typename Pair> void interleave_pairs(std::vector<Pair>& pairs, std::vector<Pair>& out) {
+/// `original` is scratch: it takes a copy of the pairs, and `pairs` keeps its own buffer (so
+/// that each keeps the capacity it grew to).
+template <typename Pair> void interleave_pairs(std::vector<Pair>& pairs, std::vector<Pair>& original) {
   constexpr int kWindow = 2, kLookahead = 8;
   const std::size_t n = pairs.size();
   if (n <= 2) return;
-  out.clear();
-  out.reserve(n);
+  original.assign(pairs.begin(), pairs.end());
+  std::size_t written = 0;
   std::uint32_t recent[2 * kWindow];
   std::fill(recent, recent + 2 * kWindow, UINT32_MAX);
   int oldest = 0;  // the recent pair to forget next
@@ -34,21 +36,20 @@ template <typename Pair> void interleave_pairs(std::vector<Pair>& pairs, std::ve
     while (count < kLookahead && next < n) pending[count++] = static_cast<std::uint32_t>(next++);
     int pick = 0;
     for (int k = 0; k < count; ++k) {
-      const Pair& c = pairs[pending[k]];
+      const Pair& c = original[pending[k]];
       if (!is_recent(c.a) && !is_recent(c.b)) {
         pick = k;
         break;
       }
     }
-    const Pair& chosen = pairs[pending[pick]];
-    out.push_back(chosen);
+    const Pair& chosen = original[pending[pick]];
+    pairs[written++] = chosen;
     recent[2 * oldest] = chosen.a;
     recent[2 * oldest + 1] = chosen.b;
     oldest = (oldest + 1) % kWindow;
     std::copy(pending + pick + 1, pending + count, pending + pick);
     --count;
   }
-  pairs.swap(out);
 }
 
 }  // namespace verletpp

@@ -80,6 +80,7 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
     stats_.particles = static_cast<std::int64_t>(particles_.size());
     stats_.constraints = static_cast<std::int64_t>(constraints_.size());
     stats_.colliders = static_cast<std::int64_t>(colliders_.size());
+    stats_.list_pairs = static_cast<std::int64_t>(contacts_.pairs.size());
     stats_.grid_cells = settings_.broadphase == Broadphase::Grid ? grid_.cell_count : 0;
     stats_.broken_constraints = static_cast<std::int64_t>(broken_.size());
     stats_.substeps = settings_.substeps;

@@ -150,3 +150,13 @@ def test_turning_on_events_or_threads_mid_run_leaves_the_bits_as_they_were():
         world.step(1 / 60, 20)
     assert worlds[1].stats["list_builds"] == 0
     assert worlds[0].state_hash() == worlds[1].state_hash()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_stats_count_the_pairs_in_the_list(dim):
+    world = still_lattice(dim)  # 0.5 m apart, 0.1 m in radius: no pair within reach
+    world.step(1 / 60)
+    assert world.stats["list_pairs"] == 0
+    world.add_particles([np.eye(dim)[0] * 0.18], radius=0.1)  # overlaps particle 0 only
+    world.step(1 / 60)
+    assert world.stats["list_pairs"] == 1 and world.stats["contacts"] == 1
