@@ -439,10 +439,10 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   carried.collect(list, n, reach.same_frame);
   // The skins decide the cell size, and the grid decides the slot order.
   Skins<D> skins;
-  // With sleepers the list cannot be kept (it lacks the pairs of two sleepers that carry
-  // nothing), so it gets no room to drift.
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius,
-                                   reach.any_asleep ? 0.0f : kKeepMargin, skins, threads);
+  // A list built with sleepers lacks their pairs with each other that carry nothing, and
+  // their collider contacts: it is kept only while they sleep (a wake searches again).
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, kKeepMargin, skins,
+                                   threads);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
@@ -520,8 +520,11 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
     const std::size_t i = rows[k];
     row<D>(sorted.position.data(), k) = row<D>(x, i);
     row<D>(sorted.displacement.data(), k) = row<D>(d, i);
-    // Radius and mass are the build's, or the list's pairs and skins are not.
-    if (p.radius[i] != sorted.radius[k] || p.inverse_mass[i] != sorted.inverse_mass[k]) return std::int64_t{1};
+    // Radius and mass are the build's, or the list's pairs and skins are not. A sleeper's
+    // slot mass is the zero that holds it (World::hold_sleepers); any edit of its mass wakes it.
+    const bool held = p.asleep[i] && sorted.inverse_mass[k] == 0.0f;
+    if (p.radius[i] != sorted.radius[k] || (p.inverse_mass[i] != sorted.inverse_mass[k] && !held))
+      return std::int64_t{1};
     const Vec<D> drift = row<D>(x, i) - row<D>(origin, k);
     sorted.frame_skin[k] = need.pair(p, i);
     if ((drift - common).norm() + sorted.frame_skin[k] > sorted.skin[k]) return std::int64_t{1};
@@ -571,13 +574,16 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
 template <int D>
 void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, const std::uint8_t* asleep) {
   const std::size_t groups = list.group_begin.size() - 1;
+  // Pairs already parked out of reach (park_out_of_reach) stay behind the rest.
+  const bool parked = list.group_awake_end.size() == groups;
   list.group_awake_end.resize(groups);
   std::vector<PairContact<D>> resting;
   for (std::size_t g = 0; g < groups; ++g) {
     // Stable, so the awake pairs are solved in the order they were found.
     std::uint32_t end = list.group_begin[g];
+    const std::uint32_t last = parked ? list.group_awake_end[g] : list.group_begin[g + 1];
     resting.clear();
-    for (std::uint32_t p = list.group_begin[g]; p < list.group_begin[g + 1]; ++p) {
+    for (std::uint32_t p = list.group_begin[g]; p < last; ++p) {
       const PairContact<D>& c = list.pairs[p];
       if (slot_inverse_mass[c.a] + slot_inverse_mass[c.b] > 0.0f)
         list.pairs[end++] = c;

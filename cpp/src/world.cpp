@@ -96,7 +96,7 @@ template <int D> ListReach World<D>::list_reach(float h, int substeps, bool same
 }
 
 template <int D> bool World<D>::keep_contact_list(float h) {
-  if (settings_.broadphase != Broadphase::Grid || sleepers_ > 0) return false;
+  if (settings_.broadphase != Broadphase::Grid) return false;
   motion_to_rows();
   Clock::time_point t = Clock::now();
   const bool kept = verletpp::keep_contact_list<D>(contacts_, sorted_, particles_, colliders_,

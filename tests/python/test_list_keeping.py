@@ -152,6 +152,35 @@ def test_turning_on_events_or_threads_mid_run_leaves_the_bits_as_they_were():
     assert worlds[0].state_hash() == worlds[1].state_hash()
 
 
+def test_a_world_with_sleepers_keeps_its_list_and_a_sleeper_it_reaches_still_wakes():
+    # A pile falls asleep while one frictionless particle slides towards it at 0.3 m/s: the
+    # slider alone moves, a few millimetres a frame, so most frames keep the list.
+    world = vp.World(dim=2, threads=1)
+    grip = world.add_material(0.5, 0.0)
+    world.add_half_plane((0.0, 0.0), (0.0, 1.0), material=grip)
+    pile = builders.fill(world, ((-0.6, 0.0), (0.0, 0.3)), radius=0.05, material=grip)
+    r = 0.05
+    slider = world.add_particles([[1.2, r]], radius=r, material=world.add_material(0.0, 0.0),
+                                 velocities=[[-0.3, 0.0]])[0]
+    world.step(1 / 60, 150)
+    asleep = world.asleep
+    assert asleep[: len(pile)].all() and not asleep[slider]
+    kept = builds(world, 60)
+    assert sum(kept) <= 40, kept  # searching every frame would be 60 (its skin lasts about two)
+    # The kept list must still see the slider reach the pile: it wakes the pile and is stopped
+    # at its surface, not inside it.
+    deepest, woke = 0.0, False
+    for _ in range(240):
+        world.step(1 / 60)
+        woke = woke or not world.asleep[: len(pile)].all()
+        x = world.positions
+        gap = np.linalg.norm(x[: len(pile)] - x[slider], axis=1).min() - 2 * r
+        deepest = max(deepest, -gap)
+    assert deepest < 0.02 * r
+    assert world.positions[slider][0] > 0.0  # held outside the pile (its right edge is near x = 0)
+    assert woke
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_stats_count_the_pairs_in_the_list(dim):
     world = still_lattice(dim)  # 0.5 m apart, 0.1 m in radius: no pair within reach
