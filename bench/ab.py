@@ -11,6 +11,7 @@ tilts neither side. An editable install's import hook would shadow the directori
 child drops it. Cases:
   reference        the reference scene, sleep off, frames 100-400
   pile_pkg         the packaged pile (10k), sleep off, frames 300-360 (at rest)
+  pile_pkg_sleep   the packaged pile, sleep on (its default), frames 300-420 (falling asleep)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
                    frames 20-27 (the pour landing)
 Prints the median wall and CPU ms a frame of each side, and every wall time.
@@ -39,6 +40,8 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
         world, warm, frames = read_scene("reference").build(threads=threads, sleep=False), 100, 300
     elif case == "pile_pkg":
         world, warm, frames = read_scene("pile").build(threads=threads, sleep=False), 300, 60
+    elif case == "pile_pkg_sleep":
+        world, warm, frames = read_scene("pile").build(threads=threads), 300, 120
     elif case.startswith("pile_"):
         _, n, dim = case.split("_")
         scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)
