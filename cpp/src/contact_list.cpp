@@ -574,16 +574,15 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
 template <int D>
 void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, const std::uint8_t* asleep) {
   const std::size_t groups = list.group_begin.size() - 1;
-  // Pairs already parked out of reach (park_out_of_reach) stay behind the rest.
-  const bool parked = list.group_awake_end.size() == groups;
-  list.group_awake_end.resize(groups);
+  // Pairs already parked out of reach (park_out_of_reach) stay behind the rest; no parking
+  // (empty) means every pair is in reach.
+  if (list.group_awake_end.empty()) list.group_awake_end.assign(list.group_begin.begin() + 1, list.group_begin.end());
   std::vector<PairContact<D>> resting;
   for (std::size_t g = 0; g < groups; ++g) {
     // Stable, so the awake pairs are solved in the order they were found.
     std::uint32_t end = list.group_begin[g];
-    const std::uint32_t last = parked ? list.group_awake_end[g] : list.group_begin[g + 1];
     resting.clear();
-    for (std::uint32_t p = list.group_begin[g]; p < last; ++p) {
+    for (std::uint32_t p = list.group_begin[g]; p < list.group_awake_end[g]; ++p) {
       const PairContact<D>& c = list.pairs[p];
       if (slot_inverse_mass[c.a] + slot_inverse_mass[c.b] > 0.0f)
         list.pairs[end++] = c;

@@ -72,7 +72,8 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& pa
                                     const ListReach& reach);
 
 /// Moves each group's pairs of two sleepers (zero inverse masses, by slot) behind its
-/// others, where the passes do not visit them (`ContactList::group_awake_end`), and lists
+/// others in reach (those parked out of reach stay last), where the passes do not visit
+/// them (`ContactList::group_awake_end`), and lists
 /// the slots not `asleep` (by row) for the substeps' copies (`ContactList::awake_slots`).
 template <int D>
 void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, const std::uint8_t* asleep);

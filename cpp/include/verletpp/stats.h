@@ -29,8 +29,9 @@ struct FrameStats {
   std::int64_t grid_cells = 0;
   /// Contact-list searches this frame: 0 when the frame kept the last frame's list.
   int list_builds = 0;
-  /// Particle pairs in the contact list the frame ended with: the candidates every substep's
-  /// passes visit, touching or within their skins (contacts is the touching part).
+  /// Particle pairs in the contact list the frame ended with, touching or within their skins
+  /// (contacts is the touching part); the passes skip those parked out of reach and those of
+  /// two sleepers.
   std::int64_t list_pairs = 0;
   std::int64_t broken_constraints = 0;
   int substeps = 0;
