@@ -85,7 +85,7 @@ template <int D> inline Vec<D> coincident_direction(std::uint64_t a, std::uint64
 /// rows ra < rb; coincident centres get coincident_direction(ra, rb).
 template <int D>
 inline Vec<D> pair_normal(const Vec<D>& delta, float distance, std::uint64_t ra, std::uint64_t rb) {
-  return distance > 0.0f ? Vec<D>(delta / distance) : coincident_direction<D>(ra, rb);
+  return distance > 0.0f ? Vec<D>(delta * (1.0f / distance)) : coincident_direction<D>(ra, rb);  // one division
 }
 
 }  // namespace verletpp

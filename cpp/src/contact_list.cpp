@@ -328,7 +328,7 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
 /// do not visit them (`group_awake_end`): the room to drift would cost every pass of every
 /// substep otherwise. Stable: the pairs in reach keep their order (a pair that comes back
 /// into reach in a kept list goes behind them). `new_frame`: also give every pair
-/// restitution's notes as a new frame's (no push yet, no approach: note_approaches notes it
+/// restitution's notes as a new frame's (no push yet, no approach: prepare_pairs notes it
 /// before the pair's first push).
 template <int D>
 void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, bool new_frame, int threads) {

@@ -5,8 +5,11 @@
 // makes every position change a velocity), so a deep pile, whose bottom is squeezed every
 // substep, boils; and a contact that forgets its impulse every substep cannot carry a
 // stack 100 layers deep. Per substep, after integration:
-//  - note approaches: contacts that have not pushed yet this frame keep their approach
-//    (restitution's), before any impulse of the substep acts;
+//  - prepare: each pair's normal for the substep, from the positions after integration;
+//    contacts that have not pushed yet this frame note their approach (restitution's),
+//    before any impulse of the substep acts. Every pass of the substep pushes along that
+//    normal and measures the gap along it (Box2D's fixed normal, but fresh each substep);
+//    within one substep a pair turns too little for that to matter;
 //  - warm start: apply each pair's accumulated impulse (the weight it carried last substep);
 //  - solve: colliders, then pairs. A pair's soft constraint on the relative normal
 //    displacement pushes an overlap out at `bias_rate` of its depth (speculatively, a gap
@@ -106,7 +109,9 @@ template <typename Contact> inline bool bounces(const Contact& c, const SoftCont
   return c.approach <= -soft.restitution_threshold && c.max_normal_impulse != 0.0f && c.restitution != 0.0f;
 }
 
-template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const SoftContact& soft) {
+/// `n` is the pair's normal this substep (prepare_pairs).
+template <int D, Pass P>
+inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n, const SoftContact& soft) {
   if constexpr (P == Pass::Restitution)
     if (!bounces(c, soft)) return false;
   const float wa = s.w[c.a], wb = s.w[c.b];
@@ -115,21 +120,19 @@ template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact
   auto xb = row<D>(s.x, c.b);
   auto da = row<D>(s.d, c.a);
   auto db = row<D>(s.d, c.b);
-  const Vec<D> delta = xa - xb;
   const float reach = s.radius[c.a] + s.radius[c.b];
+  const Vec<D> relative = da - db;
+  const float separation = (xa - xb).dot(n) - reach;
   if (c.normal_impulse == 0.0f) {
-    // Most of the list is pairs that are apart and carry nothing: skip them without a
-    // square root. Solve gives such a pair nothing unless it overlaps now; relax unless it
-    // approaches faster than its gap, which |relative|_1 bounds.
-    float margin = 0.0f;
-    if constexpr (P == Pass::Relax) margin = (da - db).cwiseAbs().sum();
-    if constexpr (P != Pass::Restitution)
-      if (delta.squaredNorm() >= (reach + margin) * (reach + margin)) return false;
+    // Most of the list is pairs that are apart and carry nothing, and stay so: solve gives
+    // such a pair nothing unless it overlaps now, relax unless it approaches faster than its
+    // gap (exactly the cases where impulse_change's total stays zero).
+    if constexpr (P == Pass::Solve)
+      if (separation >= 0.0f) return false;
+    if constexpr (P == Pass::Relax)
+      if (relative.dot(n) + std::max(separation, 0.0f) >= 0.0f) return false;
   }
-  const float distance = delta.norm();
-  const Vec<D> n = pair_normal<D>(delta, distance, s.rows[c.a], s.rows[c.b]);
-  const float separation = distance - reach;
-  const Vec<D> change = impulse_change<D, P, false>(c, separation, n, Vec<D>(da - db), 1.0f / (wa + wb), soft);
+  const Vec<D> change = impulse_change<D, P, false>(c, separation, n, relative, 1.0f / (wa + wb), soft);
   da += wa * change;
   db -= wb * change;
   if constexpr (moves_position<P>) {
@@ -139,27 +142,27 @@ template <int D, Pass P> inline bool solve_pair(const SlotArrays& s, PairContact
   return separation < 0.0f;
 }
 
-template <int D> inline Vec<D> slot_normal(const SlotArrays& s, const PairContact<D>& c) {
-  const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
-  return pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
-}
-
-/// Restitution needs the approach before any impulse of the substep acts (a warm start
-/// pushes a pile's bottom layer at the floor as fast as the pile's weight would): contacts
-/// that have not pushed yet this frame note it first. Read-only on the particles.
+/// Every visited pair's normal for this substep (ContactList::normals), and restitution's
+/// note: it needs the approach before any impulse of the substep acts (a warm start pushes a
+/// pile's bottom layer at the floor as fast as the pile's weight would), so contacts that
+/// have not pushed yet this frame note it here. Read-only on the particles; a pair's
+/// normal depends on its own two particles only, so the pairs go in any order.
 template <int D>
-void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
-                     const SoftContact& soft, int threads) {
+void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
+                   const SoftContact& soft, int threads) {
+  list.normals.resize(list.pairs.size());
   // An approach noted only matters once it reaches the threshold (bounces()), and
-  // |relative . n| <= |relative|_1: a slower pair notes zero without its normal. Most of a
-  // pile's pairs move together, so this skips their positions and square roots. (The factor
-  // leaves room for the rounding of n, so no pair that could bounce is missed.)
+  // |relative . n| <= |relative|_1: a slower pair notes zero. (The factor leaves room for
+  // the rounding of n, so no pair that could bounce is missed.)
   const float slowest_bounce = 0.999f * soft.restitution_threshold;
-  // Pairs of two sleepers need no note: both keep zero displacements all frame, so their
-  // approach is the zero the list gave them.
+  // Pairs of two sleepers need neither: no pass visits them, and both keep zero
+  // displacements all frame, so their approach is the zero the list gave them.
   parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
     for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
       PairContact<D>& c = list.pairs[p];
+      const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
+      const Vec<D> n = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
+      list.normals[p] = n;
       if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
       const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
       const float speed = relative.cwiseAbs().sum();
@@ -169,8 +172,7 @@ void note_approaches(ContactList<D>& list, const SlotArrays& s, const std::vecto
       }
       // A pair that cannot touch this substep notes its approach in a later one.
       const float reach = s.radius[c.a] + s.radius[c.b] + speed;
-      if ((row<D>(s.x, c.a) - row<D>(s.x, c.b)).squaredNorm() >= reach * reach) continue;
-      c.approach = relative.dot(slot_normal<D>(s, c));
+      if (delta.squaredNorm() < reach * reach) c.approach = relative.dot(n);
     }
   }, /*min_items=*/2);  // a group is a column of cells: big items
   const std::uint32_t* begin = list.collider_begin.data();
@@ -229,11 +231,10 @@ inline void sweep_slot(std::int64_t k, std::uint32_t first_contact, std::uint32_
   if (first < length) x = start + first * direction;
 }
 
-template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>& c) {
+template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n) {
   if (c.normal_impulse <= 0.0f || s.w[c.a] + s.w[c.b] <= 0.0f) return;
   auto xa = row<D>(s.x, c.a);
   auto xb = row<D>(s.x, c.b);
-  const Vec<D> n = slot_normal<D>(s, c);
   c.tangent_impulse -= c.tangent_impulse.dot(n) * n;  // friction stays in the current tangent plane
   const Vec<D> impulse = c.normal_impulse * n + c.tangent_impulse;
   const float wa = s.w[c.a], wb = s.w[c.b];
@@ -253,7 +254,7 @@ std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftCont
       const std::int64_t g = parity + 2 * k;
       std::int64_t found = 0;
       for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
-        found += solve_pair<D, P>(s, list.pairs[p], soft);
+        found += solve_pair<D, P>(s, list.pairs[p], list.normals[p], soft);
       }
       return found;
     }, /*min_items=*/2);
@@ -266,7 +267,8 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
   for (int parity = 0; parity < 2; ++parity)
     parallel_for((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
-      for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) warm_start_pair<D>(s, list.pairs[p]);
+      for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p)
+        warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
     }, /*min_items=*/2);
 }
 
@@ -325,7 +327,7 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     return found;
   };
   if (phase != ContactPhase::Relax) {
-    note_approaches<D>(list, s, colliders, soft, nt);
+    prepare_pairs<D>(list, s, colliders, soft, nt);
     warm_start_pairs<D>(list, s, nt);
     counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous); });
     counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);

@@ -153,17 +153,21 @@ def test_grid_and_brute_force_give_the_same_positions_after_100_frames(dim):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_grid_and_brute_force_agree_on_a_pile_statistically(dim):
-    # A dense pile is chaotic: solve order changes bits, but not the physics.
-    results = []
-    for method in ("grid", "brute_force"):
-        world = random_world(dim, 400, 3.0, 0.2, 5, broadphase=method)
-        world.add_half_plane(-3.5 * np.eye(dim)[1], np.eye(dim)[1])
-        for axis in [0] + ([2] if dim == 3 else []):
-            world.add_half_plane(-3.2 * np.eye(dim)[axis], np.eye(dim)[axis])
-            world.add_half_plane(3.2 * np.eye(dim)[axis], -np.eye(dim)[axis])
-        world.step(1 / 60, 100)
-        results.append(world.positions[:, 1].mean())
-    assert results[0] == pytest.approx(results[1], abs=0.02)
+    # A dense pile is chaotic: solve order changes bits, but not the physics. One pile's mean
+    # height moves by up to ~0.03 m (0.2 r) with the order alone (the jammed packing differs),
+    # so the test compares the mean over four piles; a grid that missed contacts would sink
+    # every pile by far more.
+    heights = {"grid": [], "brute_force": []}
+    for seed in (5, 6, 7, 8):
+        for method in heights:
+            world = random_world(dim, 400, 3.0, 0.2, seed, broadphase=method)
+            world.add_half_plane(-3.5 * np.eye(dim)[1], np.eye(dim)[1])
+            for axis in [0] + ([2] if dim == 3 else []):
+                world.add_half_plane(-3.2 * np.eye(dim)[axis], np.eye(dim)[axis])
+                world.add_half_plane(3.2 * np.eye(dim)[axis], -np.eye(dim)[axis])
+            world.step(1 / 60, 100)
+            heights[method].append(world.positions[:, 1].mean())
+    assert np.mean(heights["grid"]) == pytest.approx(np.mean(heights["brute_force"]), abs=0.015)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

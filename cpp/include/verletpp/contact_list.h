@@ -49,6 +49,11 @@ template <int D> struct ContactList {
   /// The slots the substeps copy in and out of slot order, ascending: a sleeper's motion
   /// does not change during a frame (empty: every slot).
   std::vector<std::uint32_t> awake_slots;
+  /// Each pair's unit normal (b to a) this substep, taken from the positions after
+  /// integration, before any impulse: every pass of the substep pushes along it and reads
+  /// the gap along it, so a pair's square root is taken once a substep, not once a pass.
+  /// Derived each substep (not state); only the pairs the passes visit are set.
+  std::vector<Vec<D>> normals;
   std::uint32_t awake_end(std::size_t g) const {
     return group_awake_end.empty() ? group_begin[g + 1] : group_awake_end[g];
   }
