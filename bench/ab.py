@@ -10,6 +10,8 @@ in its own process (`--case`), old and new taking turns, so that a machine whose
 tilts neither side. An editable install's import hook would shadow the directories, so each
 child drops it. Cases:
   reference        the reference scene, sleep off, frames 100-400
+  reference_rest   the reference scene as the demo runs it (sleep on), frames 360-600:
+                   most of it asleep, a chain still swinging
   pile_pkg         the packaged pile (10k), sleep off, frames 300-360 (at rest)
   pile_pkg_sleep   the packaged pile, sleep on (its default), frames 300-420 (falling asleep)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
@@ -38,6 +40,8 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
     read_scene = importlib.import_module(package + ".scenes").read_scene
     if case == "reference":
         world, warm, frames = read_scene("reference").build(threads=threads, sleep=False), 100, 300
+    elif case == "reference_rest":
+        world, warm, frames = read_scene("reference").build(threads=threads), 360, 240
     elif case == "pile_pkg":
         world, warm, frames = read_scene("pile").build(threads=threads, sleep=False), 300, 60
     elif case == "pile_pkg_sleep":

@@ -25,10 +25,13 @@ namespace {
 constexpr float kSkinMargin = 0.1f;
 /// Extra reach of a grid-built list, as a fraction of the radius: the room its particles
 /// have to drift before a later frame must search again (keep_contact_list). A pile at
-/// rest drifts a few micrometres a frame, so its list lasts hundreds of frames; the cost is
-/// the few more pairs just out of reach, which the pair passes do not visit
-/// (park_out_of_reach), and the collider contacts in the extra reach, which they do.
-constexpr float kKeepMargin = 0.1f;
+/// rest drifts a few micrometres a frame, so its list lasts hundreds of frames; a chain
+/// still swinging beside a sleeping pile moves 5-20% of its radius a frame, and with 0.3
+/// (not 0.1) its list lasts a few. The room is given only while every particle moves less
+/// than it in a frame (compute_skins). The cost is the few more pairs just out of reach,
+/// which the pair passes do not visit (park_out_of_reach), bigger cells for the search,
+/// and the collider contacts in the extra reach, which the passes do visit.
+constexpr float kKeepMargin = 0.3f;
 
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
 template <int D>

@@ -45,6 +45,8 @@ def float_array(value: npt.ArrayLike, name: str, shape: Shape, *, finite: bool =
 
 def require(condition: npt.ArrayLike, name: str, rule: str, values: npt.ArrayLike | None = None) -> None:
     """Raises ValueError('name must rule, got v at index i') unless `condition` holds everywhere."""
+    if condition is True or condition is np.True_:  # a scalar check: numpy's all() costs ~5 us a call
+        return
     ok = np.asarray(condition)
     if ok.all():
         return

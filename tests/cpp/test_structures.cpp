@@ -145,6 +145,11 @@ TEST(contact_events_report_begin_and_end) {
   CHECK(e.size() == 1 && e.pairs[0] == 0 && e.pairs[1] == 1);
   CHECK(e.began.size() == 2 && e.ended.empty());
   CHECK_NEAR(e.normals[0], -1.0, 1e-6);  // from particle 1 to particle 0
+  // Moving apart at 0.1 m/s, so that they end apart by a clear gap: a pair pushed out only
+  // by the overlap can come to rest an ulp inside touching, which still counts.
+  const std::int64_t ids[2] = {0, 1};
+  const double apart[6] = {-0.05, 0, 0, 0.05, 0, 0};
+  world.set_velocities(ids, 2, apart);
   int ended = 0, began = 0;
   for (int frame = 0; frame < 30; ++frame) {  // pushed apart: the contact ends once
     world.step(1.0f / 60.0f);
