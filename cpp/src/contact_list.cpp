@@ -23,15 +23,21 @@ namespace {
 /// Extra reach on top of the predicted motion, as a fraction of the radius: contacts
 /// change speeds during the frame, and a pair just outside the list would overlap unseen.
 constexpr float kSkinMargin = 0.1f;
-/// Extra reach of a grid-built list, as a fraction of the radius: the room its particles
-/// have to drift before a later frame must search again (keep_contact_list). A pile at
-/// rest drifts a few micrometres a frame, so its list lasts hundreds of frames; a chain
-/// still swinging beside a sleeping pile moves 5-20% of its radius a frame, and with 0.3
-/// (not 0.1) its list lasts a few. The room is given only while every particle moves less
-/// than it in a frame (compute_skins). The cost is the few more pairs just out of reach,
-/// which the pair passes do not visit (park_out_of_reach), bigger cells for the search,
-/// and the collider contacts in the extra reach, which the passes do visit.
-constexpr float kKeepMargin = 0.3f;
+/// Extra reach of a grid-built list: the room each particle has to drift before a later
+/// frame must search again (keep_contact_list), kKeepFrames frames of its own motion
+/// (relative to the common drift), at least kKeepMin and at most kKeepMax of its radius. A
+/// pile at rest drifts a few micrometres a frame, so its list lasts hundreds of frames with
+/// the least room; a chain still swinging beside a sleeping pile moves 5-20% of its radius
+/// a frame, and its room lets the list last a few frames. The room is given only while
+/// every particle moves less than kKeepMax of its radius in a frame, and most less than
+/// kKeepMin (compute_skins). The cost is the more pairs just out of reach (the room of a
+/// particle at rest stays small: a loose lattice lists twice the pairs at 0.3 r), which the
+/// pair passes do not visit (park_out_of_reach), bigger cells for the search, and the
+/// collider contacts in the extra reach, which the passes do visit.
+constexpr float kKeepMin = 0.1f, kKeepMax = 0.3f, kKeepFrames = 3.0f;
+/// The room is given only while at most 1 / kMostlyStill of the particles move more than
+/// kKeepMin of their radius in a frame.
+constexpr std::int64_t kMostlyStill = 10;
 
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
 template <int D>
@@ -155,7 +161,8 @@ template <int D> struct Skins {
   float substeps = 1.0f;         // the list's lifetime, as a factor
   float fall = 0.0f;             // a free fall from rest over the lifetime
   float cap = 0.0f;
-  float keep = 0.0f;             // room to drift, of the radius (kKeepMargin, or none)
+  bool keep = false;             // the list gets room to drift
+  float frame = 1.0f;            // substeps in a frame
   float largest = 0.0f;          // the largest pair skin
 
   /// What the lifetime's motion needs, for a particle of displacement d, radius r and inverse mass w.
@@ -166,14 +173,20 @@ template <int D> struct Skins {
   float pair_needed(const Particles<D>& p, std::size_t i) const {
     return pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
   }
+  /// Particle i's room to drift (kKeepMin and kKeepMax), or none.
+  float room(const Particles<D>& p, std::size_t i) const {
+    if (!keep) return 0.0f;
+    const float relative = (Vec<D>(row<D>(p.displacement.data(), i)) - mean).norm();
+    return std::clamp(kKeepFrames * frame * relative, kKeepMin * p.radius[i], kKeepMax * p.radius[i]);
+  }
   /// The list's skin: what the motion needs and the room to drift.
-  float with_room(float needed, float r) const { return std::min(needed + keep * r, cap); }
-  float pair(const Particles<D>& p, std::size_t i) const { return with_room(pair_needed(p, i), p.radius[i]); }
+  float with_room(float needed, float room) const { return std::min(needed + room, cap); }
+  float pair(const Particles<D>& p, std::size_t i) const { return with_room(pair_needed(p, i), room(p, i)); }
   float collider_needed(const Particles<D>& p, std::size_t i) const {
     const bool kinematic = p.inverse_mass[i] <= 0.0f;
     return substeps * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + kSkinMargin * p.radius[i];
   }
-  float collider(const Particles<D>& p, std::size_t i) const { return collider_needed(p, i) + keep * p.radius[i]; }
+  float collider(const Particles<D>& p, std::size_t i) const { return collider_needed(p, i) + room(p, i); }
 };
 
 /// The mean of vector_of(k) over k in [0, n) where row_of(k) is a dynamic particle, summed
@@ -194,11 +207,12 @@ template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::si
 
 /// The skins of a list that lasts as many substeps as keep every pair skin under `cap` (a
 /// fast landing front rebuilds it every few substeps, not every one); skins that still
-/// exceed `cap` over one substep are capped. The room to drift (`keep`) is given only when
-/// every particle moves less than it in a frame (relative to the common motion), and takes
-/// what the cap leaves, never substeps. Returns the substeps the list lasts.
+/// exceed `cap` over one substep are capped. The room to drift (`keep`, Skins::room) is given
+/// only when every particle moves less than kKeepMax of its radius in a frame (relative to
+/// the common motion) and most less than kKeepMin, and takes what the cap leaves, never
+/// substeps. Returns the substeps the list lasts.
 template <int D>
-int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, float keep,
+int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, bool keep,
                   Skins<D>& skins, int threads) {
   skins.mean = mean_dynamic_displacement(p, n);
   skins.cap = cap;
@@ -211,9 +225,10 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   const std::int64_t blocks = (static_cast<std::int64_t>(n) + kBlock - 1) / kBlock;
   struct Limits {
     float lifetime, largest;
-    bool still;  // every particle drifts less than its room to drift in a frame
+    bool still;          // every particle drifts less than kKeepMax of its radius in a frame
+    std::int64_t moving;  // particles that drift more than kKeepMin of it
   };
-  std::vector<Limits> limits(blocks, Limits{all, 0.0f, true});
+  std::vector<Limits> limits(blocks, Limits{all, 0.0f, true, 0});
   auto block_range = [&](std::int64_t b) {
     return std::pair<std::size_t, std::size_t>(b * kBlock, std::min<std::size_t>(n, (b + 1) * kBlock));
   };
@@ -222,9 +237,11 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float lifetime = all;
     bool still = true;
+    std::int64_t moving = 0;
     for (auto [i, end] = block_range(b); i < end; ++i) {
       const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
-      still = still && all * relative <= keep * p.radius[i];
+      still = still && all * relative <= kKeepMax * p.radius[i];
+      moving += all * relative > kKeepMin * p.radius[i];
       const float room = cap - kSkinMargin * p.radius[i];
       const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
       if (fall > 0.0f)
@@ -234,13 +251,19 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
     }
     limits[b].lifetime = lifetime;
     limits[b].still = still;
+    limits[b].moving = moving;
   }, /*min_items=*/2);
   float lifetime = all;
   bool still = true;
-  for (const Limits& block : limits) lifetime = std::min(lifetime, block.lifetime), still = still && block.still;
+  std::int64_t moving = 0;
+  for (const Limits& block : limits)
+    lifetime = std::min(lifetime, block.lifetime), still = still && block.still, moving += block.moving;
   const int k = std::clamp(static_cast<int>(std::max(lifetime, 1.0f)), 1, substeps);
-  // Room to drift pays only where the next frame can keep the list: not while anything moves.
-  skins.keep = still ? keep : 0.0f;
+  // Room to drift pays only where the next frame can keep the list: not while much moves. A
+  // few moving particles (a chain swinging beside a pile at rest) get room of their own; a
+  // pour, where most particles move and no list survives a frame, gets none.
+  skins.keep = keep && still && moving * kMostlyStill <= static_cast<std::int64_t>(n);
+  skins.frame = all;
   skins.substeps = static_cast<float>(k);
   skins.fall = 0.5f * skins.substeps * skins.substeps * gravity_h2;
   parallel_for(blocks, nt, [&](std::int64_t b) {
@@ -295,7 +318,7 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
     s.frame_skin[k] = skins.pair_needed(p, i);
-    s.skin[k] = skins.with_room(s.frame_skin[k], p.radius[i]);
+    s.skin[k] = skins.with_room(s.frame_skin[k], skins.room(p, i));
     s.collider_skin[k] = skins.collider(p, i);
   });
 }
@@ -444,14 +467,14 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   Skins<D> skins;
   // A list built with sleepers lacks their pairs with each other that carry nothing, and
   // their collider contacts: it is kept only while they sleep (a wake searches again).
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, kKeepMargin, skins,
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, true, skins,
                                    threads);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
   list.rows = grid.sorted;
   list.identity_order = false;
-  list.keepable = skins.keep > 0.0f;
+  list.keepable = skins.keep;
   const std::int64_t columns = grid.dims[0];
   if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
   const float* x = sorted.position.data();
@@ -490,7 +513,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     interleave_pairs(out, reordered);
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   concatenate(list, static_cast<std::size_t>(columns), threads);
-  if (skins.keep > 0.0f) park_out_of_reach(list, sorted, false, threads);
+  if (skins.keep) park_out_of_reach(list, sorted, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
@@ -549,7 +572,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
   Skins<D> skins;
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, 0.0f, skins, 1);
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, false, skins, 1);
   std::vector<float> skin(n), collider_skin(n);  // the reference: by row, kept simple
   for (std::size_t i = 0; i < n; ++i) skin[i] = skins.pair(p, i), collider_skin[i] = skins.collider(p, i);
   list.rows.resize(n);
