@@ -466,9 +466,11 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   // The skins decide the cell size, and the grid decides the slot order.
   Skins<D> skins;
   // A list built with sleepers lacks their pairs with each other that carry nothing, and
-  // their collider contacts: it is kept only while they sleep (a wake searches again).
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, true, skins,
-                                   threads);
+  // their collider contacts: it is kept only while they sleep (a wake searches again). A
+  // rebuild inside a frame gets no room to drift: something moved too fast for the last
+  // list to last the frame, and the few substeps left would make it look still.
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, !reach.same_frame,
+                                   skins, threads);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
 
