@@ -11,7 +11,8 @@ tilts neither side. An editable install's import hook would shadow the directori
 child drops it. Cases:
   reference        the reference scene, sleep off, frames 100-400
   reference_rest   the reference scene as the demo runs it (sleep on), frames 360-600:
-                   most of it asleep, a chain still swinging
+                   most of it asleep, a chain still swinging. One trajectory: a change of
+                   bits changes how much of it sleeps, so read it for same-bits changes
   pile_pkg         the packaged pile (10k), sleep off, frames 300-360 (at rest)
   pile_pkg_sleep   the packaged pile, sleep on (its default), frames 300-420 (falling asleep)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,

@@ -180,7 +180,7 @@ template <int D> struct Skins {
     return std::clamp(kKeepFrames * frame * relative, kKeepMin * p.radius[i], kKeepMax * p.radius[i]);
   }
   /// The list's skin: what the motion needs and the room to drift.
-  float with_room(float needed, float room) const { return std::min(needed + room, cap); }
+  float with_room(float needed, float drift_room) const { return std::min(needed + drift_room, cap); }
   float pair(const Particles<D>& p, std::size_t i) const { return with_room(pair_needed(p, i), room(p, i)); }
   float collider_needed(const Particles<D>& p, std::size_t i) const {
     const bool kinematic = p.inverse_mass[i] <= 0.0f;
@@ -318,8 +318,9 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
     s.frame_skin[k] = skins.pair_needed(p, i);
-    s.skin[k] = skins.with_room(s.frame_skin[k], skins.room(p, i));
-    s.collider_skin[k] = skins.collider(p, i);
+    const float drift_room = skins.room(p, i);  // once, for both skins
+    s.skin[k] = skins.with_room(s.frame_skin[k], drift_room);
+    s.collider_skin[k] = skins.collider_needed(p, i) + drift_room;
   });
 }
 
