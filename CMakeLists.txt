@@ -77,6 +77,7 @@ add_library(verletpp STATIC
   cpp/src/batch.cpp
   cpp/src/broadphase_grid.cpp
   cpp/src/collide_colliders.cpp
+  cpp/src/contact_batches.cpp
   cpp/src/contact_list.cpp
   cpp/src/collider_grid.cpp
   cpp/src/collider_motion.cpp

@@ -13,7 +13,6 @@
 #include "contact.h"
 #include "contact_solver.h"
 #include "neighbour_ranges.h"
-#include "pair_interleave.h"
 #include "parallel.h"
 #include "stages.h"
 
@@ -340,6 +339,7 @@ template <int D> bool filters_pass_all(const Particles<D>& p) {
 template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int threads) {
   list.group_begin.assign(groups + 1, 0);
   list.group_awake_end.clear();  // a new list: park_out_of_reach or hold_sleepers sets these again
+  list.group_batched_end.clear();  // and form_batches these
   list.awake_slots.clear();
   for (std::size_t g = 0; g < groups; ++g)
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
@@ -360,6 +360,9 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
 template <int D>
 void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, bool new_frame, int threads) {
   const std::size_t groups = list.group_begin.size() - 1;
+  // A group whose pairs all stay on their side keeps its order, and so its batches.
+  const bool partitioned = list.group_awake_end.size() == groups && list.group_batched_end.size() == groups;
+  if (!partitioned) list.group_batched_end.assign(groups, ContactList<D>::kUnbatched);
   list.group_awake_end.resize(groups);
   const float* x = sorted.position.data();
   const float* r = sorted.radius.data();
@@ -368,19 +371,44 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
+    const std::uint32_t was_end = list.group_awake_end[g];
+    bool moved = false;
     std::uint32_t end = list.group_begin[g];
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
       PairContact<D>& c = list.pairs[e];
       if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
       const float reach = r[c.a] + r[c.b] + skin[c.a] + skin[c.b];
-      if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach)
+      const bool in_reach =
+          c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach;
+      moved |= in_reach != (e < was_end);
+      if (in_reach)
         list.pairs[end++] = c;
       else
         parked.push_back(c);
     }
     std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
     list.group_awake_end[g] = end;
+    if (moved) list.group_batched_end[g] = ContactList<D>::kUnbatched;
   }, /*min_items=*/2);
+}
+
+/// A pair's contact can hand one of its particles up to (1 + e) w_i / (w_a + w_b) of their
+/// relative motion a substep (a head-on hit), and the particle keeps it for the rest of the
+/// list's lifetime: each slot's collider skin grows by the most any of its pairs can hand
+/// it, or a sphere resting near a wall, struck by a fast one, is driven past its skin into
+/// the wall it has no contact with. (One hop: a push passed on down a row is not covered.)
+template <int D>
+void widen_collider_skins(const ContactList<D>& list, const float* d, const float* w, float substeps, std::size_t n,
+                          float* collider_skin) {
+  std::vector<float> handed(n, 0.0f);
+  for (const PairContact<D>& c : list.pairs) {
+    const float sum = w[c.a] + w[c.b];
+    if (!(sum > 0.0f)) continue;
+    const float push = substeps * (1.0f + c.restitution) * (row<D>(d, c.a) - row<D>(d, c.b)).norm() / sum;
+    handed[c.a] = std::max(handed[c.a], push * w[c.a]);
+    handed[c.b] = std::max(handed[c.b], push * w[c.b]);
+  }
+  for (std::size_t k = 0; k < n; ++k) collider_skin[k] += handed[k];
 }
 
 /// Collider contacts of every slot within reach of its skin (and of a moving collider's sweep
@@ -512,12 +540,12 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
           for_each_within<D>(x, r, s, i, ranges.range[k].begin, ranges.range[k].end, add);
       }
     });
-    thread_local std::vector<PairContact<D>> reordered;
-    interleave_pairs(out, reordered);
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   concatenate(list, static_cast<std::size_t>(columns), threads);
   if (skins.keep) park_out_of_reach(list, sorted, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
+  if (!colliders.empty())
+    widen_collider_skins<D>(list, d, w, static_cast<float>(list.lifetime), n, sorted.collider_skin.data());
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
                              reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
@@ -596,6 +624,8 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
       carried.apply(i, j, out.back(), reach.same_frame);
     }
   concatenate(list, 1, 1);
+  if (!colliders.empty())
+    widen_collider_skins<D>(list, d, p.inverse_mass.data(), static_cast<float>(list.lifetime), n, collider_skin.data());
   build_collider_contacts<D>(list, x, p.radius.data(), collider_skin.data(), p.inverse_mass.data(), n,
                              colliders, nullptr, p, context, carried, 1);
 }
@@ -606,6 +636,7 @@ void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, cons
   // Pairs already parked out of reach (park_out_of_reach) stay behind the rest; no parking
   // (empty) means every pair is in reach.
   if (list.group_awake_end.empty()) list.group_awake_end.assign(list.group_begin.begin() + 1, list.group_begin.end());
+  list.group_batched_end.clear();
   std::vector<PairContact<D>> resting;
   for (std::size_t g = 0; g < groups; ++g) {
     // Stable, so the awake pairs are solved in the order they were found.

@@ -78,6 +78,10 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& pa
 template <int D>
 void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, const std::uint8_t* asleep);
 
+/// Orders each group's visited pairs for the passes (ContactList::group_batched_end): after
+/// every change of the list's order, before the substeps (contact_batches.cpp).
+template <int D> void form_batches(ContactList<D>& list, int threads);
+
 /// Which passes of a substep's contact solve to run: the first half (warm start, solve)
 /// comes before the constraints, the second (relax, and restitution in the frame's last
 /// substep) after them; `Whole` runs both when there are no constraints in between.

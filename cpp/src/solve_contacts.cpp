@@ -30,9 +30,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 
 #include "contact.h"
 #include "contact_solver.h"
+#include "lanes.h"
 #include "parallel.h"
 
 namespace verletpp {
@@ -48,6 +50,22 @@ struct SlotArrays {
   const float* w;
   const std::uint32_t* rows;
 };
+
+/// u[first..first + count) . v[..], lane by lane, summed as Eigen sums a fixed-size vector's
+/// terms (halves first: u0 v0 + (u1 v1 + u2 v2) in 3D), so that a batch gives the bits the
+/// one-pair code does.
+template <int First, int Count, int D>
+VERLETPP_ALWAYS_INLINE Lanes dot_terms(const Lanes (&u)[D], const Lanes (&v)[D]) {
+  if constexpr (Count == 1) {
+    return u[First] * v[First];
+  } else {
+    constexpr int half = Count / 2;
+    return dot_terms<First, half>(u, v) + dot_terms<First + half, Count - half>(u, v);
+  }
+}
+template <int D> VERLETPP_ALWAYS_INLINE Lanes dot(const Lanes (&u)[D], const Lanes (&v)[D]) {
+  return dot_terms<0, D>(u, v);
+}
 
 /// The change of a contact's accumulated impulses for pass P, as one vector to add to side
 /// a (and subtract from side b): `separation` is the gap now, `relative` side a's
@@ -158,12 +176,35 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
   // Pairs of two sleepers need neither: no pass visits them, and both keep zero
   // displacements all frame, so their approach is the zero the list gave them.
   parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
-    for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
-      PairContact<D>& c = list.pairs[p];
+    const std::uint32_t end = list.awake_end(g);
+    std::uint32_t p = list.group_begin[g];
+    // The normals four at a time (read-only: any four pairs will do), then one at a time.
+    for (; p + 4 <= end; p += 4) {
+      const PairContact<D>* c = &list.pairs[p];
+      const std::uint32_t a[4] = {c[0].a, c[1].a, c[2].a, c[3].a}, b[4] = {c[0].b, c[1].b, c[2].b, c[3].b};
+      Lanes xa[D], xb[D], n[D];
+      load_rows<D>(s.x, a, xa);
+      load_rows<D>(s.x, b, xb);
+      for (int k = 0; k < D; ++k) n[k] = xa[k] - xb[k];
+      const Lanes distance = sqrt(dot<D>(n, n));
+      const Lanes inverse = Lanes::all(1.0f) / distance;
+      for (int k = 0; k < D; ++k) n[k] = n[k] * inverse;
+      constexpr std::uint32_t consecutive[4] = {0, 1, 2, 3};
+      store_rows<D>(list.normals[p].data(), consecutive, n);
+      const int coincident = (distance > Lanes::all(0.0f)).bits() ^ 0xF;
+      for (int l = 0; l < 4; ++l)
+        if (coincident >> l & 1) list.normals[p + l] = coincident_direction<D>(s.rows[a[l]], s.rows[b[l]]);
+    }
+    for (; p < end; ++p) {
+      const PairContact<D>& c = list.pairs[p];
       const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
-      const Vec<D> n = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
-      list.normals[p] = n;
+      list.normals[p] = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
+    }
+    for (p = list.group_begin[g]; p < end; ++p) {
+      PairContact<D>& c = list.pairs[p];
       if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
+      const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
+      const Vec<D>& n = list.normals[p];
       const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
       const float speed = relative.cwiseAbs().sum();
       if (speed < slowest_bounce) {
@@ -244,6 +285,157 @@ template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>
   row<D>(s.d, c.b) -= wb * impulse;
 }
 
+/// Lane l = get(l).
+template <typename Get> VERLETPP_ALWAYS_INLINE Lanes lanes_of(Get get) {
+  return Lanes::of(get(0), get(1), get(2), get(3));
+}
+
+/// Four pairs of a batch (form_batches: no particle in common), lane l being pair l: their
+/// slots and what every pass reads of them. A pair's first eight words come in by one
+/// transpose: a, b, normal_impulse, max_normal_impulse, tangent_impulse, approach, (2D) friction.
+template <int D> struct PairLanes {
+  static constexpr int kNormalImpulse = 2, kMostImpulse = 3, kTangentImpulse = 4;
+  std::uint32_t a[4], b[4];
+  Lanes words[8];
+  Lanes wa, wb;
+  Lanes xa[D], xb[D], da[D], db[D], n[D];
+
+  VERLETPP_ALWAYS_INLINE PairLanes(const SlotArrays& s, const PairContact<D>* c, const Vec<D>* normal) {
+    static_assert(offsetof(PairContact<D>, normal_impulse) == 4 * kNormalImpulse &&
+                      offsetof(PairContact<D>, max_normal_impulse) == 4 * kMostImpulse &&
+                      offsetof(PairContact<D>, tangent_impulse) == 4 * kTangentImpulse &&
+                      sizeof(PairContact<D>) >= 32 && (D == 3 || offsetof(PairContact<D>, friction) == 28),
+                  "PairLanes reads PairContact's words by position");
+    load_words(c, sizeof(PairContact<D>), words);
+    for (int l = 0; l < 4; ++l) a[l] = c[l].a, b[l] = c[l].b;
+    wa = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return s.w[a[l]]; });
+    wb = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return s.w[b[l]]; });
+    load_rows<D>(s.x, a, xa);
+    load_rows<D>(s.x, b, xb);
+    load_rows<D>(s.d, a, da);
+    load_rows<D>(s.d, b, db);
+    static_assert(sizeof(Vec<D>) == D * sizeof(float), "normals are packed rows");
+    constexpr std::uint32_t consecutive[4] = {0, 1, 2, 3};
+    load_rows<D>(normal->data(), consecutive, n);
+  }
+
+  Lanes normal_impulse() const { return words[kNormalImpulse]; }
+  Lanes tangent_impulse(int k) const { return words[kTangentImpulse + k]; }
+  Lanes friction(const PairContact<D>* c) const {
+    if constexpr (D == 2) return words[7];
+    return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].friction; });
+  }
+
+  /// Moves side a by w_a * change and side b by -w_b * change in the lanes of `moved`:
+  /// displacements, and positions too when `positions`.
+  VERLETPP_ALWAYS_INLINE void apply(const SlotArrays& s, const Lanes (&change)[D], Mask moved, bool positions) const {
+    Lanes out_a[D], out_b[D];
+    for (int k = 0; k < D; ++k) {
+      out_a[k] = select(moved, da[k] + wa * change[k], da[k]);
+      out_b[k] = select(moved, db[k] - wb * change[k], db[k]);
+    }
+    store_rows<D>(s.d, a, out_a);
+    store_rows<D>(s.d, b, out_b);
+    if (!positions) return;
+    for (int k = 0; k < D; ++k) {
+      out_a[k] = select(moved, xa[k] + wa * change[k], xa[k]);
+      out_b[k] = select(moved, xb[k] - wb * change[k], xb[k]);
+    }
+    store_rows<D>(s.x, a, out_a);
+    store_rows<D>(s.x, b, out_b);
+  }
+};
+
+/// warm_start_pair for a batch.
+template <int D> VERLETPP_ALWAYS_INLINE void warm_start_batch(const SlotArrays& s, PairContact<D>* c, const Vec<D>* normal) {
+  PairLanes<D> q(s, c, normal);
+  const Lanes zero = Lanes::all(0.0f);
+  const Mask pushes = (q.normal_impulse() > zero) & (q.wa + q.wb > zero);
+  if (pushes.bits() == 0) return;
+  Lanes tangent[D], impulse[D];
+  for (int k = 0; k < D; ++k) tangent[k] = q.tangent_impulse(k);
+  const Lanes along = dot<D>(tangent, q.n);
+  for (int k = 0; k < D; ++k) {
+    tangent[k] = tangent[k] - along * q.n[k];
+    impulse[k] = q.normal_impulse() * q.n[k] + tangent[k];
+  }
+  q.apply(s, impulse, pushes, true);
+  float out[D][4];
+  for (int k = 0; k < D; ++k) tangent[k].store(out[k]);
+  const int lanes = pushes.bits();
+  for (int l = 0; l < 4; ++l)
+    if (lanes >> l & 1)
+      for (int k = 0; k < D; ++k) c[l].tangent_impulse[k] = out[k][l];
+}
+
+/// solve_pair (with impulse_change) for a batch, solve or relax: each lane as the scalar
+/// code would do it. Returns how many of the four overlap.
+template <int D, Pass P>
+VERLETPP_ALWAYS_INLINE int solve_batch(const SlotArrays& s, PairContact<D>* c, const Vec<D>* normal, const SoftContact& soft) {
+  static_assert(P != Pass::Restitution, "restitution visits few pairs, one at a time");
+  PairLanes<D> q(s, c, normal);
+  const Lanes zero = Lanes::all(0.0f);
+  const Lanes reach = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return s.radius[q.a[l]] + s.radius[q.b[l]]; });
+  Lanes gap[D], relative[D];
+  for (int k = 0; k < D; ++k) gap[k] = q.xa[k] - q.xb[k], relative[k] = q.da[k] - q.db[k];
+  const Lanes separation = dot<D>(gap, q.n) - reach;
+  const Lanes approach = dot<D>(relative, q.n);
+  // solve_pair's early returns: two sleepers, and a pair carrying nothing that stays so.
+  const Mask idle = (q.normal_impulse() == zero) &
+                    (P == Pass::Solve ? separation >= zero : approach + max(separation, zero) >= zero);
+  const Mask solved = and_not(q.wa + q.wb > zero, idle);
+  const int lanes = solved.bits();
+  if (lanes == 0) return 0;
+  const Lanes inverse_sum = Lanes::all(1.0f) / (q.wa + q.wb);
+  Lanes bias, mass_scale = Lanes::all(1.0f), impulse_scale = zero;
+  if constexpr (P == Pass::Solve) {
+    const Lanes start = separation - approach;
+    const Mask speculative = start > zero;
+    bias = select(speculative, start, max(Lanes::all(soft.bias_rate) * start, Lanes::all(-soft.push_limit)));
+    mass_scale = select(speculative, mass_scale, Lanes::all(soft.mass_scale));
+    impulse_scale = select(speculative, zero, Lanes::all(soft.impulse_scale));
+  } else {
+    bias = max(separation, zero);
+  }
+  const Lanes old = q.normal_impulse();
+  const Lanes total =
+      max(old - (mass_scale * (approach + bias) * inverse_sum + impulse_scale * old), zero);
+  Lanes change[D];
+  for (int k = 0; k < D; ++k) change[k] = (total - old) * q.n[k];
+  const Lanes friction = q.friction(c);
+  const Mask rough = friction > zero;
+  if (rough.bits() & lanes) {
+    Lanes f[D];
+    for (int k = 0; k < D; ++k) f[k] = q.tangent_impulse(k) - (relative[k] - approach * q.n[k]) * inverse_sum;
+    const Lanes limit = friction * total;
+    const Lanes length_squared = dot<D>(f, f);
+    // Compared squared: a batch whose contacts all stick (most of a pile) takes no square root.
+    const Mask slides = length_squared > limit * limit;
+    if (slides.bits() & lanes) {
+      const Lanes scale = limit / sqrt(length_squared);
+      for (int k = 0; k < D; ++k) f[k] = select(slides, f[k] * scale, f[k]);
+    }
+    const Mask takes = rough & solved;
+    for (int k = 0; k < D; ++k) {
+      change[k] = select(rough, change[k] + (f[k] - q.tangent_impulse(k)), change[k]);
+      q.words[q.kTangentImpulse + k] = select(takes, f[k], q.tangent_impulse(k));
+    }
+  }
+  q.apply(s, change, solved, moves_position<P>);
+  const Lanes most = max(q.words[q.kMostImpulse], total);
+  float out[3 + D][4];
+  total.store(out[0]);
+  most.store(out[1]);
+  for (int k = 0; k < D; ++k) q.words[q.kTangentImpulse + k].store(out[2 + k]);
+  for (int l = 0; l < 4; ++l) {
+    if (!(lanes >> l & 1)) continue;
+    c[l].normal_impulse = out[0][l];
+    c[l].max_normal_impulse = out[1][l];
+    for (int k = 0; k < D; ++k) c[l].tangent_impulse[k] = out[2 + k][l];
+  }
+  return count_bits((separation < zero).bits() & lanes);
+}
+
 /// Pass P over every pair, column groups of one parity at a time.
 template <int D, Pass P>
 std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftContact& soft, int threads) {
@@ -253,9 +445,10 @@ std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftCont
     contacts += parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
       std::int64_t found = 0;
-      for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p) {
-        found += solve_pair<D, P>(s, list.pairs[p], list.normals[p], soft);
-      }
+      std::uint32_t p = list.group_begin[g];
+      if constexpr (P != Pass::Restitution)
+        for (; p < list.batched_end(g); p += 4) found += solve_batch<D, P>(s, &list.pairs[p], &list.normals[p], soft);
+      for (; p < list.awake_end(g); ++p) found += solve_pair<D, P>(s, list.pairs[p], list.normals[p], soft);
       return found;
     }, /*min_items=*/2);
   }
@@ -267,8 +460,9 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
   for (int parity = 0; parity < 2; ++parity)
     parallel_for((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
-      for (std::uint32_t p = list.group_begin[g]; p < list.awake_end(g); ++p)
-        warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
+      std::uint32_t p = list.group_begin[g];
+      for (; p < list.batched_end(g); p += 4) warm_start_batch<D>(s, &list.pairs[p], &list.normals[p]);
+      for (; p < list.awake_end(g); ++p) warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
     }, /*min_items=*/2);
 }
 

@@ -69,6 +69,9 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
           // that carry nothing, their collider contacts): the woken get a list of their own.
           if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
           hold_sleepers();
+          Clock::time_point batching = Clock::now();
+          form_batches<D>(contacts_, thread_count());
+          stats_.time.broadphase_ms += elapsed_ms(batching);
           rebuild = s + contacts_.lifetime;
         }
         substep(h, s + 1 == settings_.substeps);

@@ -140,25 +140,28 @@ def test_a_fast_hit_on_a_free_sphere_conserves_momentum(dim):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_a_fast_sphere_into_a_pile_stops_at_its_surface(dim):
-    """Fired down at 300 m/s into a settled pile of its own kind: at the end of the frame it
-    hits, it lies within one diameter of the pile's top (not inside or under it); not swept,
-    it ends far below the top."""
+    """Fired straight down at 300 m/s onto the top sphere of a settled pile of its own kind
+    (radius 0.1): at the end of the frame it hits, it rests on that sphere, its centre one
+    diameter above the other's (within a quarter radius), not inside or under the pile; not
+    swept, it ends far below the top. (Head-on: a glancing hit at that speed rightly
+    deflects the sphere sideways and up, by however much the pile's top leans.)"""
     ends = {}
     for continuous in (True, False):
         world = vp.pile(800 if dim == 2 else 1000, dim).build(continuous=continuous)
         world.step(1 / 60, 240)
         x = np.array(world.positions)
         centre = np.median(x, axis=0)
-        column = np.linalg.norm(np.delete(x - centre, 1, axis=1), axis=1) < 0.25
-        top = x[column, 1].max()
-        start = centre.copy()
+        column = np.flatnonzero(np.linalg.norm(np.delete(x - centre, 1, axis=1), axis=1) < 0.25)
+        highest = column[np.argmax(x[column, 1])]
+        top = x[highest, 1]
+        start = x[highest].copy()
         start[1] = top + 0.4
         velocity = np.zeros(dim)
         velocity[1] = -300.0
         shot = world.add_particles([start], radius=0.1, velocities=[velocity])[0]
         world.step(1 / 60, 1)
         ends[continuous] = world.positions[world.rows([shot])[0]][1] - top
-    assert -0.2 <= ends[True] <= 0.25, ends
+    assert abs(ends[True] - 0.2) <= 0.025, ends
     assert ends[False] < -0.5, ends
 
 

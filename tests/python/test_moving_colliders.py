@@ -96,12 +96,18 @@ def test_a_particle_in_a_turning_drum_rises_with_the_wall():
 
 
 def test_the_drum_scene_lifts_its_grains_and_keeps_them_inside():
+    # Turning counter-clockwise, the bed climbs the +x side. It sloshes as it goes (its mean
+    # x swings between about -0.3 and 0.6 with a period near 2 s), so the climb is read as
+    # the average over 4 s; the grains stay inside all along.
     world = drum_scene(600).build()
-    world.step(1 / 60, 120)
-    x, r = world.positions, world.radii
-    assert np.all(np.hypot(x[:, 0], x[:, 1]) < 1.0)
-    assert (r - world.collider_distance(x)).max() / r.min() < 0.05
-    assert x[:, 0].mean() > 0.1       # turning counter-clockwise, the bed climbs the +x side
+    climbs = []
+    for _ in range(20):
+        world.step(1 / 60, 12)
+        x, r = world.positions, world.radii
+        assert np.all(np.hypot(x[:, 0], x[:, 1]) < 1.0)
+        assert (r - world.collider_distance(x)).max() / r.min() < 0.05
+        climbs.append(x[:, 0].mean())
+    assert np.mean(climbs) > 0.1
 
 
 def test_moving_colliders_keep_thread_counts_bit_identical():

@@ -57,6 +57,15 @@ template <int D> struct ContactList {
   std::uint32_t awake_end(std::size_t g) const {
     return group_awake_end.empty() ? group_begin[g + 1] : group_awake_end[g];
   }
+  /// The passes solve [group_begin[g], group_batched_end[g]) four pairs at a time: there
+  /// the pairs come in batches of four that share no particle (form_batches, each frame
+  /// before the substeps); the rest of [.., awake_end(g)) one at a time. kUnbatched marks a
+  /// group whose order changed since (empty: every group).
+  static constexpr std::uint32_t kUnbatched = UINT32_MAX;
+  std::vector<std::uint32_t> group_batched_end;
+  std::uint32_t batched_end(std::size_t g) const {
+    return group_batched_end.empty() || group_batched_end[g] == kUnbatched ? group_begin[g] : group_batched_end[g];
+  }
   /// Collider contacts of slot k: collider_contacts[collider_begin[k] .. collider_begin[k + 1]).
   std::vector<ColliderContact<D>> collider_contacts;
   std::vector<std::uint32_t> collider_begin;
@@ -98,6 +107,7 @@ template <int D> struct ContactList {
     pairs.clear();
     group_begin.assign(1, 0);
     group_awake_end.clear();
+    group_batched_end.clear();
     awake_slots.clear();
     collider_contacts.clear();
     collider_begin.clear();

@@ -1,0 +1,154 @@
+#pragma once
+// Four float lanes: what the batched contact kernels compute with (solve_contacts.cpp).
+// SSE2 where the target has it (every x86-64), plain loops elsewhere. Each operation is the
+// IEEE operation lane by lane, so both give the bits the scalar code would, and
+// `max(a, b)` is std::max(a, b) exactly (NaN and signed zero included).
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#include "verletpp/math.h"  // VERLETPP_ALWAYS_INLINE
+
+// VERLETPP_LANES_SCALAR forces the plain loops (the test that both give the same bits).
+#if !defined(VERLETPP_LANES_SCALAR) && (defined(__SSE2__) || defined(_M_X64) || (defined(_M_IX86_FP) && _M_IX86_FP >= 2))
+#define VERLETPP_LANES_SSE2 1
+#include <emmintrin.h>  // and xmmintrin.h's _MM_TRANSPOSE4_PS
+#endif
+
+namespace verletpp {
+
+#if VERLETPP_LANES_SSE2
+
+struct Lanes {
+  __m128 v;
+  static Lanes all(float x) { return {_mm_set1_ps(x)}; }
+  static Lanes of(float l0, float l1, float l2, float l3) { return {_mm_setr_ps(l0, l1, l2, l3)}; }
+  void store(float out[4]) const { _mm_storeu_ps(out, v); }
+};
+/// A lane mask: all bits set where true.
+struct Mask {
+  __m128 v;
+  /// Bit l set where lane l is true.
+  int bits() const { return _mm_movemask_ps(v); }
+};
+
+VERLETPP_ALWAYS_INLINE Lanes operator+(Lanes a, Lanes b) { return {_mm_add_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a, Lanes b) { return {_mm_sub_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return {_mm_mul_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return {_mm_div_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return {_mm_sqrt_ps(a.v)}; }
+// _mm_max_ps(x, y) is x > y ? x : y, so std::max(a, b) = (a < b ? b : a) is max_ps(b, a).
+VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return {_mm_max_ps(b.v, a.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator<(Lanes a, Lanes b) { return {_mm_cmplt_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return {_mm_cmpgt_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return {_mm_cmpge_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator==(Lanes a, Lanes b) { return {_mm_cmpeq_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator&(Mask a, Mask b) { return {_mm_and_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator|(Mask a, Mask b) { return {_mm_or_ps(a.v, b.v)}; }
+/// m ? a : b, lane by lane.
+VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return {_mm_or_ps(_mm_and_ps(m.v, a.v), _mm_andnot_ps(m.v, b.v))}; }
+/// a and not m, lane by lane.
+VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return {_mm_andnot_ps(m.v, a.v)}; }
+
+#else
+
+struct Lanes {
+  float v[4];
+  static Lanes all(float x) { return {{x, x, x, x}}; }
+  static Lanes of(float l0, float l1, float l2, float l3) { return {{l0, l1, l2, l3}}; }
+  void store(float out[4]) const {
+    for (int l = 0; l < 4; ++l) out[l] = v[l];
+  }
+};
+struct Mask {
+  bool v[4];
+  int bits() const { return v[0] | v[1] << 1 | v[2] << 2 | v[3] << 3; }
+};
+
+template <typename F> VERLETPP_ALWAYS_INLINE Lanes each(F f) {
+  Lanes out;
+  for (int l = 0; l < 4; ++l) out.v[l] = f(l);
+  return out;
+}
+template <typename F> VERLETPP_ALWAYS_INLINE Mask each_mask(F f) {
+  Mask out;
+  for (int l = 0; l < 4; ++l) out.v[l] = f(l);
+  return out;
+}
+VERLETPP_ALWAYS_INLINE Lanes operator+(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] + b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] - b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] * b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] / b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return each([&](int l) { return std::sqrt(a.v[l]); }); }
+VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] < b.v[l] ? b.v[l] : a.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator<(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] < b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] > b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] >= b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator==(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] == b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator&(Mask a, Mask b) { return each_mask([&](int l) { return a.v[l] && b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator|(Mask a, Mask b) { return each_mask([&](int l) { return a.v[l] || b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return each([&](int l) { return m.v[l] ? a.v[l] : b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return each_mask([&](int l) { return a.v[l] && !m.v[l]; }); }
+
+#endif
+
+/// out[k] lane l = base[index[l] * D + k]: the D coordinates of four rows.
+template <int D>
+VERLETPP_ALWAYS_INLINE void load_rows(const float* base, const std::uint32_t (&index)[4], Lanes (&out)[D]) {
+#if VERLETPP_LANES_SSE2
+  if constexpr (D == 2) {  // a row is 8 bytes: two rows to a register, then one shuffle a coordinate
+    auto two = [&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA {
+      const __m128 low = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(base + 2 * index[l]));
+      return _mm_loadh_pi(low, reinterpret_cast<const __m64*>(base + 2 * index[l + 1]));
+    };
+    const __m128 r01 = two(0), r23 = two(2);
+    out[0].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(2, 0, 2, 0));
+    out[1].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(3, 1, 3, 1));
+    return;
+  }
+#endif
+  for (int k = 0; k < D; ++k)
+    out[k] = Lanes::of(base[index[0] * D + k], base[index[1] * D + k], base[index[2] * D + k], base[index[3] * D + k]);
+}
+
+/// load_rows' inverse: writes all four rows.
+template <int D>
+VERLETPP_ALWAYS_INLINE void store_rows(float* base, const std::uint32_t (&index)[4], const Lanes (&in)[D]) {
+#if VERLETPP_LANES_SSE2
+  if constexpr (D == 2) {
+    const __m128 r01 = _mm_unpacklo_ps(in[0].v, in[1].v), r23 = _mm_unpackhi_ps(in[0].v, in[1].v);
+    _mm_storel_pi(reinterpret_cast<__m64*>(base + 2 * index[0]), r01);
+    _mm_storeh_pi(reinterpret_cast<__m64*>(base + 2 * index[1]), r01);
+    _mm_storel_pi(reinterpret_cast<__m64*>(base + 2 * index[2]), r23);
+    _mm_storeh_pi(reinterpret_cast<__m64*>(base + 2 * index[3]), r23);
+    return;
+  }
+#endif
+  for (int k = 0; k < D; ++k) {
+    float lane[4];
+    in[k].store(lane);
+    for (int l = 0; l < 4; ++l) base[index[l] * D + k] = lane[l];
+  }
+}
+
+/// The first eight 4-byte words of four records `stride` bytes apart: word w of record l in
+/// lane l of words[w] (bits as they are, ints included).
+VERLETPP_ALWAYS_INLINE void load_words(const void* first, std::size_t stride, Lanes (&words)[8]) {
+  const char* base = static_cast<const char*>(first);
+#if VERLETPP_LANES_SSE2
+  for (int block = 0; block < 2; ++block) {
+    __m128 r[4];
+    for (int l = 0; l < 4; ++l) r[l] = _mm_loadu_ps(reinterpret_cast<const float*>(base + l * stride) + 4 * block);
+    _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+    for (int w = 0; w < 4; ++w) words[4 * block + w].v = r[w];
+  }
+#else
+  for (int l = 0; l < 4; ++l)
+    for (int w = 0; w < 8; ++w) std::memcpy(&words[w].v[l], base + l * stride + 4 * w, 4);
+#endif
+}
+
+/// How many of a mask's four bits are set.
+VERLETPP_ALWAYS_INLINE int count_bits(int bits) { return (bits & 1) + (bits >> 1 & 1) + (bits >> 2 & 1) + (bits >> 3 & 1); }
+
+}  // namespace verletpp
