@@ -135,14 +135,19 @@ std::uint32_t batch_group(std::vector<Pair>& pairs, std::uint32_t begin, std::ui
 
 template <int D> void form_batches(ContactList<D>& list, int threads) {
   const std::size_t groups = list.group_begin.size() - 1;
-  if (list.group_batched_end.size() != groups) list.group_batched_end.assign(groups, ContactList<D>::kUnbatched);
+  if (list.group_batched_end.size() != groups) {
+    list.group_batched_end.assign(groups, ContactList<D>::kUnbatched);
+    list.group_batched_for.assign(groups, 0);
+  }
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
-    if (list.group_batched_end[g] != ContactList<D>::kUnbatched) return;  // its order is as batched
+    const std::uint32_t end = list.awake_end(g);
+    // None of the pairs batched was taken out, and none came in: the order is as batched.
+    if (list.group_batched_end[g] != ContactList<D>::kUnbatched && list.group_batched_for[g] == end) return;
     thread_local std::vector<PairContact<D>> original;
     thread_local std::vector<std::uint32_t> full, tail, ordered;
-    list.group_batched_end[g] =
-        batch_group(list.pairs, list.group_begin[g], list.awake_end(g), original, full, tail, ordered);
+    list.group_batched_end[g] = batch_group(list.pairs, list.group_begin[g], end, original, full, tail, ordered);
+    list.group_batched_for[g] = end;
   }, /*min_items=*/2);
 }
 

@@ -340,6 +340,7 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
   list.group_begin.assign(groups + 1, 0);
   list.group_awake_end.clear();  // a new list: park_out_of_reach or hold_sleepers sets these again
   list.group_batched_end.clear();  // and form_batches these
+  list.group_batched_for.clear();
   list.awake_slots.clear();
   for (std::size_t g = 0; g < groups; ++g)
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
@@ -360,9 +361,6 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
 template <int D>
 void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, bool new_frame, int threads) {
   const std::size_t groups = list.group_begin.size() - 1;
-  // A group whose pairs all stay on their side keeps its order, and so its batches.
-  const bool partitioned = list.group_awake_end.size() == groups && list.group_batched_end.size() == groups;
-  if (!partitioned) list.group_batched_end.assign(groups, ContactList<D>::kUnbatched);
   list.group_awake_end.resize(groups);
   const float* x = sorted.position.data();
   const float* r = sorted.radius.data();
@@ -371,8 +369,8 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
-    const std::uint32_t was_end = list.group_awake_end[g];
-    bool moved = false;
+    const std::uint32_t batched_for = list.batched_for(g);
+    bool dropped = false;
     std::uint32_t end = list.group_begin[g];
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
       PairContact<D>& c = list.pairs[e];
@@ -380,7 +378,7 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
       const float reach = r[c.a] + r[c.b] + skin[c.a] + skin[c.b];
       const bool in_reach =
           c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach;
-      moved |= in_reach != (e < was_end);
+      dropped |= !in_reach && e < batched_for;
       if (in_reach)
         list.pairs[end++] = c;
       else
@@ -388,7 +386,7 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
     }
     std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
     list.group_awake_end[g] = end;
-    if (moved) list.group_batched_end[g] = ContactList<D>::kUnbatched;
+    if (dropped) list.unbatch(g);
   }, /*min_items=*/2);
 }
 
@@ -636,19 +634,23 @@ void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, cons
   // Pairs already parked out of reach (park_out_of_reach) stay behind the rest; no parking
   // (empty) means every pair is in reach.
   if (list.group_awake_end.empty()) list.group_awake_end.assign(list.group_begin.begin() + 1, list.group_begin.end());
-  list.group_batched_end.clear();
   std::vector<PairContact<D>> resting;
   for (std::size_t g = 0; g < groups; ++g) {
     // Stable, so the awake pairs are solved in the order they were found.
+    const std::uint32_t batched_for = list.batched_for(g);
+    bool dropped = false;
     std::uint32_t end = list.group_begin[g];
     resting.clear();
     for (std::uint32_t p = list.group_begin[g]; p < list.group_awake_end[g]; ++p) {
       const PairContact<D>& c = list.pairs[p];
-      if (slot_inverse_mass[c.a] + slot_inverse_mass[c.b] > 0.0f)
+      if (slot_inverse_mass[c.a] + slot_inverse_mass[c.b] > 0.0f) {
         list.pairs[end++] = c;
-      else
+      } else {
         resting.push_back(c);
+        dropped |= p < batched_for;
+      }
     }
+    if (dropped) list.unbatch(g);
     std::copy(resting.begin(), resting.end(), list.pairs.begin() + end);
     list.group_awake_end[g] = end;
   }

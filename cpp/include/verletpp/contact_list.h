@@ -59,12 +59,18 @@ template <int D> struct ContactList {
   }
   /// The passes solve [group_begin[g], group_batched_end[g]) four pairs at a time: there
   /// the pairs come in batches of four that share no particle (form_batches, each frame
-  /// before the substeps); the rest of [.., awake_end(g)) one at a time. kUnbatched marks a
-  /// group whose order changed since (empty: every group).
+  /// before the substeps); the rest of [.., awake_end(g)) one at a time. The batches were
+  /// formed for the visited pairs [group_begin[g], group_batched_for[g]): the partitions
+  /// keep them while they take none of those out, as the order then stays (kUnbatched:
+  /// a group to batch again; both empty: every group).
   static constexpr std::uint32_t kUnbatched = UINT32_MAX;
-  std::vector<std::uint32_t> group_batched_end;
+  std::vector<std::uint32_t> group_batched_end, group_batched_for;
   std::uint32_t batched_end(std::size_t g) const {
     return group_batched_end.empty() || group_batched_end[g] == kUnbatched ? group_begin[g] : group_batched_end[g];
+  }
+  std::uint32_t batched_for(std::size_t g) const { return group_batched_for.empty() ? 0 : group_batched_for[g]; }
+  void unbatch(std::size_t g) {
+    if (!group_batched_end.empty()) group_batched_end[g] = kUnbatched;
   }
   /// Collider contacts of slot k: collider_contacts[collider_begin[k] .. collider_begin[k + 1]).
   std::vector<ColliderContact<D>> collider_contacts;
@@ -108,6 +114,7 @@ template <int D> struct ContactList {
     group_begin.assign(1, 0);
     group_awake_end.clear();
     group_batched_end.clear();
+    group_batched_for.clear();
     awake_slots.clear();
     collider_contacts.clear();
     collider_begin.clear();
