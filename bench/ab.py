@@ -15,6 +15,7 @@ child drops it. Cases:
                    bits changes how much of it sleeps, so read it for same-bits changes
   pile_pkg         the packaged pile (10k), sleep off, frames 300-360 (at rest)
   pile_pkg_sleep   the packaged pile, sleep on (its default), frames 300-420 (falling asleep)
+  pile3d_pkg       the packaged 3D pile, sleep off, frames 300-330 (at rest)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
                    frames 20-27 (the pour landing)
 Prints the median wall and CPU ms a frame of each side, and every wall time.
@@ -47,6 +48,8 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
         world, warm, frames = read_scene("pile").build(threads=threads, sleep=False), 300, 60
     elif case == "pile_pkg_sleep":
         world, warm, frames = read_scene("pile").build(threads=threads), 300, 120
+    elif case == "pile3d_pkg":
+        world, warm, frames = read_scene("pile3d").build(threads=threads, sleep=False), 300, 30
     elif case.startswith("pile_"):
         _, n, dim = case.split("_")
         scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)

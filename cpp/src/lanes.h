@@ -106,6 +106,16 @@ VERLETPP_ALWAYS_INLINE void load_rows(const float* base, const std::uint32_t (&i
     out[1].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(3, 1, 3, 1));
     return;
   }
+  if constexpr (D == 3) {  // a row is 12 bytes: x y as 8 and z as 4 make x y z 0, then a transpose
+    __m128 r[4];
+    for (int l = 0; l < 4; ++l) {
+      const float* at = base + 3 * index[l];
+      r[l] = _mm_movelh_ps(_mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(at)), _mm_load_ss(at + 2));
+    }
+    _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+    for (int k = 0; k < 3; ++k) out[k].v = r[k];
+    return;
+  }
 #endif
   for (int k = 0; k < D; ++k)
     out[k] = Lanes::of(base[index[0] * D + k], base[index[1] * D + k], base[index[2] * D + k], base[index[3] * D + k]);
@@ -121,6 +131,16 @@ VERLETPP_ALWAYS_INLINE void store_rows(float* base, const std::uint32_t (&index)
     _mm_storeh_pi(reinterpret_cast<__m64*>(base + 2 * index[1]), r01);
     _mm_storel_pi(reinterpret_cast<__m64*>(base + 2 * index[2]), r23);
     _mm_storeh_pi(reinterpret_cast<__m64*>(base + 2 * index[3]), r23);
+    return;
+  }
+  if constexpr (D == 3) {
+    __m128 r[4] = {in[0].v, in[1].v, in[2].v, _mm_setzero_ps()};
+    _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);  // rows x y z 0
+    for (int l = 0; l < 4; ++l) {
+      float* at = base + 3 * index[l];
+      _mm_storel_pi(reinterpret_cast<__m64*>(at), r[l]);
+      _mm_store_ss(at + 2, _mm_movehl_ps(r[l], r[l]));
+    }
     return;
   }
 #endif

@@ -211,7 +211,11 @@ def _cmd_demo(args) -> int:
         print(f"\nSide by side with pymunk at its defaults (one step a frame, 10 iterations), {side['frames']} frames:")
         print(_side_by_side_table(side))
         faster, ratio = ("verletpp", side["ratio"]) if side["ratio"] >= 1 else ("pymunk", 1 / side["ratio"])
-        print(f"  {faster} is {ratio:.1f}x faster per frame (median, same run)")
+        # The median frame hangs on when the pile falls asleep, which one run draws by chance
+        # (frames 310-550): the mean weighs the whole run.
+        by_mean = side["pymunk"]["mean_ms"] / side["verletpp"]["mean_ms"]
+        print(f"  {faster} is {ratio:.1f}x faster per frame (median, same run); the mean frame, pymunk's over "
+              f"verletpp's: {by_mean:.1f}x")
     if record:
         print(f"\nrecording: {record}\nopen it with: rerun {record}")
     return 0
