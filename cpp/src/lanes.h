@@ -44,7 +44,6 @@ VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return {_mm_cmpgt_ps(a
 VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return {_mm_cmpge_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator==(Lanes a, Lanes b) { return {_mm_cmpeq_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator&(Mask a, Mask b) { return {_mm_and_ps(a.v, b.v)}; }
-VERLETPP_ALWAYS_INLINE Mask operator|(Mask a, Mask b) { return {_mm_or_ps(a.v, b.v)}; }
 /// m ? a : b, lane by lane.
 VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return {_mm_or_ps(_mm_and_ps(m.v, a.v), _mm_andnot_ps(m.v, b.v))}; }
 /// a and not m, lane by lane.
@@ -86,7 +85,6 @@ VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return each_mask([&](i
 VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] >= b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator==(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] == b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator&(Mask a, Mask b) { return each_mask([&](int l) { return a.v[l] && b.v[l]; }); }
-VERLETPP_ALWAYS_INLINE Mask operator|(Mask a, Mask b) { return each_mask([&](int l) { return a.v[l] || b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return each([&](int l) { return m.v[l] ? a.v[l] : b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return each_mask([&](int l) { return a.v[l] && !m.v[l]; }); }
 
