@@ -108,7 +108,11 @@ add_library(verletpp STATIC
   cpp/src/worker_team.cpp
 )
 add_library(verletpp::verletpp ALIAS verletpp)
-set_target_properties(verletpp PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Hidden: the module exports only its init function. Exported, the library's template
+# statics (GNU unique symbols) would be shared with any other verletpp build in the process,
+# whose layout may differ (bench/ab.py --in-process loads two).
+set_target_properties(verletpp PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden
+                                          VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(verletpp PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

@@ -58,6 +58,7 @@ inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i,
   const ContactMaterial& m = context.pair(p.material[ri], p.material[rj]);
   c.friction = m.friction;
   c.restitution = m.restitution;
+  c.reach = p.radius[ri] + p.radius[rj];
   return c;
 }
 

@@ -23,6 +23,7 @@ struct Lanes {
   __m128 v;
   static Lanes all(float x) { return {_mm_set1_ps(x)}; }
   static Lanes of(float l0, float l1, float l2, float l3) { return {_mm_setr_ps(l0, l1, l2, l3)}; }
+  static Lanes load(const float in[4]) { return {_mm_loadu_ps(in)}; }
   void store(float out[4]) const { _mm_storeu_ps(out, v); }
 };
 /// A lane mask: all bits set where true.
@@ -55,6 +56,7 @@ struct Lanes {
   float v[4];
   static Lanes all(float x) { return {{x, x, x, x}}; }
   static Lanes of(float l0, float l1, float l2, float l3) { return {{l0, l1, l2, l3}}; }
+  static Lanes load(const float in[4]) { return {{in[0], in[1], in[2], in[3]}}; }
   void store(float out[4]) const {
     for (int l = 0; l < 4; ++l) out[l] = v[l];
   }
@@ -89,6 +91,22 @@ VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return each([&](
 VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return each_mask([&](int l) { return a.v[l] && !m.v[l]; }); }
 
 #endif
+
+/// u[first..first + count) . v[..], lane by lane, summed as Eigen sums a fixed-size vector's
+/// terms (halves first: u0 v0 + (u1 v1 + u2 v2) in 3D), so that a batch gives the bits the
+/// one-pair code does.
+template <int First, int Count, int D>
+VERLETPP_ALWAYS_INLINE Lanes dot_terms(const Lanes (&u)[D], const Lanes (&v)[D]) {
+  if constexpr (Count == 1) {
+    return u[First] * v[First];
+  } else {
+    constexpr int half = Count / 2;
+    return dot_terms<First, half>(u, v) + dot_terms<First + half, Count - half>(u, v);
+  }
+}
+template <int D> VERLETPP_ALWAYS_INLINE Lanes dot(const Lanes (&u)[D], const Lanes (&v)[D]) {
+  return dot_terms<0, D>(u, v);
+}
 
 /// out[k] lane l = base[index[l] * D + k]: the D coordinates of four rows.
 template <int D>

@@ -51,22 +51,6 @@ struct SlotArrays {
   const std::uint32_t* rows;
 };
 
-/// u[first..first + count) . v[..], lane by lane, summed as Eigen sums a fixed-size vector's
-/// terms (halves first: u0 v0 + (u1 v1 + u2 v2) in 3D), so that a batch gives the bits the
-/// one-pair code does.
-template <int First, int Count, int D>
-VERLETPP_ALWAYS_INLINE Lanes dot_terms(const Lanes (&u)[D], const Lanes (&v)[D]) {
-  if constexpr (Count == 1) {
-    return u[First] * v[First];
-  } else {
-    constexpr int half = Count / 2;
-    return dot_terms<First, half>(u, v) + dot_terms<First + half, Count - half>(u, v);
-  }
-}
-template <int D> VERLETPP_ALWAYS_INLINE Lanes dot(const Lanes (&u)[D], const Lanes (&v)[D]) {
-  return dot_terms<0, D>(u, v);
-}
-
 /// The change of a contact's accumulated impulses for pass P, as one vector to add to side
 /// a (and subtract from side b): `separation` is the gap now, `relative` side a's
 /// displacement minus side b's, `inverse_sum` 1 / (w_a + w_b). Works on PairContact and
@@ -138,9 +122,8 @@ inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n, 
   auto xb = row<D>(s.x, c.b);
   auto da = row<D>(s.d, c.a);
   auto db = row<D>(s.d, c.b);
-  const float reach = s.radius[c.a] + s.radius[c.b];
   const Vec<D> relative = da - db;
-  const float separation = (xa - xb).dot(n) - reach;
+  const float separation = (xa - xb).dot(n) - c.reach;
   if (c.normal_impulse == 0.0f) {
     // Most of the list is pairs that are apart and carry nothing, and stay so: solve gives
     // such a pair nothing unless it overlaps now, relax unless it approaches faster than its
@@ -212,7 +195,7 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
         continue;
       }
       // A pair that cannot touch this substep notes its approach in a later one.
-      const float reach = s.radius[c.a] + s.radius[c.b] + speed;
+      const float reach = c.reach + speed;
       if (delta.squaredNorm() < reach * reach) c.approach = relative.dot(n);
     }
   }, /*min_items=*/2);  // a group is a column of cells: big items
@@ -292,9 +275,9 @@ template <typename Get> VERLETPP_ALWAYS_INLINE Lanes lanes_of(Get get) {
 
 /// Four pairs of a batch (form_batches: no particle in common), lane l being pair l: their
 /// slots and what every pass reads of them. A pair's first eight words come in by one
-/// transpose: a, b, normal_impulse, max_normal_impulse, tangent_impulse, approach, (2D) friction.
+/// transpose: a, b, normal_impulse, max_normal_impulse, tangent_impulse, friction, (2D) reach.
 template <int D> struct PairLanes {
-  static constexpr int kNormalImpulse = 2, kMostImpulse = 3, kTangentImpulse = 4;
+  static constexpr int kNormalImpulse = 2, kMostImpulse = 3, kTangentImpulse = 4, kFriction = 4 + D;
   std::uint32_t a[4], b[4];
   Lanes words[8];
   Lanes wa, wb;
@@ -304,7 +287,8 @@ template <int D> struct PairLanes {
     static_assert(offsetof(PairContact<D>, normal_impulse) == 4 * kNormalImpulse &&
                       offsetof(PairContact<D>, max_normal_impulse) == 4 * kMostImpulse &&
                       offsetof(PairContact<D>, tangent_impulse) == 4 * kTangentImpulse &&
-                      sizeof(PairContact<D>) >= 32 && (D == 3 || offsetof(PairContact<D>, friction) == 28),
+                      offsetof(PairContact<D>, friction) == 4 * kFriction &&
+                      offsetof(PairContact<D>, reach) == 4 * kFriction + 4 && sizeof(PairContact<D>) >= 32,
                   "PairLanes reads PairContact's words by position");
     load_words(c, sizeof(PairContact<D>), words);
     for (int l = 0; l < 4; ++l) a[l] = c[l].a, b[l] = c[l].b;
@@ -321,9 +305,10 @@ template <int D> struct PairLanes {
 
   Lanes normal_impulse() const { return words[kNormalImpulse]; }
   Lanes tangent_impulse(int k) const { return words[kTangentImpulse + k]; }
-  Lanes friction(const PairContact<D>* c) const {
-    if constexpr (D == 2) return words[7];
-    return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].friction; });
+  Lanes friction() const { return words[kFriction]; }
+  Lanes reach(const PairContact<D>* c) const {
+    if constexpr (D == 2) return words[kFriction + 1];
+    return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].reach; });
   }
 
   /// Moves side a by w_a * change and side b by -w_b * change in the lanes of `moved`:
@@ -375,7 +360,7 @@ VERLETPP_ALWAYS_INLINE int solve_batch(const SlotArrays& s, PairContact<D>* c, c
   static_assert(P != Pass::Restitution, "restitution visits few pairs, one at a time");
   PairLanes<D> q(s, c, normal);
   const Lanes zero = Lanes::all(0.0f);
-  const Lanes reach = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return s.radius[q.a[l]] + s.radius[q.b[l]]; });
+  const Lanes reach = q.reach(c);
   Lanes gap[D], relative[D];
   for (int k = 0; k < D; ++k) gap[k] = q.xa[k] - q.xb[k], relative[k] = q.da[k] - q.db[k];
   const Lanes separation = dot<D>(gap, q.n) - reach;
@@ -402,7 +387,7 @@ VERLETPP_ALWAYS_INLINE int solve_batch(const SlotArrays& s, PairContact<D>* c, c
       max(old - (mass_scale * (approach + bias) * inverse_sum + impulse_scale * old), zero);
   Lanes change[D];
   for (int k = 0; k < D; ++k) change[k] = (total - old) * q.n[k];
-  const Lanes friction = q.friction(c);
+  const Lanes friction = q.friction();
   const Mask rough = friction > zero;
   if (rough.bits() & lanes) {
     Lanes f[D];

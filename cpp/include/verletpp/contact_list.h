@@ -17,8 +17,10 @@ template <int D> struct PairContact {
   float normal_impulse;     // accumulated, >= 0, warm-started
   float max_normal_impulse; // this frame: did the pair touch (restitution applies only then)
   Vec<D> tangent_impulse;   // accumulated friction, |.| <= friction * normal_impulse
+  float friction;
+  float reach;              // radius_a + radius_b (a radius edit makes the next frame search again)
   float approach;           // relative normal displacement (a - b) when the pair first touched this frame
-  float friction, restitution;
+  float restitution;
 };
 
 /// A particle near a static collider: slot, collider index and this substep's impulses
