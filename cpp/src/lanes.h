@@ -184,6 +184,24 @@ VERLETPP_ALWAYS_INLINE void load_words(const void* first, std::size_t stride, La
 #endif
 }
 
+/// load_words' inverse for words [4 * first_block, 4 * end_block): writes those words of all
+/// four records, 16 bytes a record a block (the caller keeps a lane's old bits where it
+/// changes nothing).
+template <int FirstBlock, int EndBlock>
+VERLETPP_ALWAYS_INLINE void store_words(void* first, std::size_t stride, const Lanes (&words)[8]) {
+  char* base = static_cast<char*>(first);
+#if VERLETPP_LANES_SSE2
+  for (int block = FirstBlock; block < EndBlock; ++block) {
+    __m128 r[4] = {words[4 * block].v, words[4 * block + 1].v, words[4 * block + 2].v, words[4 * block + 3].v};
+    _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+    for (int l = 0; l < 4; ++l) _mm_storeu_ps(reinterpret_cast<float*>(base + l * stride) + 4 * block, r[l]);
+  }
+#else
+  for (int l = 0; l < 4; ++l)
+    for (int w = 4 * FirstBlock; w < 4 * EndBlock; ++w) std::memcpy(base + l * stride + 4 * w, &words[w].v[l], 4);
+#endif
+}
+
 /// How many of a mask's four bits are set.
 VERLETPP_ALWAYS_INLINE int count_bits(int bits) { return (bits & 1) + (bits >> 1 & 1) + (bits >> 2 & 1) + (bits >> 3 & 1); }
 

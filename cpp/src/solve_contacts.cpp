@@ -345,12 +345,8 @@ template <int D> VERLETPP_ALWAYS_INLINE void warm_start_batch(const SlotArrays& 
     impulse[k] = q.normal_impulse() * q.n[k] + tangent[k];
   }
   q.apply(s, impulse, pushes, true);
-  float out[D][4];
-  for (int k = 0; k < D; ++k) tangent[k].store(out[k]);
-  const int lanes = pushes.bits();
-  for (int l = 0; l < 4; ++l)
-    if (lanes >> l & 1)
-      for (int k = 0; k < D; ++k) c[l].tangent_impulse[k] = out[k][l];
+  for (int k = 0; k < D; ++k) q.words[q.kTangentImpulse + k] = select(pushes, tangent[k], q.tangent_impulse(k));
+  store_words<1, 2>(c, sizeof(PairContact<D>), q.words);
 }
 
 /// solve_pair (with impulse_change) for a batch, solve or relax: each lane as the scalar
@@ -407,17 +403,10 @@ VERLETPP_ALWAYS_INLINE int solve_batch(const SlotArrays& s, PairContact<D>* c, c
     }
   }
   q.apply(s, change, solved, moves_position<P>);
-  const Lanes most = max(q.words[q.kMostImpulse], total);
-  float out[3 + D][4];
-  total.store(out[0]);
-  most.store(out[1]);
-  for (int k = 0; k < D; ++k) q.words[q.kTangentImpulse + k].store(out[2 + k]);
-  for (int l = 0; l < 4; ++l) {
-    if (!(lanes >> l & 1)) continue;
-    c[l].normal_impulse = out[0][l];
-    c[l].max_normal_impulse = out[1][l];
-    for (int k = 0; k < D; ++k) c[l].tangent_impulse[k] = out[2 + k][l];
-  }
+  // The lanes solved take their new impulses, the others write back the bits they had.
+  q.words[q.kMostImpulse] = select(solved, max(q.words[q.kMostImpulse], total), q.words[q.kMostImpulse]);
+  q.words[q.kNormalImpulse] = select(solved, total, old);
+  store_words<0, 2>(c, sizeof(PairContact<D>), q.words);
   return count_bits((separation < zero).bits() & lanes);
 }
 
