@@ -12,6 +12,7 @@
 
 #include "contact.h"
 #include "contact_solver.h"
+#include "lanes.h"
 #include "neighbour_ranges.h"
 #include "parallel.h"
 #include "stages.h"
@@ -277,18 +278,34 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
 }
 
 /// Calls add(i, j) for every slot j in [begin, end), ascending, whose gap to slot i is
-/// within the two skins. The distance tests run first, over blocks of slots, without a
-/// branch (most candidates are too far), and only the near ones go on.
+/// within the two skins. The distance tests run first, over blocks of slots, four at a time
+/// in lanes and without a branch (most candidates are too far), and only the near ones go on.
+/// Each lane tests as the one-slot loop does, so the pairs found are the same.
 template <int D, typename Add>
 inline void for_each_within(const float* x, const float* r, const float* s, std::uint32_t i, std::uint32_t begin,
                             std::uint32_t end, Add&& add) {
   constexpr std::uint32_t kBlock = 32;
   const Vec<D> at = row<D>(x, i);
+  Lanes at_lanes[D];
+  for (int k = 0; k < D; ++k) at_lanes[k] = Lanes::all(at[k]);
+  const Lanes r_i = Lanes::all(r[i]), s_i = Lanes::all(s[i]);
   std::uint32_t near[kBlock];
   for (std::uint32_t first = begin; first < end; first += kBlock) {
     const std::uint32_t last = std::min(end, first + kBlock);
-    std::uint32_t count = 0;
-    for (std::uint32_t j = first; j < last; ++j) {
+    std::uint32_t count = 0, j = first;
+    for (; j + 4 <= last; j += 4) {
+      const std::uint32_t four[4] = {j, j + 1, j + 2, j + 3};
+      Lanes delta[D];
+      load_rows<D>(x, four, delta);
+      for (int k = 0; k < D; ++k) delta[k] = at_lanes[k] - delta[k];
+      const Lanes within = r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
+      const int close = (dot<D>(delta, delta) < within * within).bits();
+      for (int l = 0; l < 4; ++l) {
+        near[count] = j + l;
+        count += close >> l & 1;
+      }
+    }
+    for (; j < last; ++j) {
       const float within = r[i] + r[j] + s[i] + s[j];
       near[count] = j;
       count += (at - row<D>(x, j)).squaredNorm() < within * within;
