@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import os
 import platform
@@ -372,6 +373,34 @@ def reference_comparison(frames: int, warmup: int, repetitions: int) -> dict:
     return runs
 
 
+def reference_ensemble(frames: int, warmup: int, runs: int, jitter: float = 1e-4) -> dict:
+    """The headline ratio over an ensemble. The reference scene is chaotic (spheres poured onto
+    chains), so where each sphere lands, and with it how long the frames take, changes with the
+    last bit of a position: one run's ratio is one draw. Runs the scene as filed and `runs - 1`
+    copies with every position moved by up to `jitter` m (seeded), each side by side at
+    pymunk's defaults, and reports each run's ratios, quality and the spread."""
+    from .compare import run_side_by_side
+
+    scene = read_scene("reference")
+    rng = np.random.default_rng(2026)
+    rows = []
+    for k in range(runs):
+        moved = scene.positions + rng.uniform(-jitter, jitter, scene.positions.shape) if k else scene.positions
+        run = run_side_by_side(dataclasses.replace(scene, positions=moved), frames=frames, warmup=warmup)
+        ours, theirs = run["verletpp"], run["pymunk"]
+        rows.append({"run": k, "jitter_m": jitter if k else 0.0, "verletpp_median_ms": ours["median_ms"],
+                     "pymunk_median_ms": theirs["median_ms"], "median_ratio": run["ratio"],
+                     "mean_ratio": theirs["mean_ms"] / ours["mean_ms"],
+                     "verletpp_peak_penetration_pct": 100 * ours["peak"]["max_penetration"],
+                     "verletpp_final_overlap_pct": 100 * ours["final"]["max_overlap"],
+                     "verletpp_final_strain_pct": ours["final"]["max_strain_pct"]})
+    summary = {"runs": rows, "frames": frames, "jitter_m": jitter}
+    for key in ("median_ratio", "mean_ratio"):
+        values = [r[key] for r in rows]
+        summary[key] = {"median": float(np.median(values)), "min": float(min(values)), "max": float(max(values))}
+    return summary
+
+
 # --------------------------------------------------------------------------------- tables
 
 
@@ -420,6 +449,11 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         writer = csv.DictWriter(f, fieldnames=fields, restval="")
         writer.writeheader()
         writer.writerows({k: "" if v is None else v for k, v in r.items()} for r in rows)
+
+
+def _spread(summary: dict) -> str:
+    """A ratio's median over runs with its range: "1.4x (1.3-1.5x)"."""
+    return f"{summary['median']:.2f}x ({summary['min']:.2f}-{summary['max']:.2f}x)"
 
 
 def _cell(value, form: str, unit: str = "") -> str:
@@ -583,7 +617,7 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                  structures: list[dict] | None = None, bridge: dict | None = None, plots: bool = True,
                  settle: list[dict] | None = None, sleep_cost: dict | None = None,
                  batches: dict | None = None, many_colliders: dict | None = None,
-                 queries: dict | None = None) -> list[str]:
+                 queries: dict | None = None, ensemble: dict | None = None) -> list[str]:
     """Writes report.md, one CSV per table and (with `plots`) the PNGs; returns the file names.
 
     `runs` and `bridge` are empty where pymunk was not there to compare with."""
@@ -595,7 +629,7 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
     tables = {"reference.csv": _comparison_rows(runs), "frame_times.csv": _frame_rows(runs),
               "stages.csv": [{"stage": k, "ms": v} for k, v in stages.items()], "scaling.csv": rows,
               "structures.csv": structures or [], "bridge.csv": _comparison_rows(bridge or {}),
-              "settling.csv": settle or [],
+              "settling.csv": settle or [], "ensemble.csv": ensemble["runs"] if ensemble else [],
               "memory.csv": [{"scene": k, "resident_bytes_per_particle": v[0], "live_bytes_per_particle": v[1]}
                              for k, v in memory.items()]}
     for name, table in tables.items():
@@ -615,6 +649,16 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   "(verletpp.metrics: overlap and penetration as a fraction of the smaller radius; strain in percent "
                   "of rest length).", ""]
         lines += _quality_table(runs)
+        if ensemble:
+            worst = max(ensemble["runs"], key=lambda r: r["verletpp_peak_penetration_pct"])
+            copies = len(ensemble["runs"]) - 1
+            lines += ["", f"Ensemble at pymunk's defaults: the scene as filed and {copies} cop{'y' if copies == 1 else 'ies'} with "
+                      f"every position moved by up to {ensemble['jitter_m']:g} m (the pour is chaotic, so one run's ratio "
+                      f"is one draw), one run each: pymunk's frame over verletpp's {_spread(ensemble['median_ratio'])} "
+                      f"(median frame), {_spread(ensemble['mean_ratio'])} (mean frame); verletpp's peak penetration "
+                      f"at most {worst['verletpp_peak_penetration_pct']:.2f}% r, final strain at most "
+                      f"{max(r['verletpp_final_strain_pct'] for r in ensemble['runs']):.3f}% "
+                      "([ensemble.csv](ensemble.csv)).", ""]
     else:
         lines += ["## Reference scene", "", "Not compared: pymunk is not installed."]
     lines += ["", f"verletpp time per stage on the reference scene (ms per frame, summed over substeps, mean of "
@@ -696,14 +740,14 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
 
     out = Path(out)
     if quick:
-        settings = dict(ref_frames=120, warmup=10, repetitions=1, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
+        settings = dict(ref_frames=120, warmup=10, repetitions=1, ensemble_runs=2, stage_warmup=20, stage_frames=60, sizes=[1_000, 10_000],
                         dims=[2, 3], threads=[1, 2], scale_warmup=5, scale_frames=5, busy_sizes=[10_000], pymunk_sizes=[1_000],
                         memory=[],
                         structure_frames=120, settle_frames=120, settle_every=10, settle_pile=1_000,
                         batch_worlds=50, batch_frames=3, tiles=500, tile_warmup=5, tile_frames=3,
                         queries=10_000, query_settle=30, query_repetitions=1)
     else:
-        settings = dict(ref_frames=600, warmup=30, repetitions=3, stage_warmup=100, stage_frames=200,
+        settings = dict(ref_frames=600, warmup=30, repetitions=3, ensemble_runs=6, stage_warmup=100, stage_frames=200,
                         sizes=[1_000, 10_000, 100_000, 1_000_000], dims=[2, 3], threads=[1, 2], scale_warmup=20,
                         scale_frames=10, busy_sizes=[100_000], pymunk_sizes=[1_000, 10_000], memory=[(1_000_000, 2)],
                         structure_frames=600,
@@ -712,13 +756,16 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
                         queries=100_000, query_settle=150, query_repetitions=3)
     pymunk = available("pymunk", "benchmarking verletpp alone")
     plots = available("matplotlib", "writing the tables without plots")
-    runs, bridge = {}, {}
+    runs, bridge, ensemble = {}, {}, None
     if pymunk:
         print("reference scene, side by side ...", flush=True)
         runs = reference_comparison(settings["ref_frames"], settings["warmup"], settings["repetitions"])
         for label, r in runs.items():
             print(f"  {label}: verletpp {r['verletpp']['median_ms']:.3f} ms, pymunk {r['pymunk']['median_ms']:.3f} ms, "
                   f"ratio {r['ratio']:.1f}x", flush=True)
+        ensemble = reference_ensemble(settings["ref_frames"], settings["warmup"], settings["ensemble_runs"])
+        print(f"  ensemble of {settings['ensemble_runs']} runs at pymunk's defaults: {_spread(ensemble['median_ratio'])} "
+              f"(median frame), {_spread(ensemble['mean_ratio'])} (mean frame)", flush=True)
     world = read_scene("reference").build()
     _, stages = _time_frames(world, 1 / 60, settings["stage_warmup"], settings["stage_frames"])
     print("scaling ...", flush=True)
@@ -758,7 +805,8 @@ def run(quick: bool = False, out: str | os.PathLike = "bench/out") -> Path:
         resident, live = memory[f"pile({n}, {dim}D)"]
         print(f"  memory pile({n}, {dim}D): {resident:.0f} bytes/particle resident, {live:.0f} live", flush=True)
     files = write_report(out, runs, rows, memory, stages, settings, structures, bridge, plots=plots, settle=settle,
-                         sleep_cost=sleep_cost, batches=batches, many_colliders=many_colliders, queries=queries)
+                         sleep_cost=sleep_cost, batches=batches, many_colliders=many_colliders, queries=queries,
+                         ensemble=ensemble)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     return out / "report.md"
 

@@ -139,7 +139,7 @@ def test_every_command_has_help(command):
 
 _TEXT_COLUMNS = {"run", "engine", "scene", "stage"}
 _TABLES = ("reference.csv", "frame_times.csv", "stages.csv", "scaling.csv", "structures.csv", "bridge.csv",
-           "settling.csv")
+           "settling.csv", "ensemble.csv")
 
 
 def _read_table(path: Path) -> list[dict]:
@@ -173,6 +173,10 @@ def test_bench_quick_writes_its_report(tmp_path):
     frames = int(tables["reference.csv"][0]["frames"])
     assert f"6 boxes, {frames} frames at 60 Hz" in report and "600 frames" not in report
     assert "| pymunk defaults" in report and "ns per particle-substep" in report and "collide_particles" in report
+    ensemble = tables["ensemble.csv"]
+    assert [r["run"] for r in ensemble] == ["0", "1"] and float(ensemble[0]["jitter_m"]) == 0.0
+    assert all(float(r["median_ratio"]) > 0 and float(r["verletpp_peak_penetration_pct"]) >= 0 for r in ensemble)
+    assert "Ensemble at pymunk's defaults: the scene as filed and 1 copy with" in report
     assert "## Structure scenes" in report and all(f"| {name} |" in report for name in ("bridge", "cloth", "blobs", "tanks"))
     assert "| tanks | 194 | 6 |" in report and "n/a" in report
     assert "## Bridge scene side by side" in report and "| bridge, pymunk defaults | verletpp |" in report
