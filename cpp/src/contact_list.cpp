@@ -6,6 +6,7 @@
 // new search: the search runs once per frame instead of once per substep, and not at all
 // in a frame that keeps the last frame's list (keep_contact_list).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -352,9 +353,10 @@ template <int D> bool filters_pass_all(const Particles<D>& p) {
   return same;
 }
 
-/// Lays the per-group scratch lists out one after the other (the groups' copies in parallel:
-/// a pile's pairs are megabytes).
-template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int threads) {
+/// Lays the per-group scratch lists out one after the other as the list's pairs, each
+/// made by make(slot_a, slot_b) (the groups in parallel: a pile's pairs are megabytes).
+template <int D, typename Make>
+void concatenate(ContactList<D>& list, std::size_t groups, int threads, Make&& make) {
   list.group_begin.assign(groups + 1, 0);
   list.group_awake_end.clear();  // a new list: park_out_of_reach or hold_sleepers sets these again
   list.group_batched_end.clear();  // and form_batches these
@@ -365,7 +367,8 @@ template <int D> void concatenate(ContactList<D>& list, std::size_t groups, int 
   list.pairs.resize(list.group_begin[groups]);
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
-    std::copy(list.scratch[g].begin(), list.scratch[g].end(), list.pairs.begin() + list.group_begin[g]);
+    PairContact<D>* out = list.pairs.data() + list.group_begin[g];
+    for (const std::array<std::uint32_t, 2>& slots : list.scratch[g]) *out++ = make(slots[0], slots[1]);
   }, /*min_items=*/2);
 }
 
@@ -536,7 +539,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const bool plain = !reach.any_asleep && context.excluded_count == 0 && filters_pass_all(p);
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
   parallel_for(columns, nt, [&](std::int64_t column) {
-    std::vector<PairContact<D>>& out = list.scratch[column];
+    std::vector<std::array<std::uint32_t, 2>>& out = list.scratch[column];
     out.clear();
     auto add = [&](std::uint32_t i, std::uint32_t j) {
       if (plain) {
@@ -545,9 +548,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
         if (p.asleep[rows[i]] && p.asleep[rows[j]]) return;  // carried below
         if (!may_collide<D>(p, rows[i], rows[j], context)) return;
       }
-      out.push_back(make_pair<D>(x, d, i, j, rows[i], rows[j], p, context));
-      PairContact<D>& c = out.back();
-      carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
+      out.push_back({i, j});
     };
     for_each_cell_in_column<D>(grid, column, [&](std::int64_t cell, const ForwardNeighbours<D>& ranges) {
       for (std::uint32_t i = grid.cell_begin[cell], end = grid.cell_begin[cell + 1]; i < end; ++i) {
@@ -557,7 +558,11 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
       }
     });
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
-  concatenate(list, static_cast<std::size_t>(columns), threads);
+  concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
+    PairContact<D> c = make_pair<D>(x, d, i, j, rows[i], rows[j], p, context);
+    carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
+    return c;
+  });
   if (skins.keep) park_out_of_reach(list, sorted, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (!colliders.empty())
@@ -627,7 +632,7 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   list.identity_order = true;
   list.keepable = false;  // the reference searches every frame
   if (list.scratch.empty()) list.scratch.resize(1);
-  std::vector<PairContact<D>>& out = list.scratch[0];
+  std::vector<std::array<std::uint32_t, 2>>& out = list.scratch[0];
   out.clear();
   const float* x = p.position.data();
   const float* d = p.displacement.data();
@@ -636,10 +641,13 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
       const float within = p.radius[i] + p.radius[j] + skin[i] + skin[j];
       if ((row<D>(x, i) - row<D>(x, j)).squaredNorm() >= within * within) continue;
       if (!may_collide<D>(p, i, j, context)) continue;
-      out.push_back(make_pair<D>(x, d, i, j, i, j, p, context));
-      carried.apply(i, j, out.back(), reach.same_frame);
+      out.push_back({i, j});
     }
-  concatenate(list, 1, 1);
+  concatenate(list, 1, 1, [&](std::uint32_t i, std::uint32_t j) {
+    PairContact<D> c = make_pair<D>(x, d, i, j, i, j, p, context);
+    carried.apply(i, j, c, reach.same_frame);
+    return c;
+  });
   if (!colliders.empty())
     widen_collider_skins<D>(list, d, p.inverse_mass.data(), static_cast<float>(list.lifetime), n, collider_skin.data());
   build_collider_contacts<D>(list, x, p.radius.data(), collider_skin.data(), p.inverse_mass.data(), n,

@@ -1,6 +1,7 @@
 #pragma once
 /// The particle-particle contacts of a frame: candidate pairs found once per frame and the
 /// impulses that persist across substeps and frames (warm starting).
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -92,8 +93,9 @@ template <int D> struct ContactList {
   /// so does a snapshot (mutable for that): a restored copy starts from a new search, and so
   /// must the original for the two to go on with the same bits.
   mutable bool keepable = false;
-  /// Per-column scratch of the build, kept for its capacity.
-  std::vector<std::vector<PairContact<D>>> scratch;
+  /// Per-column scratch of the build, kept for its capacity: the slots of each pair found
+  /// (8 bytes a pair; the pairs themselves are made once, in place).
+  std::vector<std::vector<std::array<std::uint32_t, 2>>> scratch;
   /// The colliders each slot found near it while counting, up to kNearKept a slot (a slot
   /// with more looks them up again while filling).
   static constexpr std::uint32_t kNearKept = 2;
