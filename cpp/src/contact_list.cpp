@@ -295,9 +295,8 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
     const std::uint32_t last = std::min(end, first + kBlock);
     std::uint32_t count = 0, j = first;
     for (; j + 4 <= last; j += 4) {
-      const std::uint32_t four[4] = {j, j + 1, j + 2, j + 3};
       Lanes delta[D];
-      load_rows<D>(x, four, delta);
+      load_next_rows<D>(x + D * static_cast<std::size_t>(j), delta);
       for (int k = 0; k < D; ++k) delta[k] = at_lanes[k] - delta[k];
       const Lanes within = r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
       const int close = (dot<D>(delta, delta) < within * within).bits();

@@ -26,18 +26,17 @@ std::int64_t integrate(float* x, float* d, const float* w, const float* r, std::
   for (int k = 0; k < D; ++k) gravity[k] = Lanes::all(gravity_h2[k]);
   const std::int64_t quads = count / 4;
   std::int64_t fast = parallel_count(quads, threads, [&](std::int64_t q) -> std::int64_t {
-    const std::uint32_t first = static_cast<std::uint32_t>(4 * q);
-    const std::uint32_t at[4] = {first, first + 1, first + 2, first + 3};
+    const std::int64_t first = 4 * q;
     Lanes displacement[D], position[D];
-    load_rows<D>(d, at, displacement);
-    load_rows<D>(x, at, position);
+    load_next_rows<D>(d + D * first, displacement);
+    load_next_rows<D>(x + D * first, position);
     const Mask dynamic = Lanes::load(w + first) > zero;
     for (int k = 0; k < D; ++k) {
       displacement[k] = select(dynamic, damping * displacement[k] + gravity[k], displacement[k]);
       position[k] = position[k] + displacement[k];
     }
-    store_rows<D>(d, at, displacement);
-    store_rows<D>(x, at, position);
+    store_next_rows<D>(d + D * first, displacement);
+    store_next_rows<D>(x + D * first, position);
     const Lanes radius = Lanes::load(r + first);
     return count_bits((dynamic & (dot<D>(displacement, displacement) > radius * radius)).bits());
   }, std::max<std::size_t>(1, min_parallel_items(Work::Trivial) / 4));

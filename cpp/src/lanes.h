@@ -167,6 +167,34 @@ VERLETPP_ALWAYS_INLINE void store_rows(float* base, const std::uint32_t (&index)
   }
 }
 
+/// load_rows of the four rows from `base` on, which lie one after the other (in 2D two loads
+/// of four floats instead of four of two).
+template <int D> VERLETPP_ALWAYS_INLINE void load_next_rows(const float* base, Lanes (&out)[D]) {
+#if VERLETPP_LANES_SSE2
+  if constexpr (D == 2) {
+    const __m128 r01 = _mm_loadu_ps(base), r23 = _mm_loadu_ps(base + 4);
+    out[0].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(2, 0, 2, 0));
+    out[1].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(3, 1, 3, 1));
+    return;
+  }
+#endif
+  constexpr std::uint32_t next[4] = {0, 1, 2, 3};
+  load_rows<D>(base, next, out);
+}
+
+/// store_rows of the four rows from `base` on.
+template <int D> VERLETPP_ALWAYS_INLINE void store_next_rows(float* base, const Lanes (&in)[D]) {
+#if VERLETPP_LANES_SSE2
+  if constexpr (D == 2) {
+    _mm_storeu_ps(base, _mm_unpacklo_ps(in[0].v, in[1].v));
+    _mm_storeu_ps(base + 4, _mm_unpackhi_ps(in[0].v, in[1].v));
+    return;
+  }
+#endif
+  constexpr std::uint32_t next[4] = {0, 1, 2, 3};
+  store_rows<D>(base, next, in);
+}
+
 /// The first eight 4-byte words of four records `stride` bytes apart: word w of record l in
 /// lane l of words[w] (bits as they are, ints included).
 VERLETPP_ALWAYS_INLINE void load_words(const void* first, std::size_t stride, Lanes (&words)[8]) {

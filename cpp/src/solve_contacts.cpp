@@ -172,8 +172,7 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
       const Lanes distance = sqrt(dot<D>(n, n));
       const Lanes inverse = Lanes::all(1.0f) / distance;
       for (int k = 0; k < D; ++k) n[k] = n[k] * inverse;
-      constexpr std::uint32_t consecutive[4] = {0, 1, 2, 3};
-      store_rows<D>(list.normals[p].data(), consecutive, n);
+      store_next_rows<D>(list.normals[p].data(), n);
       const int coincident = (distance > Lanes::all(0.0f)).bits() ^ 0xF;
       for (int l = 0; l < 4; ++l)
         if (coincident >> l & 1) list.normals[p + l] = coincident_direction<D>(s.rows[a[l]], s.rows[b[l]]);
@@ -299,8 +298,7 @@ template <int D> struct PairLanes {
     load_rows<D>(s.d, a, da);
     load_rows<D>(s.d, b, db);
     static_assert(sizeof(Vec<D>) == D * sizeof(float), "normals are packed rows");
-    constexpr std::uint32_t consecutive[4] = {0, 1, 2, 3};
-    load_rows<D>(normal->data(), consecutive, n);
+    load_next_rows<D>(normal->data(), n);
   }
 
   Lanes normal_impulse() const { return words[kNormalImpulse]; }

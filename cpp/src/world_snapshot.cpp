@@ -317,7 +317,6 @@ template <int D> void World<D>::restore(const std::uint8_t* bytes, std::size_t s
     c.b = b[k];
     c.normal_impulse = normal[k];
     for (int i = 0; i < D; ++i) c.tangent_impulse[i] = tangent[k * D + i];
-    c.reach = particles_.radius[c.a] + particles_.radius[c.b];
   }
   contacts_.carry(n, std::move(carried));
   stats_ = FrameStats{};
