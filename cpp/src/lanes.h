@@ -167,14 +167,23 @@ VERLETPP_ALWAYS_INLINE void store_rows(float* base, const std::uint32_t (&index)
   }
 }
 
-/// load_rows of the four rows from `base` on, which lie one after the other (in 2D two loads
-/// of four floats instead of four of two).
+/// load_rows of the four rows from `base` on, which lie one after the other: D loads of four
+/// floats instead of four loads of a row each.
 template <int D> VERLETPP_ALWAYS_INLINE void load_next_rows(const float* base, Lanes (&out)[D]) {
 #if VERLETPP_LANES_SSE2
   if constexpr (D == 2) {
     const __m128 r01 = _mm_loadu_ps(base), r23 = _mm_loadu_ps(base + 4);
     out[0].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(2, 0, 2, 0));
     out[1].v = _mm_shuffle_ps(r01, r23, _MM_SHUFFLE(3, 1, 3, 1));
+    return;
+  }
+  if constexpr (D == 3) {  // x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3
+    const __m128 a = _mm_loadu_ps(base), b = _mm_loadu_ps(base + 4), c = _mm_loadu_ps(base + 8);
+    out[0].v = _mm_shuffle_ps(a, _mm_shuffle_ps(b, c, _MM_SHUFFLE(1, 0, 3, 2)), _MM_SHUFFLE(3, 0, 3, 0));
+    out[1].v = _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(0, 0, 1, 1)), _mm_shuffle_ps(b, c, _MM_SHUFFLE(2, 2, 3, 3)),
+                              _MM_SHUFFLE(2, 0, 2, 0));
+    out[2].v = _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 1, 2, 2)), _mm_shuffle_ps(c, c, _MM_SHUFFLE(3, 3, 0, 0)),
+                              _MM_SHUFFLE(2, 0, 2, 0));
     return;
   }
 #endif
@@ -188,6 +197,16 @@ template <int D> VERLETPP_ALWAYS_INLINE void store_next_rows(float* base, const 
   if constexpr (D == 2) {
     _mm_storeu_ps(base, _mm_unpacklo_ps(in[0].v, in[1].v));
     _mm_storeu_ps(base + 4, _mm_unpackhi_ps(in[0].v, in[1].v));
+    return;
+  }
+  if constexpr (D == 3) {
+    const __m128 x = in[0].v, y = in[1].v, z = in[2].v;
+    auto pick = [](__m128 low, __m128 high) VERLETPP_ALWAYS_INLINE_LAMBDA {  // low0 low2 high0 high2
+      return _mm_shuffle_ps(low, high, _MM_SHUFFLE(2, 0, 2, 0));
+    };
+    _mm_storeu_ps(base, pick(_mm_shuffle_ps(x, y, _MM_SHUFFLE(0, 0, 0, 0)), _mm_shuffle_ps(z, x, _MM_SHUFFLE(1, 1, 0, 0))));
+    _mm_storeu_ps(base + 4, pick(_mm_shuffle_ps(y, z, _MM_SHUFFLE(1, 1, 1, 1)), _mm_shuffle_ps(x, y, _MM_SHUFFLE(2, 2, 2, 2))));
+    _mm_storeu_ps(base + 8, pick(_mm_shuffle_ps(z, x, _MM_SHUFFLE(3, 3, 2, 2)), _mm_shuffle_ps(y, z, _MM_SHUFFLE(3, 3, 3, 3))));
     return;
   }
 #endif
