@@ -383,7 +383,6 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
   const std::size_t groups = list.group_begin.size() - 1;
   list.group_awake_end.resize(groups);
   const float* x = sorted.position.data();
-  const float* r = sorted.radius.data();
   const float* skin = sorted.frame_skin.data();
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
@@ -395,7 +394,7 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
       PairContact<D>& c = list.pairs[e];
       if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
-      const float reach = r[c.a] + r[c.b] + skin[c.a] + skin[c.b];
+      const float reach = c.reach + skin[c.a] + skin[c.b];
       const bool in_reach =
           c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach;
       dropped |= !in_reach && e < batched_for;

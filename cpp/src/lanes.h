@@ -1,5 +1,6 @@
 #pragma once
-// Four float lanes: what the batched contact kernels compute with (solve_contacts.cpp).
+// Four float lanes: what the batched contact passes (solve_contacts.cpp), integration and the
+// grid search's distance tests compute with.
 // SSE2 where the target has it (every x86-64), plain loops elsewhere. Each operation is the
 // IEEE operation lane by lane, so both give the bits the scalar code would, and
 // `max(a, b)` is std::max(a, b) exactly (NaN and signed zero included).

@@ -95,7 +95,7 @@ template <int D> bool World<D>::wake_touched_islands(int substeps) {
     if (!moving(mover)) continue;
     const Vec<D> delta = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
     const float distance = delta.norm();
-    const float gap = distance - (p.radius[a] + p.radius[b]);
+    const float gap = distance - c.reach;
     const float closing = distance > 0.0f
         ? (row<D>(p.displacement.data(), a) - row<D>(p.displacement.data(), b)).dot(delta / distance) : -1.0f;
     if (gap + static_cast<float>(substeps) * std::min(closing, 0.0f) < 0.0f) {

@@ -650,13 +650,12 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
                   "of rest length).", ""]
         lines += _quality_table(runs)
         if ensemble:
-            worst = max(ensemble["runs"], key=lambda r: r["verletpp_peak_penetration_pct"])
             copies = len(ensemble["runs"]) - 1
             lines += ["", f"Ensemble at pymunk's defaults: the scene as filed and {copies} cop{'y' if copies == 1 else 'ies'} with "
                       f"every position moved by up to {ensemble['jitter_m']:g} m (the pour is chaotic, so one run's ratio "
                       f"is one draw), one run each: pymunk's frame over verletpp's {_spread(ensemble['median_ratio'])} "
                       f"(median frame), {_spread(ensemble['mean_ratio'])} (mean frame); verletpp's peak penetration "
-                      f"at most {worst['verletpp_peak_penetration_pct']:.2f}% r, final strain at most "
+                      f"at most {max(r['verletpp_peak_penetration_pct'] for r in ensemble['runs']):.2f}% r, final strain at most "
                       f"{max(r['verletpp_final_strain_pct'] for r in ensemble['runs']):.3f}% "
                       "([ensemble.csv](ensemble.csv)).", ""]
     else:
