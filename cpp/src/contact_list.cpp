@@ -7,6 +7,7 @@
 // in a frame that keeps the last frame's list (keep_contact_list).
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -592,20 +593,70 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   // start, and a build that follows a failed check copies it again.
   const float* x = p.position.data();
   const float* d = p.displacement.data();
-  const std::int64_t short_of_reach = parallel_count(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
+  const bool any_colliders = !colliders.empty();
+  // Radius and mass are the build's, or the list's pairs and skins are not. A sleeper's slot
+  // mass is the zero that holds it (World::hold_sleepers); any edit of its mass wakes it.
+  auto changed = [&](std::size_t i, std::int64_t k) {
+    const bool held = p.asleep[i] && sorted.inverse_mass[k] == 0.0f;
+    return p.radius[i] != sorted.radius[k] || (p.inverse_mass[i] != sorted.inverse_mass[k] && !held);
+  };
+  auto one_short = [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(sorted.position.data(), k) = row<D>(x, i);
     row<D>(sorted.displacement.data(), k) = row<D>(d, i);
-    // Radius and mass are the build's, or the list's pairs and skins are not. A sleeper's
-    // slot mass is the zero that holds it (World::hold_sleepers); any edit of its mass wakes it.
-    const bool held = p.asleep[i] && sorted.inverse_mass[k] == 0.0f;
-    if (p.radius[i] != sorted.radius[k] || (p.inverse_mass[i] != sorted.inverse_mass[k] && !held))
-      return std::int64_t{1};
+    if (changed(i, k)) return true;
     const Vec<D> drift = row<D>(x, i) - row<D>(origin, k);
     sorted.frame_skin[k] = need.pair(p, i);
-    if ((drift - common).norm() + sorted.frame_skin[k] > sorted.skin[k]) return std::int64_t{1};
-    return std::int64_t{!colliders.empty() && drift.norm() + need.collider(p, i) > sorted.collider_skin[k]};
-  });
+    if ((drift - common).norm() + sorted.frame_skin[k] > sorted.skin[k]) return true;
+    return any_colliders && drift.norm() + need.collider(p, i) > sorted.collider_skin[k];
+  };
+  // one_short for slots k..k + 3 in lanes, each lane computing as one_short does.
+  auto four_short = [&](std::int64_t k) {
+    const std::uint32_t i[4] = {rows[k], rows[k + 1], rows[k + 2], rows[k + 3]};
+    Lanes at[D], motion[D], drift[D], off[D];
+    load_rows<D>(x, i, at);
+    load_rows<D>(d, i, motion);
+    store_next_rows<D>(sorted.position.data() + D * k, at);
+    store_next_rows<D>(sorted.displacement.data() + D * k, motion);
+    for (int l = 0; l < 4; ++l)
+      if (changed(i[l], k + l)) return true;
+    const Lanes zero = Lanes::all(0.0f), cap = Lanes::all(need.cap), lifetime = Lanes::all(need.substeps);
+    const Lanes w = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.inverse_mass[i[l]]; });
+    const Lanes margin = Lanes::all(kSkinMargin) * lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.radius[i[l]]; });
+    const Mask kinematic = zero >= w;
+    Lanes relative[D];
+    load_next_rows<D>(origin + D * k, drift);
+    for (int c = 0; c < D; ++c) {
+      relative[c] = motion[c] - Lanes::all(need.mean[c]);
+      drift[c] = at[c] - drift[c];
+      off[c] = drift[c] - Lanes::all(common[c]);
+    }
+    // Skins::pair with no room: pair_needed, then with_room.
+    const Lanes needed = min(lifetime * sqrt(dot<D>(relative, relative)) + select(kinematic, Lanes::all(need.fall), zero) + margin, cap);
+    const Lanes frame_skin = min(needed + zero, cap);
+    frame_skin.store(sorted.frame_skin.data() + k);
+    if ((sqrt(dot<D>(off, off)) + frame_skin > Lanes::load(sorted.skin.data() + k)).bits()) return true;
+    if (!any_colliders) return false;
+    // Skins::collider with no room.
+    const Lanes collider_needed = lifetime * sqrt(dot<D>(motion, motion)) + select(kinematic, zero, Lanes::all(need.fall)) + margin;
+    const Lanes distance = sqrt(dot<D>(drift, drift));
+    return (distance + (collider_needed + zero) > Lanes::load(sorted.collider_skin.data() + k)).bits() != 0;
+  };
+  // Four slots an item (the last item takes the rest one by one); once a slot falls short
+  // the list is built again, so the items left have nothing to check.
+  const std::int64_t fours = static_cast<std::int64_t>(n) / 4;
+  std::atomic<bool> fell_short{false};
+  const std::int64_t short_of_reach = parallel_count(fours + 1, threads, [&](std::int64_t item) {
+    if (fell_short.load(std::memory_order_relaxed)) return std::int64_t{1};
+    bool short_here = false;
+    if (item < fours) {
+      short_here = four_short(4 * item);
+    } else {
+      for (std::int64_t k = 4 * fours; k < static_cast<std::int64_t>(n) && !short_here; ++k) short_here = one_short(k);
+    }
+    if (short_here) fell_short.store(true, std::memory_order_relaxed);
+    return std::int64_t{short_here};
+  }, min_parallel_items(Work::Light) / 4);
   if (short_of_reach > 0) return false;
   // The impulses carry over where they are; restitution's notes start as a new frame's.
   for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;

@@ -1,9 +1,9 @@
 #pragma once
-// Four float lanes: what the batched contact passes (solve_contacts.cpp), integration and the
-// grid search's distance tests compute with.
+// Four float lanes: what the batched contact passes (solve_contacts.cpp), integration, the
+// grid search's distance tests and the check that keeps a contact list compute with.
 // SSE2 where the target has it (every x86-64), plain loops elsewhere. Each operation is the
-// IEEE operation lane by lane, so both give the bits the scalar code would, and
-// `max(a, b)` is std::max(a, b) exactly (NaN and signed zero included).
+// IEEE operation lane by lane, so both give the bits the scalar code would; `max(a, b)` and
+// `min(a, b)` are std::max and std::min exactly (NaN and signed zero included).
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -41,6 +41,8 @@ VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return {_mm_div_ps(a.
 VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return {_mm_sqrt_ps(a.v)}; }
 // _mm_max_ps(x, y) is x > y ? x : y, so std::max(a, b) = (a < b ? b : a) is max_ps(b, a).
 VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return {_mm_max_ps(b.v, a.v)}; }
+// And std::min(a, b) = (b < a ? b : a) is min_ps(b, a).
+VERLETPP_ALWAYS_INLINE Lanes min(Lanes a, Lanes b) { return {_mm_min_ps(b.v, a.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator<(Lanes a, Lanes b) { return {_mm_cmplt_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return {_mm_cmpgt_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return {_mm_cmpge_ps(a.v, b.v)}; }
@@ -83,6 +85,7 @@ VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return each([&](int l
 VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] / b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return each([&](int l) { return std::sqrt(a.v[l]); }); }
 VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] < b.v[l] ? b.v[l] : a.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes min(Lanes a, Lanes b) { return each([&](int l) { return b.v[l] < a.v[l] ? b.v[l] : a.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator<(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] < b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] > b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] >= b.v[l]; }); }
@@ -92,6 +95,11 @@ VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return each([&](
 VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return each_mask([&](int l) { return a.v[l] && !m.v[l]; }); }
 
 #endif
+
+/// Lane l = get(l).
+template <typename Get> VERLETPP_ALWAYS_INLINE Lanes lanes_of(Get get) {
+  return Lanes::of(get(0), get(1), get(2), get(3));
+}
 
 /// u[first..first + count) . v[..], lane by lane, summed as Eigen sums a fixed-size vector's
 /// terms (halves first: u0 v0 + (u1 v1 + u2 v2) in 3D), so that a batch gives the bits the

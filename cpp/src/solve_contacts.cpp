@@ -267,11 +267,6 @@ template <int D> inline void warm_start_pair(const SlotArrays& s, PairContact<D>
   row<D>(s.d, c.b) -= wb * impulse;
 }
 
-/// Lane l = get(l).
-template <typename Get> VERLETPP_ALWAYS_INLINE Lanes lanes_of(Get get) {
-  return Lanes::of(get(0), get(1), get(2), get(3));
-}
-
 /// Four pairs of a batch (form_batches: no particle in common), lane l being pair l: their
 /// slots and what every pass reads of them. A pair's first eight words come in by one
 /// transpose: a, b, normal_impulse, max_normal_impulse, tangent_impulse, friction, (2D) reach.
