@@ -14,7 +14,7 @@
 #include <mutex>
 #include <thread>
 
-#include <unistd.h>
+#include <pthread.h>
 
 #include "parallel.h"
 
@@ -194,12 +194,16 @@ class WorkerTeam {
   std::int64_t solo_jobs_ = 0, solo_backoff_ = 1;
 };
 
-// One team for the process, made again in a forked child (which has none of its threads).
-// Its threads run until the process ends, so it is never destroyed.
-std::mutex team_mutex;
-WorkerTeam* team = nullptr;
-pid_t team_pid = 0;
+// One team for the process. A forked child has none of its threads: it forgets the team
+// (pthread_atfork) and makes its own. Its threads run until the process ends, so it is never
+// destroyed. team_busy admits one job at a time, and with it one thread here at a time.
+std::atomic<WorkerTeam*> team{nullptr};
 std::atomic<bool> team_busy{false};
+
+void forget_team_in_child() {
+  team.store(nullptr, std::memory_order_relaxed);
+  team_busy.store(false, std::memory_order_relaxed);
+}
 
 }  // namespace
 
@@ -215,15 +219,18 @@ bool run_chunks(int threads, std::int64_t chunks, ChunkCall call, void* context)
   // chunk, runs inline (results never depend on it).
   bool idle = false;
   if (!team_busy.compare_exchange_strong(idle, true, std::memory_order_acquire)) return false;
-  {
-    std::lock_guard<std::mutex> lock(team_mutex);
-    if (team == nullptr || team_pid != getpid()) team = new WorkerTeam(), team_pid = getpid();
-  }
   struct Release {
     ~Release() { team_busy.store(false, std::memory_order_release); }
   } release;
-  if (!team->helps()) return false;
-  team->run(helpers, chunks, call, context);
+  WorkerTeam* workers = team.load(std::memory_order_relaxed);
+  if (workers == nullptr) {
+    static const int registered = pthread_atfork(nullptr, nullptr, forget_team_in_child);
+    (void)registered;
+    workers = new WorkerTeam();
+    team.store(workers, std::memory_order_relaxed);
+  }
+  if (!workers->helps()) return false;
+  workers->run(helpers, chunks, call, context);
   return true;
 }
 
