@@ -2,6 +2,7 @@
 particle arrays block growth and removal while alive, and a stepping world refuses other calls."""
 
 import gc
+import multiprocessing
 import threading
 
 import numpy as np
@@ -107,6 +108,32 @@ def test_calls_from_another_thread_while_stepping_raise_and_change_nothing(call)
             break
     assert tries > 0
     assert world.state_hash() == alone.state_hash()
+
+
+def _two_thread_pile_hash(frames=15):
+    world = vp.World(dim=2, sleep=False, threads=2, parallel_min_items=1)
+    world.add_particles(np.c_[np.arange(64) % 8 * 0.21, np.arange(64) // 8 * 0.21 + 0.2], radius=0.1)
+    world.add_half_plane((0.0, 0.0), (0.0, 1.0))
+    world.step(1 / 60, frames)
+    return world.state_hash()
+
+
+def _hash_in_child(queue):
+    queue.put(_two_thread_pile_hash())
+
+
+def test_a_forked_child_steps_on_threads_of_its_own():
+    # The parent's worker threads do not exist in a forked child: it must make its own
+    # instead of waiting on them (a hang) or reusing their state.
+    expected = _two_thread_pile_hash()
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_hash_in_child, args=(queue,))
+    child.start()
+    child_hash = queue.get(timeout=120)
+    child.join(timeout=60)
+    assert child.exitcode == 0
+    assert child_hash == expected
 
 
 HANG_PRONE = r"""
