@@ -646,8 +646,8 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   // the list is built again, so the items left have nothing to check.
   const std::int64_t fours = static_cast<std::int64_t>(n) / 4;
   std::atomic<bool> fell_short{false};
-  const std::int64_t short_of_reach = parallel_count(fours + 1, threads, [&](std::int64_t item) {
-    if (fell_short.load(std::memory_order_relaxed)) return std::int64_t{1};
+  parallel_for(fours + 1, threads, [&](std::int64_t item) {
+    if (fell_short.load(std::memory_order_relaxed)) return;
     bool short_here = false;
     if (item < fours) {
       short_here = four_short(4 * item);
@@ -655,9 +655,8 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
       for (std::int64_t k = 4 * fours; k < static_cast<std::int64_t>(n) && !short_here; ++k) short_here = one_short(k);
     }
     if (short_here) fell_short.store(true, std::memory_order_relaxed);
-    return std::int64_t{short_here};
   }, min_parallel_items(Work::Light) / 4);
-  if (short_of_reach > 0) return false;
+  if (fell_short.load(std::memory_order_relaxed)) return false;
   // The impulses carry over where they are; restitution's notes start as a new frame's.
   for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;
   park_out_of_reach(list, sorted, /*new_frame=*/true, threads);
