@@ -50,6 +50,18 @@ class OverlapWarning(UserWarning):
     """
 
 
+
+def _same_description(a: Any, b: Any) -> bool:
+    """a == b for colliders() descriptions, whose sampled fields are arrays (== on those is
+    elementwise, which a plain comparison of the lists cannot take)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape and bool(np.array_equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_description(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same_description(u, v) for u, v in zip(a, b))
+    return type(a) is type(b) and a == b
+
 class World(GameLoop):
     """A 2D or 3D Verlet particle world.
 
@@ -979,7 +991,7 @@ class World(GameLoop):
         # again only when the colliders change (colliders() gives each as it was added, so a
         # moving one counts where it started, as metrics.escaped always did).
         colliders = self._core.colliders()
-        if self._container is None or self._container[0] != colliders:
+        if self._container is None or not _same_description(self._container[0], colliders):
             self._container = (colliders, container_bounds(colliders))
         stats["escaped"] = outside(self.positions, self._container[1])
         return stats

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import verletpp as vp
-from verletpp import geometry
+from verletpp import geometry, metrics
 from verletpp.scene_library import level_scene
 from verletpp.scenes import read_scene, save_scene
 
@@ -348,3 +348,15 @@ def test_a_pour_onto_the_mesh_scene_rests_on_the_torus_and_never_inside_it():
     assert np.count_nonzero(d < 1.2 * r) > 50           # a heap on the torus
     assert ((r - d) / r).max() < 0.01
     assert np.linalg.norm(world.velocities, axis=1).max() < 0.05
+
+
+def test_stats_read_on_a_world_with_a_sampled_collider_and_follow_its_colliders():
+    # colliders() gives a sampled collider's grid as arrays: stats compares descriptions to
+    # know when the container must be found again (a plain == raised ValueError there).
+    world = level_scene(200).build()
+    world.step(1 / 60)
+    assert world.stats["escaped"] is None  # the level alone is no box-floored container
+    world.add_box([0.0, -0.5], [20.0, 0.5])  # a floor under everything: now a container
+    for _ in range(2):  # the second read reuses the corners found by the first
+        assert world.stats["escaped"] == metrics.escaped(world.positions, world.colliders)
+    assert world.stats["escaped"] is not None
