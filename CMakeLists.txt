@@ -79,6 +79,7 @@ add_library(verletpp STATIC
   cpp/src/collide_colliders.cpp
   cpp/src/contact_batches.cpp
   cpp/src/contact_list.cpp
+  cpp/src/contact_list_patch.cpp
   cpp/src/collider_grid.cpp
   cpp/src/collider_motion.cpp
   cpp/src/colliders.cpp

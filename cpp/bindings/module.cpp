@@ -139,6 +139,7 @@ py::dict stats_dict(const FrameStats& s) {
   d["contacts_all_substeps"] = s.contacts_all_substeps;
   d["grid_cells"] = s.grid_cells;
   d["list_builds"] = s.list_builds;
+  d["patched_pairs"] = s.patched_pairs;
   d["list_pairs"] = s.list_pairs;
   d["broken_constraints"] = s.broken_constraints;
   d["substeps"] = s.substeps;

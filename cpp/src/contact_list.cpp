@@ -22,9 +22,6 @@
 namespace verletpp {
 namespace {
 
-/// Extra reach on top of the predicted motion, as a fraction of the radius: contacts
-/// change speeds during the frame, and a pair just outside the list would overlap unseen.
-constexpr float kSkinMargin = 0.1f;
 /// Extra reach of a grid-built list: the room each particle has to drift before a later
 /// frame must search again (keep_contact_list), kKeepFrames frames of its own motion
 /// (relative to the common drift), at least kKeepMin and at most kKeepMax of its radius. A
@@ -40,30 +37,6 @@ constexpr float kKeepMin = 0.1f, kKeepMax = 0.3f, kKeepFrames = 3.0f;
 /// The room is given only while at most 1 / kMostlyStill of the particles move more than
 /// kKeepMin of their radius in a frame.
 constexpr std::int64_t kMostlyStill = 10;
-
-/// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
-template <int D>
-inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i, std::uint32_t j, std::uint64_t ri,
-                                std::uint64_t rj, const Particles<D>& p, const ContactContext& context) {
-  if (ri > rj) {
-    std::swap(i, j);
-    std::swap(ri, rj);
-  }
-  PairContact<D> c;
-  c.a = i;
-  c.b = j;
-  c.normal_impulse = 0.0f;
-  c.max_normal_impulse = 0.0f;
-  c.tangent_impulse.setZero();
-  const Vec<D> delta = row<D>(x, i) - row<D>(x, j);
-  const Vec<D> n = pair_normal<D>(delta, delta.norm(), ri, rj);
-  c.approach = (row<D>(d, i) - row<D>(d, j)).dot(n);
-  const ContactMaterial& m = context.pair(p.material[ri], p.material[rj]);
-  c.friction = m.friction;
-  c.restitution = m.restitution;
-  c.reach = p.radius[ri] + p.radius[rj];
-  return c;
-}
 
 /// The old list's impulses by lower row: for each row, (higher row, entry) of every pair
 /// that carried an impulse. Rows are stable between frames (removing particles clears the list).
@@ -328,10 +301,12 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   s.collider_skin.resize(n);
   s.origin.resize(n * D);
   s.frame_skin.resize(n);
+  s.frame_origin.resize(n * D);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.origin.data(), k) = row<D>(p.position.data(), i);
+    row<D>(s.frame_origin.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
@@ -524,6 +499,10 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   list.rows = grid.sorted;
   list.identity_order = false;
   list.keepable = skins.keep;
+  list.mean_motion = skins.mean;
+  list.kept_drift.setZero();
+  list.largest_skin = skins.largest;
+  list.clear_patch();
   const std::int64_t columns = grid.dims[0];
   if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
   const float* x = sorted.position.data();
@@ -603,6 +582,7 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   auto one_short = [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(sorted.position.data(), k) = row<D>(x, i);
+    row<D>(sorted.frame_origin.data(), k) = row<D>(x, i);
     row<D>(sorted.displacement.data(), k) = row<D>(d, i);
     if (changed(i, k)) return true;
     const Vec<D> drift = row<D>(x, i) - row<D>(origin, k);
@@ -617,6 +597,7 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
     load_rows<D>(x, i, at);
     load_rows<D>(d, i, motion);
     store_next_rows<D>(sorted.position.data() + D * k, at);
+    store_next_rows<D>(sorted.frame_origin.data() + D * k, at);
     store_next_rows<D>(sorted.displacement.data() + D * k, motion);
     for (int l = 0; l < 4; ++l)
       if (changed(i[l], k + l)) return true;
@@ -661,11 +642,14 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;
   park_out_of_reach(list, sorted, /*new_frame=*/true, threads);
   list.lifetime = reach.substeps;
+  list.mean_motion = need.mean;
+  list.kept_drift = common;
+  list.clear_patch();
   return true;
 }
 
 template <int D>
-void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
+void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& p,
                                     const std::vector<Collider<D>>& colliders, const ContactContext& context,
                                     const ListReach& reach) {
   const std::size_t n = p.size();
@@ -675,6 +659,13 @@ void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& p,
   list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, false, skins, 1);
   std::vector<float> skin(n), collider_skin(n);  // the reference: by row, kept simple
   for (std::size_t i = 0; i < n; ++i) skin[i] = skins.pair(p, i), collider_skin[i] = skins.collider(p, i);
+  // What the patch measures, as for a grid build (slots are rows here).
+  sorted.frame_origin = p.position;
+  sorted.frame_skin = skin;
+  list.mean_motion = skins.mean;
+  list.kept_drift.setZero();
+  list.largest_skin = skins.largest;
+  list.clear_patch();
   list.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) list.rows[i] = static_cast<std::uint32_t>(i);
   list.identity_order = true;
@@ -774,7 +765,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
                                            const ListReach&, float, int);                                    \
   template bool keep_contact_list<D>(ContactList<D>&, SortedParticles<D>&, const Particles<D>&,               \
                                      const std::vector<Collider<D>>&, const ListReach&, int);                \
-  template void build_contact_list_brute_force<D>(ContactList<D>&, const Particles<D>&,                      \
+  template void build_contact_list_brute_force<D>(ContactList<D>&, SortedParticles<D>&, const Particles<D>&,                      \
                                                   const std::vector<Collider<D>>&, const ContactContext&,    \
                                                   const ListReach&);                                         \
   template void keep_awake_first<D>(ContactList<D>&, const float*, const std::uint8_t*);                     \

@@ -3,8 +3,10 @@
 // and a soft, warm-started solve every substep (solve_contacts.cpp).
 #include <cmath>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
+#include "contact.h"
 #include "stages.h"
 #include "verletpp/broadphase_grid.h"
 #include "verletpp/collider_grid.h"
@@ -23,6 +25,34 @@ struct ListReach {
   bool collider_grid = true;  // WorldSettings::collider_grid
   bool any_asleep = false;    // the build leaves out what sleepers need only awake
 };
+
+/// Extra reach on top of the predicted motion, as a fraction of the radius: contacts
+/// change speeds during the frame, and a pair just outside the list would overlap unseen.
+constexpr float kSkinMargin = 0.1f;
+
+/// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
+template <int D>
+inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i, std::uint32_t j, std::uint64_t ri,
+                                std::uint64_t rj, const Particles<D>& p, const ContactContext& context) {
+  if (ri > rj) {
+    std::swap(i, j);
+    std::swap(ri, rj);
+  }
+  PairContact<D> c;
+  c.a = i;
+  c.b = j;
+  c.normal_impulse = 0.0f;
+  c.max_normal_impulse = 0.0f;
+  c.tangent_impulse.setZero();
+  const Vec<D> delta = row<D>(x, i) - row<D>(x, j);
+  const Vec<D> n = pair_normal<D>(delta, delta.norm(), ri, rj);
+  c.approach = (row<D>(d, i) - row<D>(d, j)).dot(n);
+  const ContactMaterial& m = context.pair(p.material[ri], p.material[rj]);
+  c.friction = m.friction;
+  c.restitution = m.restitution;
+  c.reach = p.radius[ri] + p.radius[rj];
+  return c;
+}
 
 /// Soft contact coefficients for one substep (Box2D v3's soft step, in displacement units):
 /// an overlap is pushed out by `bias_rate` of its depth per substep (at most `push_limit`),
@@ -66,8 +96,19 @@ template <int D>
 bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,
                        const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads);
 
+/// Makes the list cover the coming substep where speeds changed since it was built or kept,
+/// without a new search (contact_list_patch.cpp): the pairs it lacks go behind its groups.
+/// Called before every substep of the list's life after its first. x, d, w and r are by
+/// slot; `grid` is the list's (null for brute force's, which scans every slot). Returns
+/// the pairs added, or -1 when so much outran the skins that a new search is the cheaper way.
 template <int D>
-void build_contact_list_brute_force(ContactList<D>& list, const Particles<D>& particles,
+std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
+                                const Particles<D>& particles, const ContactContext& context, const float* x,
+                                const float* d, const float* w, const float* r, const Vec<D>& gravity_h2,
+                                float damping_factor, float max_radius, int threads);
+
+template <int D>
+void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,
                                     const std::vector<Collider<D>>& colliders, const ContactContext& context,
                                     const ListReach& reach);
 

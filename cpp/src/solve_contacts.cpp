@@ -158,9 +158,8 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
   const float slowest_bounce = 0.999f * soft.restitution_threshold;
   // Pairs of two sleepers need neither: no pass visits them, and both keep zero
   // displacements all frame, so their approach is the zero the list gave them.
-  parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
-    const std::uint32_t end = list.awake_end(g);
-    std::uint32_t p = list.group_begin[g];
+  auto prepare = [&](const std::uint32_t begin, const std::uint32_t end) {
+    std::uint32_t p = begin;
     // The normals four at a time (read-only: any four pairs will do), then one at a time.
     for (; p + 4 <= end; p += 4) {
       const PairContact<D>* c = &list.pairs[p];
@@ -182,7 +181,7 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
       const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
       list.normals[p] = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
     }
-    for (p = list.group_begin[g]; p < end; ++p) {
+    for (p = begin; p < end; ++p) {
       PairContact<D>& c = list.pairs[p];
       if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
       const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
@@ -197,7 +196,11 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
       const float reach = c.reach + speed;
       if (delta.squaredNorm() < reach * reach) c.approach = relative.dot(n);
     }
+  };
+  parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
+    prepare(list.group_begin[g], list.awake_end(g));
   }, /*min_items=*/2);  // a group is a column of cells: big items
+  prepare(list.patch_begin(), static_cast<std::uint32_t>(list.pairs.size()));
   const std::uint32_t* begin = list.collider_begin.data();
   const std::uint32_t* slots = list.collider_slots.data();
   parallel_for(static_cast<std::int64_t>(list.collider_slots.size()), threads, [&](std::int64_t j) {
@@ -419,6 +422,9 @@ std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftCont
       return found;
     }, /*min_items=*/2);
   }
+  // The patch (pairs found after the search) last, one at a time: its pairs cross groups.
+  for (std::uint32_t p = list.patch_begin(); p < list.pairs.size(); ++p)
+    contacts += solve_pair<D, P>(s, list.pairs[p], list.normals[p], soft);
   return contacts;
 }
 
@@ -431,6 +437,7 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
       for (; p < list.batched_end(g); p += 4) warm_start_batch<D>(s, &list.pairs[p], &list.normals[p]);
       for (; p < list.awake_end(g); ++p) warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
     }, /*min_items=*/2);
+  for (std::uint32_t p = list.patch_begin(); p < list.pairs.size(); ++p) warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
 }
 
 /// Pass P over every particle's collider contacts (each particle on its own: a collider's

@@ -62,7 +62,7 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
     if (!frozen()) {  // a world entirely asleep (and no kinematic particle moving) costs nothing
       for (int s = 0, rebuild = 0; s < settings_.substeps; ++s) {
         place_colliders_for_substep(s, settings_.substeps);
-        if (s == rebuild) {
+        if (s == rebuild || !patch_contact_list(h)) {
           if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
           if (s > 0 || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
           // The list leaves out what sleepers need only awake (their pairs with each other
@@ -109,6 +109,28 @@ template <int D> bool World<D>::keep_contact_list(float h) {
   return kept;
 }
 
+template <int D> bool World<D>::patch_contact_list(float h) {
+  Clock::time_point t = Clock::now();
+  // The patch reads slots (a list with nothing in it leaves the motion in rows until now).
+  const bool slots = !contacts_.identity_order;
+  if (slots && motion_at_ == MotionAt::Rows) {
+    copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, thread_count());
+    motion_at_ = MotionAt::Slots;
+  }
+  Particles<D>& p = particles_;
+  Vec<D> gravity_h2;
+  for (int k = 0; k < D; ++k) gravity_h2[k] = settings_.gravity[k] * h * h;
+  const std::int64_t added = verletpp::patch_contact_list<D>(
+      contacts_, sorted_, slots ? &grid_ : nullptr, p, contact_context(h),
+      slots ? sorted_.position.data() : p.position.data(), slots ? sorted_.displacement.data() : p.displacement.data(),
+      slots ? sorted_.inverse_mass.data() : p.inverse_mass.data(), slots ? sorted_.radius.data() : p.radius.data(),
+      gravity_h2, std::exp(-settings_.damping * h), max_radius_, thread_count());
+  stats_.time.broadphase_ms += elapsed_ms(t);
+  if (added < 0) return false;
+  stats_.patched_pairs += added;
+  return true;
+}
+
 template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame) {
   motion_to_rows();  // the build reads rows and copies what the passes read into slot order
   Clock::time_point t = Clock::now();
@@ -119,7 +141,7 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
     build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, collider_grid_, context, reach,
                                settings_.cell_size, thread_count());
   else
-    build_contact_list_brute_force<D>(contacts_, particles_, colliders_, context, reach);
+    build_contact_list_brute_force<D>(contacts_, sorted_, particles_, colliders_, context, reach);
   motion_at_ = contacts_.identity_order ? MotionAt::Rows : MotionAt::Both;
   stats_.time.broadphase_ms += elapsed_ms(t);
 }

@@ -148,9 +148,11 @@ std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broad
   const ParallelMinItemsScope parallel(settings_.parallel_min_items);
   const ContactContext context = contact_context(substep_dt_);
   if (method == Broadphase::BruteForce) return find_contacts_brute_force<D>(particles_, context);
-  build_grid<D>(grid_, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,
+  // A grid of its own: the world's belongs to the contact list, which a later frame may keep.
+  Grid<D> grid;
+  build_grid<D>(grid, particles_.position.data(), particles_.size(), 2.0f * max_radius_, settings_.cell_size,
                 thread_count());
-  return find_contacts_grid<D>(particles_, grid_, context);
+  return find_contacts_grid<D>(particles_, grid, context);
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                 \

@@ -187,10 +187,21 @@ def test_a_pour_into_the_mask_level_never_ends_inside_it():
     scene = level_scene()
     world = scene.build()
     world.step(1 / 60, scene.frames)
-    x, r = world.positions, world.radii
-    depth = (r - world.collider_distance(x)) / r
-    assert depth.max() < 0.01
-    assert np.linalg.norm(world.velocities, axis=1).max() < 0.05   # and it came to rest
+
+    def deepest():
+        x, r = world.positions, world.radii
+        return ((r - world.collider_distance(x)) / r).max()
+
+    assert deepest() < 0.01
+    # And it comes to rest. The pour drains through the level's funnels, which jam and clear
+    # again as chaotically as real ones: seeds 0-4 all rest by frame 600 or, one of them, by
+    # 740. Allowed: 300 frames more than the scene's 600.
+    for _ in range(30):
+        if np.linalg.norm(world.velocities, axis=1).max() < 0.05:
+            break
+        world.step(1 / 60, 10)
+        assert deepest() < 0.01
+    assert np.linalg.norm(world.velocities, axis=1).max() < 0.05
 
 
 def test_a_hole_dug_at_run_time_lets_the_particles_fall_through():

@@ -34,6 +34,7 @@ template <int D> struct SortedParticles {
   std::vector<float> position, displacement, radius, inverse_mass, skin, collider_skin;
   std::vector<float> origin;      // the positions at the build, which a kept list's skins are measured from
   std::vector<float> frame_skin;  // the pair skin this frame's motion needs, without the room to drift
+  std::vector<float> frame_origin;  // the positions when the list was built or kept this frame
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

@@ -88,6 +88,32 @@ template <int D> struct ContactList {
   /// for that; the list is then rebuilt after `lifetime` substeps (the impulses carry over
   /// as across frames).
   int lifetime = 1;
+  /// What the patch (patch_contact_list) measures the motion against: the dynamic
+  /// particles' mean displacement when the list was built or kept this frame, the common
+  /// drift from the build to that keep (zero after a build: the grid's cells hold the slots
+  /// where the build found them) and the largest pair skin; and the dynamic particles' mean
+  /// offset from their frame origins at the last two patches (`offsets` of them so far).
+  Vec<D> mean_motion = Vec<D>::Zero();
+  Vec<D> kept_drift = Vec<D>::Zero();
+  float largest_skin = 0.0f;
+  Vec<D> last_offset = Vec<D>::Zero(), offset_before = Vec<D>::Zero();
+  int offsets = 0;
+  /// The patch: pairs [group_begin.back(), pairs.size()) that particles which outran their
+  /// skins met after the search, solved one at a time after the groups; the slots that
+  /// outran (searched again every substep until the next search), and the patch's pairs as
+  /// (lower slot << 32 | higher slot), both ascending. A patched list is not kept.
+  std::vector<std::uint32_t> patched_slots;
+  std::vector<std::uint64_t> patched_pairs;
+  std::uint32_t patch_begin() const { return group_begin.back(); }
+  /// Scratch of the patch, kept for its capacity: the check's marks and offset sums by
+  /// block, and a flag per slot (zero between patches).
+  struct PatchBlock {
+    std::vector<std::uint32_t> marked;
+    Eigen::Matrix<double, D, 1> offset;
+    std::int64_t dynamic;
+  };
+  std::vector<PatchBlock> patch_blocks;
+  std::vector<std::uint8_t> patch_flags;
   /// A grid-built list of a world with no sleepers: a later frame may keep it while every
   /// particle stays within its skin (keep_contact_list). An edit of the world retires it, and
   /// so does a snapshot (mutable for that): a restored copy starts from a new search, and so
@@ -124,6 +150,12 @@ template <int D> struct ContactList {
     collider_begin.clear();
     collider_slots.clear();
     rows.clear();
+    clear_patch();
+  }
+  void clear_patch() {
+    patched_slots.clear();
+    patched_pairs.clear();
+    offsets = 0;
   }
 };
 

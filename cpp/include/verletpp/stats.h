@@ -33,6 +33,9 @@ struct FrameStats {
   /// (contacts is the touching part); the passes skip those parked out of reach and those of
   /// two sleepers.
   std::int64_t list_pairs = 0;
+  /// Pairs added to the frame's lists between searches, for particles that outran their
+  /// skins (a landing, a kick): the list would have missed them.
+  std::int64_t patched_pairs = 0;
   std::int64_t broken_constraints = 0;
   int substeps = 0;
   int threads = 0;

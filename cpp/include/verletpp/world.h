@@ -276,6 +276,9 @@ template <int D> class World {
   /// Keeps the last frame's list for this frame when no particle has left its skin; false
   /// when the frame needs a new one.
   bool keep_contact_list(float h);
+  /// Patches the list for the coming substep where speeds changed since it was built or
+  /// kept (patch_contact_list); false when it needs a new search instead.
+  bool patch_contact_list(float h);
   ListReach list_reach(float h, int substeps, bool same_frame) const;
   void rebuild_contact_materials();
   void remove_broken_constraints();

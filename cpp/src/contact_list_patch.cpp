@@ -1,0 +1,254 @@
+// Stage 2a, between searches: the pairs a list misses when speeds change within its life.
+//
+// A list's skins predict each particle's motion from its displacement at the search, plus a
+// margin. A particle that a landing stops, or a wall or a fast neighbour kicks, outruns that
+// prediction and can meet a particle the list does not pair it with (the packaged pile's
+// landing overlapped 0.84 r that way, 0.16 r with a search every substep). A pair closes by
+// at most its two particles' motions relative to any common motion, so before each substep
+// the particles whose coming position lies further than their frame skin from where the
+// list measured them (moved by a common motion) are marked, and every pair that can touch
+// has a marked particle in it. Each marked particle is searched again around where it is
+// going, and the pairs the list lacks go behind its groups (the patch), solved one at a
+// time after them. A marked particle stays searched, every substep, until the next search.
+// When too many are marked (a pour's landing front), a new search is the cheaper way.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <iterator>
+#include <vector>
+
+#include "contact_solver.h"
+#include "lanes.h"
+#include "parallel.h"
+
+namespace verletpp {
+namespace {
+
+/// Slots a check block covers (a multiple of four), each block marking into its own list.
+constexpr std::int64_t kBlock = 2048;
+/// Marked slots beyond which the patch gives way to a search: 1 / kMostMarked of the slots,
+/// but at least kFewestMarked.
+constexpr std::size_t kMostMarked = 32, kFewestMarked = 32;
+
+std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
+  return i < j ? (std::uint64_t(i) << 32 | j) : (std::uint64_t(j) << 32 | i);
+}
+
+/// Where slot k will be after the coming integration, without any contact's push
+/// (integrate's arithmetic).
+template <int D> struct Coming {
+  const float *x, *d, *w;
+  Vec<D> gravity_h2;
+  float damping;
+  Vec<D> operator()(std::size_t k) const {
+    const Vec<D> motion = row<D>(d, k);
+    return w[k] > 0.0f ? Vec<D>(row<D>(x, k) + (damping * motion + gravity_h2)) : Vec<D>(row<D>(x, k) + motion);
+  }
+};
+
+/// Marks, in `block.marked` ascending, the slots in [begin, end) whose coming position is
+/// further than their frame skin from their frame origin moved by `common`, and sums the
+/// dynamic ones' offsets from their origins: four at a time in lanes, each lane computing
+/// as the one-slot code does (the sums lane by lane, added up in lane order).
+template <int D, typename Block>
+void mark_outran(const Coming<D>& coming, const SortedParticles<D>& sorted, const Vec<D>& common, std::int64_t begin,
+                 std::int64_t end, Block& block) {
+  const float* origin = sorted.frame_origin.data();
+  const float* skin = sorted.frame_skin.data();
+  block.marked.clear();
+  block.offset.setZero();
+  block.dynamic = 0;
+  const Lanes zero = Lanes::all(0.0f), damping = Lanes::all(coming.damping);
+  Lanes gravity[D], shift[D], sum[D];
+  for (int c = 0; c < D; ++c) gravity[c] = Lanes::all(coming.gravity_h2[c]), shift[c] = Lanes::all(common[c]), sum[c] = zero;
+  std::int64_t k = begin;
+  for (; k + 4 <= end; k += 4) {
+    Lanes at[D], motion[D], from[D];
+    load_next_rows<D>(coming.x + D * k, at);
+    load_next_rows<D>(coming.d + D * k, motion);
+    load_next_rows<D>(origin + D * k, from);
+    const Mask dynamic = Lanes::load(coming.w + k) > zero;
+    for (int c = 0; c < D; ++c) {
+      at[c] = at[c] + select(dynamic, damping * motion[c] + gravity[c], motion[c]) - from[c];
+      sum[c] = sum[c] + select(dynamic, at[c], zero);
+      at[c] = at[c] - shift[c];
+    }
+    block.dynamic += count_bits(dynamic.bits());
+    const Lanes s = Lanes::load(skin + k);
+    const int out = (dot<D>(at, at) > s * s).bits();
+    for (int l = 0; l < 4; ++l)
+      if (out >> l & 1) block.marked.push_back(static_cast<std::uint32_t>(k + l));
+  }
+  for (int c = 0; c < D; ++c) {
+    float lanes[4];
+    sum[c].store(lanes);
+    for (int l = 0; l < 4; ++l) block.offset[c] += lanes[l];
+  }
+  for (; k < end; ++k) {
+    const Vec<D> offset = coming(k) - row<D>(origin, k);
+    if (coming.w[k] > 0.0f) block.offset += offset.template cast<double>(), ++block.dynamic;
+    const float s = skin[k];
+    if ((offset - common).squaredNorm() > s * s) block.marked.push_back(static_cast<std::uint32_t>(k));
+  }
+}
+
+}  // namespace
+
+template <int D>
+std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
+                                const Particles<D>& p, const ContactContext& context, const float* x, const float* d,
+                                const float* w, const float* r, const Vec<D>& gravity_h2, float damping_factor,
+                                float max_radius, int threads) {
+  const std::size_t n = list.rows.size();
+  if (n == 0) return 0;
+  if (sorted.frame_origin.size() != n * D || sorted.frame_skin.size() != n) return -1;  // nothing to measure from
+  const Coming<D> coming{x, d, w, gravity_h2, damping_factor};
+  // The common motion: any will do (a pair closes by at most its two particles' motions
+  // relative to it), and the closer to the particles' own, the fewer are marked. The
+  // dynamic particles' mean offset from their origins, extrapolated from the last two
+  // patches; before the first, the free flight of the mean motion over the list's first
+  // substep, which no patch saw.
+  if (list.offsets == 0) {
+    list.offset_before.setZero();
+    list.last_offset = list.mean_motion + gravity_h2;
+  }
+  const Vec<D> common = 2.0f * list.last_offset - list.offset_before;
+
+  // Mark, by fixed blocks (the marks and the sums do not depend on threads), then gather in slot order.
+  const std::int64_t blocks = (static_cast<std::int64_t>(n) + kBlock - 1) / kBlock;
+  if (list.patch_blocks.size() < static_cast<std::size_t>(blocks)) list.patch_blocks.resize(blocks);
+  const int nt = n < min_parallel_items(Work::Trivial) ? 1 : threads;
+  parallel_for(blocks, nt, [&](std::int64_t b) {
+    mark_outran<D>(coming, sorted, common, b * kBlock, std::min<std::int64_t>(n, (b + 1) * kBlock), list.patch_blocks[b]);
+  }, /*min_items=*/2);
+  std::vector<std::uint32_t> marked;
+  Eigen::Matrix<double, D, 1> offset = Eigen::Matrix<double, D, 1>::Zero();
+  std::int64_t dynamic = 0;
+  for (std::int64_t b = 0; b < blocks; ++b) {
+    const auto& block = list.patch_blocks[b];
+    marked.insert(marked.end(), block.marked.begin(), block.marked.end());
+    offset += block.offset;
+    dynamic += block.dynamic;
+  }
+  list.offset_before = list.last_offset;
+  list.last_offset = dynamic > 0 ? Vec<D>((offset / double(dynamic)).template cast<float>()) : common;
+  ++list.offsets;
+  if (marked.empty() && list.patched_slots.empty()) return 0;
+  std::vector<std::uint32_t> searched;
+  std::set_union(list.patched_slots.begin(), list.patched_slots.end(), marked.begin(), marked.end(),
+                 std::back_inserter(searched));
+  if (searched.size() > std::max(kFewestMarked, n / kMostMarked)) return -1;
+  list.keepable = false;  // the next frame searches: a kept list would have to keep its patch
+
+  std::vector<std::uint8_t>& searching = list.patch_flags;  // 1 for the searched slots
+  if (searching.size() != n) searching.assign(n, 0);
+  for (std::uint32_t k : searched) searching[k] = 1;
+  list.patched_slots = searched;
+
+  // Whether the passes visit slots i < j's pair, from what put it there: the search's test (a
+  // grid list's at its build, brute force's at its frame origin), and the parking's at the
+  // frame origin (park_out_of_reach), which the pair's own impulse overrules: where that
+  // decides, the pair is looked up in its group, the column of slot i (each column's search
+  // pairs its slots with higher ones).
+  const float* searched_at = grid ? sorted.origin.data() : sorted.frame_origin.data();
+  const float* search_skin = grid ? sorted.skin.data() : sorted.frame_skin.data();
+  const float* frame_origin = sorted.frame_origin.data();
+  const float* frame_skin = sorted.frame_skin.data();
+  const std::size_t groups = list.group_begin.size() - 1;
+  const bool by_column = grid && groups == static_cast<std::size_t>(grid->dims[0]);
+  auto group_of = [&](std::uint32_t i) -> std::size_t {
+    if (!by_column) return 0;
+    const std::int64_t per_column = grid->cells_per_column();
+    std::size_t low = 0, high = groups;  // the last column whose first slot is at or before i
+    while (high - low > 1) {
+      const std::size_t middle = (low + high) / 2;
+      (grid->cell_begin[middle * per_column] <= i ? low : high) = middle;
+    }
+    return low;
+  };
+  auto visited = [&](std::uint32_t i, std::uint32_t j, std::uint32_t a, std::uint32_t b, float reach) {
+    const float within = r[i] + r[j] + search_skin[i] + search_skin[j];
+    if ((row<D>(searched_at, i) - row<D>(searched_at, j)).squaredNorm() >= within * within) return false;
+    if (list.group_awake_end.empty()) return true;
+    const float in_reach = reach + frame_skin[a] + frame_skin[b];
+    if ((row<D>(frame_origin, a) - row<D>(frame_origin, b)).squaredNorm() < in_reach * in_reach) return true;
+    const std::size_t g = group_of(i);
+    for (std::uint32_t e = list.group_begin[g], end = list.awake_end(g); e < end; ++e)
+      if (list.pairs[e].a == a && list.pairs[e].b == b) return true;
+    return false;
+  };
+
+  std::int64_t added = 0;
+  const std::uint32_t* rows = list.rows.data();
+  auto consider = [&](std::uint32_t i, const Vec<D>& at, std::uint32_t j) {
+    const float reach = (r[i] + r[j]) * (1.0f + kSkinMargin);  // the substep's pushes
+    if ((at - coming(j)).squaredNorm() >= reach * reach) return;
+    const std::uint32_t ri = rows[i], rj = rows[j];
+    if ((p.asleep[ri] && p.asleep[rj]) || !may_collide<D>(p, ri, rj, context)) return;
+    const std::uint64_t key = pair_key(i, j);
+    auto known = std::lower_bound(list.patched_pairs.begin(), list.patched_pairs.end(), key);
+    if (known != list.patched_pairs.end() && *known == key) return;
+    const PairContact<D> c = make_pair<D>(x, d, i, j, ri, rj, p, context);
+    if (visited(std::min(i, j), std::max(i, j), c.a, c.b, c.reach)) return;
+    list.patched_pairs.insert(known, key);
+    list.pairs.push_back(c);
+    ++added;
+  };
+  // Searched slots with each other, by where they are going: sorted along x, each meets
+  // those ahead of it within reach.
+  std::vector<std::pair<float, std::uint32_t>> along(searched.size());
+  for (std::size_t m = 0; m < searched.size(); ++m) along[m] = {coming(searched[m])[0], searched[m]};
+  std::sort(along.begin(), along.end());
+  for (std::size_t m = 0; m < along.size(); ++m) {
+    const std::uint32_t i = along[m].second;
+    const Vec<D> at = coming(i);
+    const float ahead = along[m].first + (r[i] + max_radius) * (1.0f + kSkinMargin);
+    for (std::size_t o = m + 1; o < along.size() && along[o].first < ahead; ++o) consider(i, at, along[o].second);
+  }
+  // The others by where the list's cells hold them: an unmarked slot stays within its skin
+  // of there (and of its frame origin, with the drift to the keep).
+  for (const std::uint32_t i : searched) {
+    const Vec<D> at = coming(i);
+    if (!grid) {
+      for (std::uint32_t j = 0; j < n; ++j)
+        if (!searching[j]) consider(i, at, j);
+      continue;
+    }
+    const Vec<D> centre = at - common - list.kept_drift;
+    const float within = (r[i] + max_radius) * (1.0f + kSkinMargin) + list.largest_skin;
+    // The cells as the grid's build numbers them (in double), a little wider for the rounding.
+    const double reach = 1.0001 * double(within);
+    Eigen::Matrix<std::int64_t, D, 1> low, high;
+    for (int c = 0; c < D; ++c) {
+      const double last = double(grid->dims[c] - 1), from = double(centre[c]) - double(grid->origin[c]);
+      low[c] = static_cast<std::int64_t>(std::clamp(std::floor((from - reach) * grid->inverse_cell), 0.0, last));
+      high[c] = static_cast<std::int64_t>(std::clamp(std::floor((from + reach) * grid->inverse_cell), 0.0, last));
+    }
+    auto visit_cell = [&](std::int64_t cell) {
+      for (std::uint32_t j = grid->cell_begin[cell], end = grid->cell_begin[cell + 1]; j < end; ++j)
+        if (!searching[j]) consider(i, at, j);
+    };
+    // Cells are x-major: cell = (x * dims[1] + y) * dims[2] + z.
+    for (std::int64_t cx = low[0]; cx <= high[0]; ++cx)
+      for (std::int64_t cy = low[1]; cy <= high[1]; ++cy) {
+        if constexpr (D == 2) {
+          visit_cell(cx * grid->dims[1] + cy);
+        } else {
+          for (std::int64_t cz = low[2]; cz <= high[2]; ++cz) visit_cell((cx * grid->dims[1] + cy) * grid->dims[2] + cz);
+        }
+      }
+  }
+  for (std::uint32_t k : searched) searching[k] = 0;
+  return added;
+}
+
+#define VERLETPP_INSTANTIATE(D)                                                                                   \
+  template std::int64_t patch_contact_list<D>(ContactList<D>&, const SortedParticles<D>&, const Grid<D>*,        \
+                                              const Particles<D>&, const ContactContext&, const float*,           \
+                                              const float*, const float*, const float*, const Vec<D>&, float,      \
+                                              float, int);
+VERLETPP_INSTANTIATE(2)
+VERLETPP_INSTANTIATE(3)
+#undef VERLETPP_INSTANTIATE
+
+}  // namespace verletpp
