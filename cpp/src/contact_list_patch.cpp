@@ -4,13 +4,14 @@
 // margin. A particle that a landing stops, or a wall or a fast neighbour kicks, outruns that
 // prediction and can meet a particle the list does not pair it with (the packaged pile's
 // landing overlapped 0.84 r that way, 0.16 r with a search every substep). A pair closes by
-// at most its two particles' motions relative to any common motion, so before each substep
-// the particles whose coming position lies further than their frame skin from where the
-// list measured them (moved by a common motion) are marked, and every pair that can touch
-// has a marked particle in it. Each marked particle is searched again around where it is
-// going, and the pairs the list lacks go behind its groups (the patch), solved one at a
-// time after them. A marked particle stays searched, every substep, until the next search.
-// When too many are marked (a pour's landing front), a new search is the cheaper way.
+// at most its two particles' motions relative to any common motion, so after each
+// integration the particles further than their frame skin from where the list measured
+// them (moved by a common motion) are marked (outrun_check.h, in the integration's pass),
+// and every pair that can touch has a marked particle in it. Each marked particle is
+// searched again around where it is, and the pairs the list lacks go behind its groups (the
+// patch), solved one at a time after them. A marked particle stays searched, every substep,
+// until the next search. When too many are marked (a pour's landing front), a new search is
+// the cheaper way.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -19,13 +20,12 @@
 
 #include "contact_solver.h"
 #include "lanes.h"
+#include "outrun_check.h"
 #include "parallel.h"
 
 namespace verletpp {
 namespace {
 
-/// Slots a check block covers (a multiple of four), each block marking into its own list.
-constexpr std::int64_t kBlock = 2048;
 /// Marked slots beyond which the patch gives way to a search: 1 / kMostMarked of the slots,
 /// but at least kFewestMarked.
 constexpr std::size_t kMostMarked = 32, kFewestMarked = 32;
@@ -34,98 +34,68 @@ std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
   return i < j ? (std::uint64_t(i) << 32 | j) : (std::uint64_t(j) << 32 | i);
 }
 
-/// Where slot k will be after the coming integration, without any contact's push
-/// (integrate's arithmetic).
-template <int D> struct Coming {
-  const float *x, *d, *w;
-  Vec<D> gravity_h2;
-  float damping;
-  Vec<D> operator()(std::size_t k) const {
-    const Vec<D> motion = row<D>(d, k);
-    return w[k] > 0.0f ? Vec<D>(row<D>(x, k) + (damping * motion + gravity_h2)) : Vec<D>(row<D>(x, k) + motion);
-  }
-};
-
-/// Marks, in `block.marked` ascending, the slots in [begin, end) whose coming position is
-/// further than their frame skin from their frame origin moved by `common`, and sums the
-/// dynamic ones' offsets from their origins: four at a time in lanes, each lane computing
-/// as the one-slot code does (the sums lane by lane, added up in lane order).
-template <int D, typename Block>
-void mark_outran(const Coming<D>& coming, const SortedParticles<D>& sorted, const Vec<D>& common, std::int64_t begin,
-                 std::int64_t end, Block& block) {
-  const float* origin = sorted.frame_origin.data();
-  const float* skin = sorted.frame_skin.data();
-  block.marked.clear();
-  block.offset.setZero();
-  block.dynamic = 0;
-  const Lanes zero = Lanes::all(0.0f), damping = Lanes::all(coming.damping);
-  Lanes gravity[D], shift[D], sum[D];
-  for (int c = 0; c < D; ++c) gravity[c] = Lanes::all(coming.gravity_h2[c]), shift[c] = Lanes::all(common[c]), sum[c] = zero;
-  std::int64_t k = begin;
-  for (; k + 4 <= end; k += 4) {
-    Lanes at[D], motion[D], from[D];
-    load_next_rows<D>(coming.x + D * k, at);
-    load_next_rows<D>(coming.d + D * k, motion);
-    load_next_rows<D>(origin + D * k, from);
-    const Mask dynamic = Lanes::load(coming.w + k) > zero;
-    for (int c = 0; c < D; ++c) {
-      at[c] = at[c] + select(dynamic, damping * motion[c] + gravity[c], motion[c]) - from[c];
-      sum[c] = sum[c] + select(dynamic, at[c], zero);
-      at[c] = at[c] - shift[c];
-    }
-    block.dynamic += count_bits(dynamic.bits());
-    const Lanes s = Lanes::load(skin + k);
-    const int out = (dot<D>(at, at) > s * s).bits();
-    for (int l = 0; l < 4; ++l)
-      if (out >> l & 1) block.marked.push_back(static_cast<std::uint32_t>(k + l));
-  }
-  for (int c = 0; c < D; ++c) {
-    float lanes[4];
-    sum[c].store(lanes);
-    for (int l = 0; l < 4; ++l) block.offset[c] += lanes[l];
-  }
-  for (; k < end; ++k) {
-    const Vec<D> offset = coming(k) - row<D>(origin, k);
-    if (coming.w[k] > 0.0f) block.offset += offset.template cast<double>(), ++block.dynamic;
-    const float s = skin[k];
-    if ((offset - common).squaredNorm() > s * s) block.marked.push_back(static_cast<std::uint32_t>(k));
-  }
-}
-
 }  // namespace
+
+template <int D>
+bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted, std::size_t count,
+                          const Vec<D>& gravity_h2, OutrunCheck<D>& check) {
+  if (list.rows.size() != count || count == 0 || sorted.frame_origin.size() != count * D ||
+      sorted.frame_skin.size() != count)
+    return false;
+  check.origin = sorted.frame_origin.data();
+  check.skin = sorted.frame_skin.data();
+  check.blocks = &list.patch_blocks;
+  // The common motion: any will do (a pair closes by at most its two particles' motions
+  // relative to it), and the closer to the particles' own, the fewer are marked. The
+  // dynamic particles' mean offset from their origins, extrapolated from the last two
+  // checks (the origins' offset being zero); before the first, the free flight of the mean
+  // motion over one substep.
+  if (list.offsets == 0) {
+    list.last_offset = list.offset_before = Vec<D>::Zero();
+    check.common = list.mean_motion + gravity_h2;
+  } else {
+    check.common = 2.0f * list.last_offset - list.offset_before;
+  }
+  return true;
+}
 
 template <int D>
 std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
                                 const Particles<D>& p, const ContactContext& context, const float* x, const float* d,
-                                const float* w, const float* r, const Vec<D>& gravity_h2, float damping_factor,
-                                float max_radius, int threads) {
+                                const float* w, const float* r, float max_radius, const OutrunCheck<D>& check,
+                                bool checked, int threads) {
   const std::size_t n = list.rows.size();
-  if (n == 0) return 0;
-  if (sorted.frame_origin.size() != n * D || sorted.frame_skin.size() != n) return -1;  // nothing to measure from
-  const Coming<D> coming{x, d, w, gravity_h2, damping_factor};
-  // The common motion: any will do (a pair closes by at most its two particles' motions
-  // relative to it), and the closer to the particles' own, the fewer are marked. The
-  // dynamic particles' mean offset from their origins, extrapolated from the last two
-  // patches; before the first, the free flight of the mean motion over the list's first
-  // substep, which no patch saw.
-  if (list.offsets == 0) {
-    list.offset_before.setZero();
-    list.last_offset = list.mean_motion + gravity_h2;
+  const std::int64_t blocks = (static_cast<std::int64_t>(n) + OutrunBlock<D>::kSlots - 1) / OutrunBlock<D>::kSlots;
+  if (!checked) {
+    // Integration could not run the check (its order was not the slots', or a sweep moved
+    // particles after it): run it here, on the positions as they are.
+    if (list.patch_blocks.size() < static_cast<std::size_t>(blocks)) list.patch_blocks.resize(blocks);
+    const int nt = n < min_parallel_items(Work::Trivial) ? 1 : threads;
+    parallel_for(blocks, nt, [&](std::int64_t b) {
+      OutrunBlock<D>& block = list.patch_blocks[b];
+      start_block(block);
+      OutrunLanes<D> lanes(check.common);
+      const std::int64_t end = std::min<std::int64_t>(n, (b + 1) * OutrunBlock<D>::kSlots);
+      const Lanes zero = Lanes::all(0.0f);
+      std::int64_t k = b * OutrunBlock<D>::kSlots;
+      for (; k + 4 <= end; k += 4) {
+        Lanes at[D];
+        load_next_rows<D>(x + D * k, at);
+        lanes.check_four(check, k, at, Lanes::load(w + k) > zero, block);
+      }
+      lanes.done(block);
+      for (; k < end; ++k) check_one<D>(check, k, Vec<D>(row<D>(x, k)), w[k] > 0.0f, block);
+    }, /*min_items=*/2);
   }
-  const Vec<D> common = 2.0f * list.last_offset - list.offset_before;
+  const Vec<D> common = check.common;
+  auto coming = [&](std::size_t k) { return Vec<D>(row<D>(x, k)); };  // the positions the substep solves from
 
-  // Mark, by fixed blocks (the marks and the sums do not depend on threads), then gather in slot order.
-  const std::int64_t blocks = (static_cast<std::int64_t>(n) + kBlock - 1) / kBlock;
-  if (list.patch_blocks.size() < static_cast<std::size_t>(blocks)) list.patch_blocks.resize(blocks);
-  const int nt = n < min_parallel_items(Work::Trivial) ? 1 : threads;
-  parallel_for(blocks, nt, [&](std::int64_t b) {
-    mark_outran<D>(coming, sorted, common, b * kBlock, std::min<std::int64_t>(n, (b + 1) * kBlock), list.patch_blocks[b]);
-  }, /*min_items=*/2);
+  // The marks in slot order, and the measured common motion.
   std::vector<std::uint32_t> marked;
   Eigen::Matrix<double, D, 1> offset = Eigen::Matrix<double, D, 1>::Zero();
   std::int64_t dynamic = 0;
   for (std::int64_t b = 0; b < blocks; ++b) {
-    const auto& block = list.patch_blocks[b];
+    const OutrunBlock<D>& block = list.patch_blocks[b];
     marked.insert(marked.end(), block.marked.begin(), block.marked.end());
     offset += block.offset;
     dynamic += block.dynamic;
@@ -243,10 +213,12 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
+  template bool prepare_outrun_check<D>(ContactList<D>&, const SortedParticles<D>&, std::size_t, const Vec<D>&,  \
+                                        OutrunCheck<D>&);                                                        \
   template std::int64_t patch_contact_list<D>(ContactList<D>&, const SortedParticles<D>&, const Grid<D>*,        \
                                               const Particles<D>&, const ContactContext&, const float*,           \
-                                              const float*, const float*, const float*, const Vec<D>&, float,      \
-                                              float, int);
+                                              const float*, const float*, const float*, float,                     \
+                                              const OutrunCheck<D>&, bool, int);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

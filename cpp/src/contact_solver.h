@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "contact.h"
+#include "outrun_check.h"
 #include "stages.h"
 #include "verletpp/broadphase_grid.h"
 #include "verletpp/collider_grid.h"
@@ -96,16 +97,23 @@ template <int D>
 bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,
                        const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads);
 
-/// Makes the list cover the coming substep where speeds changed since it was built or kept,
-/// without a new search (contact_list_patch.cpp): the pairs it lacks go behind its groups.
-/// Called before every substep of the list's life after its first. x, d, w and r are by
-/// slot; `grid` is the list's (null for brute force's, which scans every slot). Returns
-/// the pairs added, or -1 when so much outran the skins that a new search is the cheaper way.
+/// The patch's check for the coming substep of a list of `count` slots (outrun_check.h):
+/// false when the list has no frame origins to measure from (then nothing is patched).
+template <int D>
+bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted, std::size_t count,
+                          const Vec<D>& gravity_h2, OutrunCheck<D>& check);
+
+/// Makes the list cover the substep just integrated where speeds changed since it was built
+/// or kept, without a new search (contact_list_patch.cpp): the pairs it lacks go behind its
+/// groups. `checked`: integration ran `check` on these positions; else this runs it. x, d, w
+/// and r are by slot; `grid` is the list's (null for brute force's, which scans every slot).
+/// Returns the pairs added, or -1 when so much outran the skins that a new search is the
+/// cheaper way.
 template <int D>
 std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
                                 const Particles<D>& particles, const ContactContext& context, const float* x,
-                                const float* d, const float* w, const float* r, const Vec<D>& gravity_h2,
-                                float damping_factor, float max_radius, int threads);
+                                const float* d, const float* w, const float* r, float max_radius,
+                                const OutrunCheck<D>& check, bool checked, int threads);
 
 template <int D>
 void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,

@@ -46,13 +46,17 @@ inline bool may_collide(const Particles<D>& p, std::uint64_t ra, std::uint64_t r
   return !(p.has_exclusions[ra] && p.has_exclusions[rb] && context.is_excluded(ra, rb));
 }
 
+template <int D> struct OutrunCheck;
+
 /// Stage 1: d = damping * d + g h^2; x += d for dynamic particles, x += d for kinematic ones,
 /// over `count` particles in either order (rows, or the contact list's slots). Returns how
 /// many dynamic particles now move further than their radius in a substep (the particle
-/// sweep's candidates), counted on the way.
+/// sweep's candidates), counted on the way. With `check` (slot order), it also runs the
+/// contact-list patch's check on the new positions (outrun_check.h).
 template <int D>
 std::int64_t integrate(float* x, float* d, const float* inverse_mass, const float* radius, std::int64_t count,
-                       const Vec<D>& gravity_h2, float damping_factor, int threads);
+                       const Vec<D>& gravity_h2, float damping_factor, int threads,
+                       const OutrunCheck<D>* check = nullptr);
 
 /// Stage 1b: continuous collision between particles (sweep_particles.cpp). Each dynamic
 /// particle that moved further than its radius this substep (every one when `all`, else

@@ -60,21 +60,10 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
     if (begin_collider_frame(dt)) wake_all();  // a moving collider may carry anything
     begin_sleep_frame();
     if (!frozen()) {  // a world entirely asleep (and no kinematic particle moving) costs nothing
-      for (int s = 0, rebuild = 0; s < settings_.substeps; ++s) {
+      for (int s = 0, search_at = 0; s < settings_.substeps; ++s) {
         place_colliders_for_substep(s, settings_.substeps);
-        if (s == rebuild || !patch_contact_list(h)) {
-          if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
-          if (s > 0 || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
-          // The list leaves out what sleepers need only awake (their pairs with each other
-          // that carry nothing, their collider contacts): the woken get a list of their own.
-          if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
-          hold_sleepers();
-          Clock::time_point batching = Clock::now();
-          form_batches<D>(contacts_, thread_count());
-          stats_.time.broadphase_ms += elapsed_ms(batching);
-          rebuild = s + contacts_.lifetime;
-        }
-        substep(h, s + 1 == settings_.substeps);
+        if (s == search_at) search_at = search_contacts(h, s, false);
+        substep(h, s, search_at);
       }
       motion_to_rows();  // between frames the rows are the motion (users write them)
       end_sleep_frame(dt);
@@ -93,6 +82,20 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
   }
 }
 
+template <int D> int World<D>::search_contacts(float h, int s, bool integrated) {
+  if (s > 0 || integrated) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
+  // Only a frame's first search, before anything moved, may keep the last frame's list.
+  if (s > 0 || integrated || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
+  // The list leaves out what sleepers need only awake (their pairs with each other that
+  // carry nothing, their collider contacts): the woken get a list of their own.
+  if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
+  hold_sleepers();
+  Clock::time_point batching = Clock::now();
+  form_batches<D>(contacts_, thread_count());
+  stats_.time.broadphase_ms += elapsed_ms(batching);
+  return s + contacts_.lifetime;
+}
+
 template <int D> ListReach World<D>::list_reach(float h, int substeps, bool same_frame) const {
   const Vec<3> g(settings_.gravity[0], settings_.gravity[1], settings_.gravity[2]);
   return ListReach{substeps, g.norm() * h * h, max_radius_, same_frame, settings_.collider_grid, sleepers_ > 0};
@@ -109,22 +112,21 @@ template <int D> bool World<D>::keep_contact_list(float h) {
   return kept;
 }
 
-template <int D> bool World<D>::patch_contact_list(float h) {
+template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>& check, bool checked) {
   Clock::time_point t = Clock::now();
   // The patch reads slots (a list with nothing in it leaves the motion in rows until now).
   const bool slots = !contacts_.identity_order;
   if (slots && motion_at_ == MotionAt::Rows) {
     copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, thread_count());
     motion_at_ = MotionAt::Slots;
+    checked = false;
   }
   Particles<D>& p = particles_;
-  Vec<D> gravity_h2;
-  for (int k = 0; k < D; ++k) gravity_h2[k] = settings_.gravity[k] * h * h;
   const std::int64_t added = verletpp::patch_contact_list<D>(
       contacts_, sorted_, slots ? &grid_ : nullptr, p, contact_context(h),
       slots ? sorted_.position.data() : p.position.data(), slots ? sorted_.displacement.data() : p.displacement.data(),
       slots ? sorted_.inverse_mass.data() : p.inverse_mass.data(), slots ? sorted_.radius.data() : p.radius.data(),
-      gravity_h2, std::exp(-settings_.damping * h), max_radius_, thread_count());
+      max_radius_, check, checked, thread_count());
   stats_.time.broadphase_ms += elapsed_ms(t);
   if (added < 0) return false;
   stats_.patched_pairs += added;
@@ -146,7 +148,8 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
   stats_.time.broadphase_ms += elapsed_ms(t);
 }
 
-template <int D> void World<D>::substep(float h, bool last) {
+template <int D> void World<D>::substep(float h, int s, int& search_at) {
+  const bool last = s + 1 == settings_.substeps;
   const int threads = thread_count();
   const ContactContext context = contact_context(h);
   Vec<D> gravity;
@@ -160,8 +163,12 @@ template <int D> void World<D>::substep(float h, bool last) {
   float* d = in_slots ? sorted_.displacement.data() : p.displacement.data();
   const float* w = in_slots ? sorted_.inverse_mass.data() : p.inverse_mass.data();
   const float* r = in_slots ? sorted_.radius.data() : p.radius.data();
+  // The patch's check rides on the integration where that runs in slot order.
+  OutrunCheck<D> check;
+  const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity * (h * h), check);
+  const bool checks = can_check && (in_slots || contacts_.identity_order);
   const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity * (h * h),
-                                         std::exp(-settings_.damping * h), threads);
+                                         std::exp(-settings_.damping * h), threads, checks ? &check : nullptr);
   motion_at_ = in_slots ? MotionAt::Slots : MotionAt::Rows;
   stats_.time.integrate_ms += elapsed_ms(t);
 
@@ -170,6 +177,10 @@ template <int D> void World<D>::substep(float h, bool last) {
     sweep_fast_particles<D>(particles_, fast, context, max_radius_, settings_.continuous, threads);
   }
   stats_.time.collide_particles_ms += elapsed_ms(t);
+
+  // The sweep moves particles after the check: the patch checks again then.
+  if (can_check && !patch_contact_list(h, check, checks && fast == 0)) search_at = search_contacts(h, s, true);
+  t = Clock::now();
 
   const float hertz = std::min(settings_.contact_hertz, 0.25f / h);
   SoftContact soft = SoftContact::make(hertz, settings_.contact_damping_ratio, h);
@@ -231,8 +242,8 @@ template void World<2>::motion_to_rows();
 template void World<3>::motion_to_rows();
 template void World<2>::motion_to_slots();
 template void World<3>::motion_to_slots();
-template void World<2>::substep(float, bool);
-template void World<3>::substep(float, bool);
+template void World<2>::substep(float, int, int&);
+template void World<3>::substep(float, int, int&);
 template void World<2>::build_contact_list(float, int, bool);
 template void World<3>::build_contact_list(float, int, bool);
 template bool World<2>::keep_contact_list(float);

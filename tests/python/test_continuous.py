@@ -142,8 +142,11 @@ def test_a_fast_hit_on_a_free_sphere_conserves_momentum(dim):
 def test_a_fast_sphere_into_a_pile_stops_at_its_surface(dim):
     """Fired straight down at 300 m/s onto the top sphere of a settled pile of its own kind
     (radius 0.1): at the end of the frame it hits, it rests on that sphere, its centre one
-    diameter above the other's (within a quarter radius), not inside or under the pile; not
-    swept, it ends far below the top. (Head-on: a glancing hit at that speed rightly
+    diameter above the other's (within a quarter radius), not inside or under the pile. Not
+    swept, its first substep (0.625 m) ends it among the layer under the top: the contact
+    list's patch finds the spheres it lands among, whose pushes put it back above the top
+    (its centre 0.39 m and 0.20 m above the top sphere's in 2D and 3D; 0.2 m is resting on
+    it), not through the pile (before the patch it ended over 0.5 m below). (Head-on: a glancing hit at that speed rightly
     deflects the sphere sideways and up, by however much the pile's top leans.)"""
     ends = {}
     for continuous in (True, False):
@@ -162,7 +165,7 @@ def test_a_fast_sphere_into_a_pile_stops_at_its_surface(dim):
         world.step(1 / 60, 1)
         ends[continuous] = world.positions[world.rows([shot])[0]][1] - top
     assert abs(ends[True] - 0.2) <= 0.025, ends
-    assert ends[False] < -0.5, ends
+    assert ends[False] > 0.1, ends
 
 
 def test_bullet_flags_survive_removal_snapshots_and_scene_files(tmp_path):

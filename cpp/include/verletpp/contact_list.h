@@ -36,6 +36,16 @@ template <int D> struct ColliderContact {
   float friction, restitution;
 };
 
+/// One block of slots of the patch's check (contact_list_patch.cpp): the slots marked for
+/// outrunning their skins, ascending, and the sum and count of the dynamic ones' offsets
+/// from their frame origins.
+template <int D> struct OutrunBlock {
+  static constexpr std::int64_t kSlots = 1024;  // a multiple of four
+  std::vector<std::uint32_t> marked;
+  Eigen::Matrix<double, D, 1> offset = Eigen::Matrix<double, D, 1>::Zero();
+  std::int64_t dynamic = 0;
+};
+
 /// The list is built at the start of each frame from pairs whose gap is within the reach
 /// of their motion this frame (skin), grouped by x column of grid cells: columns of one
 /// parity share no particle, which is what lets two threads solve them at once and still
@@ -107,12 +117,7 @@ template <int D> struct ContactList {
   std::uint32_t patch_begin() const { return group_begin.back(); }
   /// Scratch of the patch, kept for its capacity: the check's marks and offset sums by
   /// block, and a flag per slot (zero between patches).
-  struct PatchBlock {
-    std::vector<std::uint32_t> marked;
-    Eigen::Matrix<double, D, 1> offset;
-    std::int64_t dynamic;
-  };
-  std::vector<PatchBlock> patch_blocks;
+  std::vector<OutrunBlock<D>> patch_blocks;
   std::vector<std::uint8_t> patch_flags;
   /// A grid-built list of a world with no sleepers: a later frame may keep it while every
   /// particle stays within its skin (keep_contact_list). An edit of the world retires it, and

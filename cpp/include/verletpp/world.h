@@ -30,6 +30,8 @@ struct BrokenConstraint {
 
 /// Every add_* validates all of its input before changing anything: on error it throws
 /// (std::invalid_argument, or std::out_of_range for unknown ids) and the world is unchanged.
+template <int D> struct OutrunCheck;
+
 template <int D> class World {
  public:
   static constexpr int dimension = D;
@@ -247,7 +249,12 @@ template <int D> class World {
 
  private:
   void step_frames(float dt, int frames);
-  void substep(float h, bool last);
+  /// Substep s of the frame; `search_at` is the substep of the list's next search, which a
+  /// patch that gives way to a search moves.
+  void substep(float h, int s, int& search_at);
+  /// The list for substep s on (before its integration, or after it when a patch gave way),
+  /// sleepers held and batches formed. Returns the substep of the next search.
+  int search_contacts(float h, int s, bool integrated);
   // Where the frame's motion is current: contacts are solved in the list's slot order, the
   // constraints and everything outside a frame read rows, and integration runs where the
   // motion is, so that a substep without constraints copies nothing (world.cpp).
@@ -276,9 +283,10 @@ template <int D> class World {
   /// Keeps the last frame's list for this frame when no particle has left its skin; false
   /// when the frame needs a new one.
   bool keep_contact_list(float h);
-  /// Patches the list for the coming substep where speeds changed since it was built or
-  /// kept (patch_contact_list); false when it needs a new search instead.
-  bool patch_contact_list(float h);
+  /// Patches the list for the substep just integrated where speeds changed since it was
+  /// built or kept (patch_contact_list; `checked`: integration ran `check`); false when it
+  /// needs a new search instead.
+  bool patch_contact_list(float h, const OutrunCheck<D>& check, bool checked);
   ListReach list_reach(float h, int substeps, bool same_frame) const;
   void rebuild_contact_materials();
   void remove_broken_constraints();

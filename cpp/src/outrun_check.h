@@ -1,0 +1,69 @@
+#pragma once
+// The contact-list patch's check (contact_list_patch.cpp), four slots at a time or one: which
+// slots lie further than their frame skin from their frame origin moved by the common motion,
+// and the dynamic ones' offsets from their origins. Integration runs it on the positions it
+// has just made (integrate.cpp); the patch runs it itself where integration could not.
+#include <cstdint>
+#include <vector>
+
+#include "lanes.h"
+#include "verletpp/contact_list.h"
+
+namespace verletpp {
+
+/// What the check compares against: frame origins and skins by slot, the common motion, and
+/// the blocks it marks into (OutrunBlock::kSlots slots each, in slot order).
+template <int D> struct OutrunCheck {
+  const float* origin = nullptr;
+  const float* skin = nullptr;
+  Vec<D> common = Vec<D>::Zero();
+  std::vector<OutrunBlock<D>>* blocks = nullptr;
+};
+
+/// Slots k..k + 3 at positions `at`, dynamic where `dynamic`: each lane as check_one does it
+/// (the sums lane by lane, added up in lane order when the block ends: check_done).
+template <int D> struct OutrunLanes {
+  Lanes shift[D], sum[D];
+  explicit OutrunLanes(const Vec<D>& common) {
+    for (int c = 0; c < D; ++c) shift[c] = Lanes::all(common[c]), sum[c] = Lanes::all(0.0f);
+  }
+  VERLETPP_ALWAYS_INLINE void check_four(const OutrunCheck<D>& check, std::int64_t k, const Lanes (&at)[D], Mask dynamic,
+                                         OutrunBlock<D>& block) {
+    Lanes off[D];
+    load_next_rows<D>(check.origin + D * k, off);
+    for (int c = 0; c < D; ++c) {
+      off[c] = at[c] - off[c];
+      sum[c] = sum[c] + select(dynamic, off[c], Lanes::all(0.0f));
+      off[c] = off[c] - shift[c];
+    }
+    block.dynamic += count_bits(dynamic.bits());
+    const Lanes s = Lanes::load(check.skin + k);
+    const int out = (dot<D>(off, off) > s * s).bits();
+    for (int l = 0; l < 4; ++l)
+      if (out >> l & 1) block.marked.push_back(static_cast<std::uint32_t>(k + l));
+  }
+  void done(OutrunBlock<D>& block) const {
+    for (int c = 0; c < D; ++c) {
+      float lanes[4];
+      sum[c].store(lanes);
+      for (int l = 0; l < 4; ++l) block.offset[c] += lanes[l];
+    }
+  }
+};
+
+/// Slot k at position `at` (the slots no four-lane step covers).
+template <int D>
+inline void check_one(const OutrunCheck<D>& check, std::int64_t k, const Vec<D>& at, bool dynamic, OutrunBlock<D>& block) {
+  const Vec<D> offset = at - row<D>(check.origin, k);
+  if (dynamic) block.offset += offset.template cast<double>(), ++block.dynamic;
+  const float s = check.skin[k];
+  if ((offset - check.common).squaredNorm() > s * s) block.marked.push_back(static_cast<std::uint32_t>(k));
+}
+
+template <int D> inline void start_block(OutrunBlock<D>& block) {
+  block.marked.clear();
+  block.offset.setZero();
+  block.dynamic = 0;
+}
+
+}  // namespace verletpp
