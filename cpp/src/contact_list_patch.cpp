@@ -60,6 +60,24 @@ bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted
 }
 
 template <int D>
+std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& check, const float* x, const float* w,
+                                  int threads) {
+  const std::size_t n = list.rows.size();
+  const std::int64_t blocks = (static_cast<std::int64_t>(n) + OutrunBlock<D>::kSlots - 1) / OutrunBlock<D>::kSlots;
+  if (list.patch_blocks.size() < static_cast<std::size_t>(blocks)) list.patch_blocks.resize(blocks);
+  const std::uint32_t* rows = list.rows.data();
+  const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
+  return parallel_count(blocks, nt, [&](std::int64_t b) -> std::int64_t {
+    OutrunBlock<D>& block = list.patch_blocks[b];
+    start_block(block);
+    for (std::int64_t k = b * OutrunBlock<D>::kSlots, end = std::min<std::int64_t>(n, (b + 1) * OutrunBlock<D>::kSlots);
+         k < end; ++k)
+      check_one<D>(check, k, Vec<D>(row<D>(x, rows[k])), w[rows[k]] > 0.0f, block);
+    return static_cast<std::int64_t>(block.marked.size());
+  }, /*min_items=*/2);
+}
+
+template <int D>
 std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
                                 const Particles<D>& p, const ContactContext& context, const float* x, const float* d,
                                 const float* w, const float* r, float max_radius, const OutrunCheck<D>& check,
@@ -103,11 +121,15 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   list.offset_before = list.last_offset;
   list.last_offset = dynamic > 0 ? Vec<D>((offset / double(dynamic)).template cast<float>()) : common;
   ++list.offsets;
+  // A position gone non-finite leaves it to the search, which stops the step with an error.
+  if (!list.last_offset.allFinite()) return -1;
   if (marked.empty() && list.patched_slots.empty()) return 0;
   std::vector<std::uint32_t> searched;
   std::set_union(list.patched_slots.begin(), list.patched_slots.end(), marked.begin(), marked.end(),
                  std::back_inserter(searched));
   if (searched.size() > std::max(kFewestMarked, n / kMostMarked)) return -1;
+  for (std::uint32_t k : searched)
+    if (!coming(k).allFinite()) return -1;
   list.keepable = false;  // the next frame searches: a kept list would have to keep its patch
 
   std::vector<std::uint8_t>& searching = list.patch_flags;  // 1 for the searched slots
@@ -215,6 +237,8 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
   template bool prepare_outrun_check<D>(ContactList<D>&, const SortedParticles<D>&, std::size_t, const Vec<D>&,  \
                                         OutrunCheck<D>&);                                                        \
+  template std::int64_t check_outrun_by_rows<D>(ContactList<D>&, const OutrunCheck<D>&, const float*,            \
+                                                const float*, int);                                              \
   template std::int64_t patch_contact_list<D>(ContactList<D>&, const SortedParticles<D>&, const Grid<D>*,        \
                                               const Particles<D>&, const ContactContext&, const float*,           \
                                               const float*, const float*, const float*, float,                     \

@@ -103,6 +103,12 @@ template <int D>
 bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted, std::size_t count,
                           const Vec<D>& gravity_h2, OutrunCheck<D>& check);
 
+/// The patch's check on positions and inverse masses by row, for a grid list whose motion
+/// is in rows (a list with nothing in it leaves it there). Returns the slots marked.
+template <int D>
+std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& check, const float* x, const float* w,
+                                  int threads);
+
 /// Makes the list cover the substep just integrated where speeds changed since it was built
 /// or kept, without a new search (contact_list_patch.cpp): the pairs it lacks go behind its
 /// groups. `checked`: integration ran `check` on these positions; else this runs it. x, d, w

@@ -38,7 +38,7 @@ template <int D> struct OutrunLanes {
     }
     block.dynamic += count_bits(dynamic.bits());
     const Lanes s = Lanes::load(check.skin + k);
-    const int out = (dot<D>(off, off) > s * s).bits();
+    const int out = (s * s >= dot<D>(off, off)).bits() ^ 0xF;  // not within: a NaN is marked
     for (int l = 0; l < 4; ++l)
       if (out >> l & 1) block.marked.push_back(static_cast<std::uint32_t>(k + l));
   }
@@ -57,7 +57,7 @@ inline void check_one(const OutrunCheck<D>& check, std::int64_t k, const Vec<D>&
   const Vec<D> offset = at - row<D>(check.origin, k);
   if (dynamic) block.offset += offset.template cast<double>(), ++block.dynamic;
   const float s = check.skin[k];
-  if ((offset - check.common).squaredNorm() > s * s) block.marked.push_back(static_cast<std::uint32_t>(k));
+  if (!((offset - check.common).squaredNorm() <= s * s)) block.marked.push_back(static_cast<std::uint32_t>(k));
 }
 
 template <int D> inline void start_block(OutrunBlock<D>& block) {

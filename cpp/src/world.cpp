@@ -114,14 +114,19 @@ template <int D> bool World<D>::keep_contact_list(float h) {
 
 template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>& check, bool checked) {
   Clock::time_point t = Clock::now();
-  // The patch reads slots (a list with nothing in it leaves the motion in rows until now).
+  Particles<D>& p = particles_;
+  // A list with nothing in it leaves the motion in rows: the check reads them there, and the
+  // motion goes to slots, which a search of the patch reads, only when something is searched.
   const bool slots = !contacts_.identity_order;
   if (slots && motion_at_ == MotionAt::Rows) {
-    copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, thread_count());
-    motion_at_ = MotionAt::Slots;
-    checked = false;
+    const std::int64_t marked = check_outrun_by_rows<D>(contacts_, check, p.position.data(), p.inverse_mass.data(),
+                                                        thread_count());
+    checked = true;
+    if (marked > 0 || !contacts_.patched_slots.empty()) {
+      copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, thread_count());
+      motion_at_ = MotionAt::Slots;
+    }
   }
-  Particles<D>& p = particles_;
   const std::int64_t added = verletpp::patch_contact_list<D>(
       contacts_, sorted_, slots ? &grid_ : nullptr, p, contact_context(h),
       slots ? sorted_.position.data() : p.position.data(), slots ? sorted_.displacement.data() : p.displacement.data(),
