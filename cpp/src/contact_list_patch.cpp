@@ -38,13 +38,14 @@ std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
 
 template <int D>
 bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted, std::size_t count,
-                          const Vec<D>& gravity_h2, OutrunCheck<D>& check) {
+                          const Vec<D>& gravity_h2, std::int64_t held, OutrunCheck<D>& check) {
   if (list.rows.size() != count || count == 0 || sorted.frame_origin.size() != count * D ||
       sorted.frame_skin.size() != count)
     return false;
   check.origin = sorted.frame_origin.data();
   check.skin = sorted.frame_skin.data();
   check.blocks = &list.patch_blocks;
+  check.held = held;
   // The common motion: any will do (a pair closes by at most its two particles' motions
   // relative to it), and the closer to the particles' own, the fewer are marked. The
   // dynamic particles' mean offset from their origins, extrapolated from the last two
@@ -111,7 +112,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   // The marks in slot order, and the measured common motion.
   std::vector<std::uint32_t> marked;
   Eigen::Matrix<double, D, 1> offset = Eigen::Matrix<double, D, 1>::Zero();
-  std::int64_t dynamic = 0;
+  std::int64_t dynamic = check.held;  // held still: zero offsets
   for (std::int64_t b = 0; b < blocks; ++b) {
     const OutrunBlock<D>& block = list.patch_blocks[b];
     marked.insert(marked.end(), block.marked.begin(), block.marked.end());
@@ -236,7 +237,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
   template bool prepare_outrun_check<D>(ContactList<D>&, const SortedParticles<D>&, std::size_t, const Vec<D>&,  \
-                                        OutrunCheck<D>&);                                                        \
+                                        std::int64_t, OutrunCheck<D>&);                                                        \
   template std::int64_t check_outrun_by_rows<D>(ContactList<D>&, const OutrunCheck<D>&, const float*,            \
                                                 const float*, int);                                              \
   template std::int64_t patch_contact_list<D>(ContactList<D>&, const SortedParticles<D>&, const Grid<D>*,        \

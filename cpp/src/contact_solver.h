@@ -97,11 +97,12 @@ template <int D>
 bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Particles<D>& particles,
                        const std::vector<Collider<D>>& colliders, const ListReach& reach, int threads);
 
-/// The patch's check for the coming substep of a list of `count` slots (outrun_check.h):
-/// false when the list has no frame origins to measure from (then nothing is patched).
+/// The patch's check for the coming substep of a list of `count` slots (outrun_check.h),
+/// `held` dynamic particles held still: false when the list has no frame origins to measure
+/// from (then nothing is patched).
 template <int D>
 bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted, std::size_t count,
-                          const Vec<D>& gravity_h2, OutrunCheck<D>& check);
+                          const Vec<D>& gravity_h2, std::int64_t held, OutrunCheck<D>& check);
 
 /// The patch's check on positions and inverse masses by row, for a grid list whose motion
 /// is in rows (a list with nothing in it leaves it there). Returns the slots marked.

@@ -18,6 +18,10 @@ template <int D> struct OutrunCheck {
   const float* skin = nullptr;
   Vec<D> common = Vec<D>::Zero();
   std::vector<OutrunBlock<D>>* blocks = nullptr;
+  /// Dynamic particles held still (sleepers): the skins' mean counts them, at zero motion,
+  /// and so does the measured common motion (a pour onto a sleeping pile measured over the
+  /// pour alone would mark every sleeper).
+  std::int64_t held = 0;
 };
 
 /// Slots k..k + 3 at positions `at`, dynamic where `dynamic`: each lane as check_one does it

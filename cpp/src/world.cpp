@@ -170,7 +170,8 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const float* r = in_slots ? sorted_.radius.data() : p.radius.data();
   // The patch's check rides on the integration where that runs in slot order.
   OutrunCheck<D> check;
-  const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity * (h * h), check);
+  const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity * (h * h),
+                                                 static_cast<std::int64_t>(stashed_inverse_mass_.size()), check);
   const bool checks = can_check && (in_slots || contacts_.identity_order);
   const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity * (h * h),
                                          std::exp(-settings_.damping * h), threads, checks ? &check : nullptr);
