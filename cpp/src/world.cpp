@@ -62,7 +62,7 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
     if (!frozen()) {  // a world entirely asleep (and no kinematic particle moving) costs nothing
       for (int s = 0, search_at = 0; s < settings_.substeps; ++s) {
         place_colliders_for_substep(s, settings_.substeps);
-        if (s == search_at) search_at = search_contacts(h, s, false);
+        if (s == search_at) search_at = search_contacts(h, s);
         substep(h, s, search_at);
       }
       motion_to_rows();  // between frames the rows are the motion (users write them)
@@ -82,10 +82,9 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
   }
 }
 
-template <int D> int World<D>::search_contacts(float h, int s, bool integrated) {
-  if (s > 0 || integrated) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
-  // Only a frame's first search, before anything moved, may keep the last frame's list.
-  if (s > 0 || integrated || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
+template <int D> int World<D>::search_contacts(float h, int s) {
+  if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
+  if (s > 0 || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
   // The list leaves out what sleepers need only awake (their pairs with each other that
   // carry nothing, their collider contacts): the woken get a list of their own.
   if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
@@ -184,8 +183,10 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   }
   stats_.time.collide_particles_ms += elapsed_ms(t);
 
-  // The sweep moves particles after the check: the patch checks again then.
-  if (can_check && !patch_contact_list(h, check, checks && fast == 0)) search_at = search_contacts(h, s, true);
+  // The sweep moves particles after the check: the patch checks again then. A patch that
+  // gives way leaves this substep to the list as it is and searches before the next one (a
+  // search here, between integration and solve, let cloth sink 1.5% r into its collider).
+  if (can_check && !patch_contact_list(h, check, checks && fast == 0)) search_at = s + 1;
   t = Clock::now();
 
   const float hertz = std::min(settings_.contact_hertz, 0.25f / h);

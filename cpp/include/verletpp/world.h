@@ -252,9 +252,9 @@ template <int D> class World {
   /// Substep s of the frame; `search_at` is the substep of the list's next search, which a
   /// patch that gives way to a search moves.
   void substep(float h, int s, int& search_at);
-  /// The list for substep s on (before its integration, or after it when a patch gave way),
-  /// sleepers held and batches formed. Returns the substep of the next search.
-  int search_contacts(float h, int s, bool integrated);
+  /// The list for substep s on, before its integration: sleepers held and batches formed.
+  /// Returns the substep of the next search.
+  int search_contacts(float h, int s);
   // Where the frame's motion is current: contacts are solved in the list's slot order, the
   // constraints and everything outside a frame read rows, and integration runs where the
   // motion is, so that a substep without constraints copies nothing (world.cpp).
