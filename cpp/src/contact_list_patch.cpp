@@ -63,18 +63,15 @@ bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted
 template <int D>
 std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& check, const float* x, const float* w,
                                   int threads) {
-  const std::size_t n = list.rows.size();
-  const std::int64_t blocks = (static_cast<std::int64_t>(n) + OutrunBlock<D>::kSlots - 1) / OutrunBlock<D>::kSlots;
-  if (list.patch_blocks.size() < static_cast<std::size_t>(blocks)) list.patch_blocks.resize(blocks);
+  const std::int64_t n = static_cast<std::int64_t>(list.rows.size());
   const std::uint32_t* rows = list.rows.data();
-  const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
-  return parallel_count(blocks, nt, [&](std::int64_t b) -> std::int64_t {
-    OutrunBlock<D>& block = list.patch_blocks[b];
-    start_block(block);
-    for (std::int64_t k = b * OutrunBlock<D>::kSlots, end = std::min<std::int64_t>(n, (b + 1) * OutrunBlock<D>::kSlots);
-         k < end; ++k)
-      check_one<D>(check, k, Vec<D>(row<D>(x, rows[k])), w[rows[k]] > 0.0f, block);
-    return static_cast<std::int64_t>(block.marked.size());
+  const int nt = static_cast<std::size_t>(n) < min_parallel_items(Work::Light) ? 1 : threads;
+  return parallel_count(outrun_blocks_for(check, n), nt, [&](std::int64_t b) -> std::int64_t {
+    check_block<D>(check, b, n, nullptr, [&](std::int64_t k, Vec<D>& at) {
+      at = row<D>(x, rows[k]);
+      return w[rows[k]] > 0.0f;
+    });
+    return static_cast<std::int64_t>(list.patch_blocks[b].marked.size());
   }, /*min_items=*/2);
 }
 
@@ -84,30 +81,27 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
                                 const float* w, const float* r, float max_radius, const OutrunCheck<D>& check,
                                 bool checked, int threads) {
   const std::size_t n = list.rows.size();
-  const std::int64_t blocks = (static_cast<std::int64_t>(n) + OutrunBlock<D>::kSlots - 1) / OutrunBlock<D>::kSlots;
+  const std::int64_t blocks = outrun_blocks_for(check, static_cast<std::int64_t>(n));
   if (!checked) {
     // Integration could not run the check (its order was not the slots', or a sweep moved
     // particles after it): run it here, on the positions as they are.
-    if (list.patch_blocks.size() < static_cast<std::size_t>(blocks)) list.patch_blocks.resize(blocks);
     const int nt = n < min_parallel_items(Work::Trivial) ? 1 : threads;
+    const Lanes zero = Lanes::all(0.0f);
     parallel_for(blocks, nt, [&](std::int64_t b) {
-      OutrunBlock<D>& block = list.patch_blocks[b];
-      start_block(block);
-      OutrunLanes<D> lanes(check.common);
-      const std::int64_t end = std::min<std::int64_t>(n, (b + 1) * OutrunBlock<D>::kSlots);
-      const Lanes zero = Lanes::all(0.0f);
-      std::int64_t k = b * OutrunBlock<D>::kSlots;
-      for (; k + 4 <= end; k += 4) {
-        Lanes at[D];
-        load_next_rows<D>(x + D * k, at);
-        lanes.check_four(check, k, at, Lanes::load(w + k) > zero, block);
-      }
-      lanes.done(block);
-      for (; k < end; ++k) check_one<D>(check, k, Vec<D>(row<D>(x, k)), w[k] > 0.0f, block);
+      check_block<D>(
+          check, b, static_cast<std::int64_t>(n),
+          [&](std::int64_t k, Lanes (&at)[D]) VERLETPP_ALWAYS_INLINE_LAMBDA {
+            load_next_rows<D>(x + D * k, at);
+            return Lanes::load(w + k) > zero;
+          },
+          [&](std::int64_t k, Vec<D>& at) {
+            at = row<D>(x, k);
+            return w[k] > 0.0f;
+          });
     }, /*min_items=*/2);
   }
   const Vec<D> common = check.common;
-  auto coming = [&](std::size_t k) { return Vec<D>(row<D>(x, k)); };  // the positions the substep solves from
+  auto at_slot = [&](std::size_t k) { return Vec<D>(row<D>(x, k)); };  // where the substep solves from
 
   // The marks in slot order, and the measured common motion.
   std::vector<std::uint32_t> marked;
@@ -119,8 +113,8 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
     offset += block.offset;
     dynamic += block.dynamic;
   }
-  list.offset_before = list.last_offset;
-  list.last_offset = dynamic > 0 ? Vec<D>((offset / double(dynamic)).template cast<float>()) : common;
+  list.offset_before = list.last_offset;  // with nothing dynamic, the last measurement holds
+  if (dynamic > 0) list.last_offset = (offset / double(dynamic)).template cast<float>();
   ++list.offsets;
   // A position gone non-finite leaves it to the search, which stops the step with an error.
   if (!list.last_offset.allFinite()) return -1;
@@ -130,7 +124,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
                  std::back_inserter(searched));
   if (searched.size() > std::max(kFewestMarked, n / kMostMarked)) return -1;
   for (std::uint32_t k : searched)
-    if (!coming(k).allFinite()) return -1;
+    if (!at_slot(k).allFinite()) return -1;
   list.keepable = false;  // the next frame searches: a kept list would have to keep its patch
 
   std::vector<std::uint8_t>& searching = list.patch_flags;  // 1 for the searched slots
@@ -175,7 +169,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   const std::uint32_t* rows = list.rows.data();
   auto consider = [&](std::uint32_t i, const Vec<D>& at, std::uint32_t j) {
     const float reach = (r[i] + r[j]) * (1.0f + kSkinMargin);  // the substep's pushes
-    if ((at - coming(j)).squaredNorm() >= reach * reach) return;
+    if ((at - at_slot(j)).squaredNorm() >= reach * reach) return;
     const std::uint32_t ri = rows[i], rj = rows[j];
     if ((p.asleep[ri] && p.asleep[rj]) || !may_collide<D>(p, ri, rj, context)) return;
     const std::uint64_t key = pair_key(i, j);
@@ -190,18 +184,18 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   // Searched slots with each other, by where they are going: sorted along x, each meets
   // those ahead of it within reach.
   std::vector<std::pair<float, std::uint32_t>> along(searched.size());
-  for (std::size_t m = 0; m < searched.size(); ++m) along[m] = {coming(searched[m])[0], searched[m]};
+  for (std::size_t m = 0; m < searched.size(); ++m) along[m] = {at_slot(searched[m])[0], searched[m]};
   std::sort(along.begin(), along.end());
   for (std::size_t m = 0; m < along.size(); ++m) {
     const std::uint32_t i = along[m].second;
-    const Vec<D> at = coming(i);
+    const Vec<D> at = at_slot(i);
     const float ahead = along[m].first + (r[i] + max_radius) * (1.0f + kSkinMargin);
     for (std::size_t o = m + 1; o < along.size() && along[o].first < ahead; ++o) consider(i, at, along[o].second);
   }
   // The others by where the list's cells hold them: an unmarked slot stays within its skin
   // of there (and of its frame origin, with the drift to the keep).
   for (const std::uint32_t i : searched) {
-    const Vec<D> at = coming(i);
+    const Vec<D> at = at_slot(i);
     if (!grid) {
       for (std::uint32_t j = 0; j < n; ++j)
         if (!searching[j]) consider(i, at, j);

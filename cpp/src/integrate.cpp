@@ -25,48 +25,46 @@ std::int64_t integrate(float* x, float* d, const float* w, const float* r, std::
   const Lanes damping = Lanes::all(damping_factor), zero = Lanes::all(0.0f);
   Lanes gravity[D];
   for (int k = 0; k < D; ++k) gravity[k] = Lanes::all(gravity_h2[k]);
-  // Slots first..first + 3; the new positions and the dynamic mask go to `then`.
-  auto four = [&](std::int64_t first, auto&& then) VERLETPP_ALWAYS_INLINE_LAMBDA -> std::int64_t {
-    Lanes displacement[D], position[D];
+  // Slots first..first + 3, their new positions to `position` and the dynamic ones to `dynamic`.
+  auto four = [&](std::int64_t first, Lanes (&position)[D], Mask& dynamic) VERLETPP_ALWAYS_INLINE_LAMBDA -> std::int64_t {
+    Lanes displacement[D];
     load_next_rows<D>(d + D * first, displacement);
     load_next_rows<D>(x + D * first, position);
-    const Mask dynamic = Lanes::load(w + first) > zero;
+    dynamic = Lanes::load(w + first) > zero;
     for (int k = 0; k < D; ++k) {
       displacement[k] = select(dynamic, damping * displacement[k] + gravity[k], displacement[k]);
       position[k] = position[k] + displacement[k];
     }
     store_next_rows<D>(d + D * first, displacement);
     store_next_rows<D>(x + D * first, position);
-    then(position, dynamic);
     const Lanes radius = Lanes::load(r + first);
     return count_bits((dynamic & (dot<D>(displacement, displacement) > radius * radius)).bits());
   };
   if (check) {
     // With the patch's check, by its blocks (each block's marks come out in slot order).
-    constexpr std::int64_t kSlots = OutrunBlock<D>::kSlots;
-    const std::int64_t blocks = (count + kSlots - 1) / kSlots;
-    if (check->blocks->size() < static_cast<std::size_t>(blocks)) check->blocks->resize(blocks);
+    const std::int64_t blocks = outrun_blocks_for(*check, count);
     return parallel_count(blocks, threads, [&](std::int64_t b) -> std::int64_t {
-      OutrunBlock<D>& block = (*check->blocks)[b];
-      start_block(block);
-      OutrunLanes<D> lanes(check->common);
-      const std::int64_t end = std::min(count, (b + 1) * kSlots);
-      std::int64_t fast = 0, k = b * kSlots;
-      for (; k + 4 <= end; k += 4)
-        fast += four(k, [&](const Lanes (&at)[D], Mask dynamic) VERLETPP_ALWAYS_INLINE_LAMBDA {
-          lanes.check_four(*check, k, at, dynamic, block);
-        });
-      lanes.done(block);
-      for (; k < end; ++k) {
-        fast += one(k);
-        check_one<D>(*check, k, Vec<D>(row<D>(x, k)), w[k] > 0.0f, block);
-      }
+      std::int64_t fast = 0;
+      check_block<D>(
+          *check, b, count,
+          [&](std::int64_t k, Lanes (&at)[D]) VERLETPP_ALWAYS_INLINE_LAMBDA {
+            Mask dynamic;
+            fast += four(k, at, dynamic);
+            return dynamic;
+          },
+          [&](std::int64_t k, Vec<D>& at) {
+            fast += one(k);
+            at = row<D>(x, k);
+            return w[k] > 0.0f;
+          });
       return fast;
-    }, std::max<std::size_t>(1, min_parallel_items(Work::Trivial) / kSlots));
+    }, std::max<std::size_t>(1, min_parallel_items(Work::Trivial) / OutrunBlock<D>::kSlots));
   }
   const std::int64_t quads = count / 4;
   std::int64_t fast = parallel_count(quads, threads, [&](std::int64_t q) -> std::int64_t {
-    return four(4 * q, [](const Lanes (&)[D], Mask) VERLETPP_ALWAYS_INLINE_LAMBDA {});
+    Lanes position[D];
+    Mask dynamic;
+    return four(4 * q, position, dynamic);
   }, std::max<std::size_t>(1, min_parallel_items(Work::Trivial) / 4));
   for (std::int64_t i = 4 * quads; i < count; ++i) fast += one(i);
   return fast;

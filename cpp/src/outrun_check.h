@@ -3,7 +3,9 @@
 // slots lie further than their frame skin from their frame origin moved by the common motion,
 // and the dynamic ones' offsets from their origins. Integration runs it on the positions it
 // has just made (integrate.cpp); the patch runs it itself where integration could not.
+#include <algorithm>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include "lanes.h"
@@ -64,10 +66,39 @@ inline void check_one(const OutrunCheck<D>& check, std::int64_t k, const Vec<D>&
   if (!((offset - check.common).squaredNorm() <= s * s)) block.marked.push_back(static_cast<std::uint32_t>(k));
 }
 
-template <int D> inline void start_block(OutrunBlock<D>& block) {
+/// The check's blocks over `count` slots, with `check.blocks` grown to hold them.
+template <int D> std::int64_t outrun_blocks_for(const OutrunCheck<D>& check, std::int64_t count) {
+  const std::int64_t blocks = (count + OutrunBlock<D>::kSlots - 1) / OutrunBlock<D>::kSlots;
+  if (check.blocks->size() < static_cast<std::size_t>(blocks)) check.blocks->resize(blocks);
+  return blocks;
+}
+
+/// Block b of the check over `count` slots: `four(k, at)` puts slots k..k + 3's positions in
+/// `at` and says which are dynamic, `one(k, at)` does so for slot k alone. With `four` null,
+/// every slot goes one at a time.
+template <int D, class Four, class One>
+VERLETPP_ALWAYS_INLINE void check_block(const OutrunCheck<D>& check, std::int64_t b, std::int64_t count, Four&& four,
+                                        One&& one) {
+  OutrunBlock<D>& block = (*check.blocks)[b];
   block.marked.clear();
   block.offset.setZero();
   block.dynamic = 0;
+  std::int64_t k = b * OutrunBlock<D>::kSlots;
+  const std::int64_t end = std::min(count, k + OutrunBlock<D>::kSlots);
+  if constexpr (!std::is_null_pointer_v<std::decay_t<Four>>) {
+    OutrunLanes<D> lanes(check.common);
+    for (; k + 4 <= end; k += 4) {
+      Lanes at[D];
+      const Mask dynamic = four(k, at);
+      lanes.check_four(check, k, at, dynamic, block);
+    }
+    lanes.done(block);
+  }
+  for (; k < end; ++k) {
+    Vec<D> at;
+    const bool dynamic = one(k, at);
+    check_one<D>(check, k, at, dynamic, block);
+  }
 }
 
 }  // namespace verletpp

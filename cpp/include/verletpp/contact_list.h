@@ -102,7 +102,8 @@ template <int D> struct ContactList {
   /// particles' mean displacement when the list was built or kept this frame, the common
   /// drift from the build to that keep (zero after a build: the grid's cells hold the slots
   /// where the build found them) and the largest pair skin; and the dynamic particles' mean
-  /// offset from their frame origins at the last two patches (`offsets` of them so far).
+  /// offset from their frame origins at the last two patches (`offsets` of them so far; one
+  /// with nothing dynamic holds the last measurement).
   Vec<D> mean_motion = Vec<D>::Zero();
   Vec<D> kept_drift = Vec<D>::Zero();
   float largest_skin = 0.0f;
