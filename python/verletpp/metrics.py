@@ -38,7 +38,7 @@ Ints = npt.NDArray[np.int64]
 Collider = Mapping[str, Any]
 
 __all__ = ["ENGINE_SHAPES", "ESCAPE_MARGIN", "FLOOR_SPAN", "PEAK_METRICS", "History", "close_pairs", "collider_bounds",
-           "collider_sdf", "engine_sdf", "in_engine",
+           "collider_sdf", "engine_sdf", "in_engine", "shape_points",
            "container_bounds", "escaped", "judged_particles", "link_strains", "motion", "outside", "penetration", "quality",
            "volume_error", "volume_error_pct", "world_quality"]
 
@@ -279,10 +279,27 @@ def judged_particles(positions: npt.ArrayLike, kinematic: npt.ArrayLike) -> npt.
     return judged
 
 
-def _max_penetration(x: Floats, r: Floats, judged: npt.NDArray[np.bool_], colliders: Sequence[Collider]) -> float:
+def shape_points(points: npt.ArrayLike, pose: Mapping[str, Any] | None) -> Floats:
+    """World points in the frame of a collider's shape as it was added, for its pose
+    (``World.collider_motion``: the shape's ``pivot`` placed at ``position`` and turned by
+    ``rotation``); None: the shape is where it was added."""
+    x = np.asarray(points, np.float64)
+    if pose is None:
+        return x
+    rotation = np.asarray(pose["rotation"], np.float64)
+    if np.array_equal(rotation, np.eye(len(rotation))) and np.array_equal(pose["position"], pose["pivot"]):
+        return x   # where it was added: the points as they are, not rounded through a shift and back
+    # x = R (p - pivot) + position, so p = R^T (x - position) + pivot, row-wise.
+    moved: Floats = (x - np.asarray(pose["position"], np.float64)) @ rotation + np.asarray(pose["pivot"], np.float64)
+    return moved
+
+
+def _max_penetration(x: Floats, r: Floats, judged: npt.NDArray[np.bool_], colliders: Sequence[Collider],
+                     poses: Sequence[Mapping[str, Any] | None] | None) -> float:
     if not colliders or not np.any(judged):
         return 0.0
-    sdf = np.min([collider_sdf(x[judged], c) for c in colliders], axis=0)
+    posed = poses if poses is not None else [None] * len(colliders)
+    sdf = np.min([collider_sdf(shape_points(x[judged], pose), c) for c, pose in zip(colliders, posed)], axis=0)
     return penetration(r[judged], sdf)
 
 
@@ -318,7 +335,8 @@ def motion(velocities: npt.ArrayLike, masses: npt.ArrayLike, kinematic: npt.Arra
 def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.ArrayLike, masses: npt.ArrayLike,
             kinematic: npt.ArrayLike, pairs: npt.ArrayLike, rest_length: npt.ArrayLike,
             colliders: Sequence[Collider], rope: npt.ArrayLike | None = None,
-            excluded: npt.ArrayLike | None = None) -> dict[str, Any]:
+            excluded: npt.ArrayLike | None = None,
+            collider_poses: Sequence[Mapping[str, Any] | None] | None = None) -> dict[str, Any]:
     """Quality metrics of one state, from arrays (see the module docstring for the definitions).
 
     Args:
@@ -326,7 +344,10 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
         kinematic: (N,) bools; pairs: (M, 2) row indices of distance constraints;
         rest_length: (M,); colliders: collider dicts (scene or ``World.colliders`` form);
         rope: (M,) bools, constraints that resist stretching only (default: none);
-        excluded: (K, 2) row indices of pairs that never collide (default: none).
+        excluded: (K, 2) row indices of pairs that never collide (default: none);
+        collider_poses: each collider's pose (``World.collider_motion``), or None where it
+        is where it was added (default: all are). Penetration is judged at the poses; the
+        container that ``escaped`` counts against is the colliders as added.
 
     Returns ``max_overlap``, ``max_penetration`` (fractions of a radius), ``max_strain_pct``,
     ``escaped`` (int, or None without a container), ``mean_height_free`` (mean y of the
@@ -346,7 +367,7 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
     kinetic_energy, max_speed = motion(v, m, kin)
     return {
         "max_overlap": _max_overlap(x, r, kin, finite, excluded),
-        "max_penetration": _max_penetration(x, r, judged_particles(x, kin), colliders),
+        "max_penetration": _max_penetration(x, r, judged_particles(x, kin), colliders, collider_poses),
         "max_strain_pct": _max_strain_pct(x, pairs, rest, rope),
         "escaped": escaped(x, colliders),
         "mean_height_free": float(x[free, UP].mean()) if np.any(free) else float("nan"),
@@ -356,12 +377,14 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
 
 
 def world_quality(world: World) -> dict[str, Any]:
-    """:func:`quality` of a verletpp World as it is now (its distance constraints; long-range
-    attachments are a store of their own)."""
+    """:func:`quality` of a verletpp World as it is now (its distance constraints, and its
+    colliders where they are now; long-range attachments are a store of their own)."""
     c = world.distance_constraints
+    colliders = world.colliders
+    poses = [world.collider_motion(k) for k in range(len(colliders))]
     return quality(world.positions, world.velocities, world.radii, world.masses, world.kinematic,
-                   _rows(world, c["pairs"]), c["rest_length"], world.colliders, rope=c["rope"],
-                   excluded=_rows(world, world.excluded_pairs))
+                   _rows(world, c["pairs"]), c["rest_length"], colliders, rope=c["rope"],
+                   excluded=_rows(world, world.excluded_pairs), collider_poses=poses)
 
 
 def _rows(world: World, id_pairs: Ints) -> Ints:

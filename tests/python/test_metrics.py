@@ -176,6 +176,23 @@ def test_world_quality_is_quality_of_the_worlds_arrays():
     assert expected["escaped"] == 0 and expected["max_strain_pct"] > 0 and expected["kinetic_energy"] > 0
 
 
+def test_world_quality_judges_penetration_where_the_colliders_are_now():
+    # A long box turned a quarter about its centre: the sphere at (0, 0.8) is 0.7 m above it
+    # as added, and 0.1 m deep in it (3 radii with its own 0.05) as it is now.
+    world = vp.World(dim=2, gravity=[0.0, 0.0])
+    world.add_particles([[0.0, 0.8]], radius=0.05)
+    box = world.add_box([0.0, 0.0], [1.0, 0.1])
+    assert metrics.world_quality(world)["max_penetration"] == 0.0
+    world.set_collider_pose(box, [0.0, 0.0], angle=math.pi / 2)
+    depth = (world.radii - world.collider_distance(world.positions)) / world.radii
+    assert metrics.world_quality(world)["max_penetration"] == pytest.approx(3.0, abs=1e-5)
+    assert depth[0] == pytest.approx(3.0, abs=1e-5)
+    world.set_collider_pose(box, [2.0, 0.8])                 # slid away, not turned
+    assert metrics.world_quality(world)["max_penetration"] == 0.0
+    world.set_collider_pose(box, [0.5, 0.8])                 # slid onto the sphere: 0.15 m deep
+    assert metrics.world_quality(world)["max_penetration"] == pytest.approx(3.0, abs=1e-5)
+
+
 def test_world_stats_report_escaped_only_with_a_container():
     world = vp.World(dim=2)
     world.add_particles([[0.0, 1.0], [20.0, 1.0], [0.0, 90.0]], radius=0.1)
