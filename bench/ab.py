@@ -16,6 +16,8 @@ child drops it. Cases:
   pile_pkg         the packaged pile (10k), sleep off, frames 300-360 (at rest)
   pile_pkg_sleep   the packaged pile, sleep on (its default), frames 300-420 (falling asleep)
   pile3d_pkg       the packaged 3D pile, sleep off, frames 300-330 (at rest)
+  pour_on_sleep    the packaged pile asleep at frame 450 and 300 spheres (r 0.05) dropped on
+                   it from 1-4 m above its top, frames 0-60 after (the islands they hit wake)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
                    frames 20-27 (the pour landing)
 Prints the median wall and CPU ms a frame of each side, and every wall time.
@@ -34,6 +36,9 @@ import statistics
 import subprocess
 import sys
 import time
+import warnings
+
+import numpy as np
 
 def make_world(case: str, threads: int, package: str = "verletpp"):
     """The case's world in `package` (a verletpp build), stepped to where it is timed, and
@@ -50,6 +55,17 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
         world, warm, frames = read_scene("pile").build(threads=threads), 300, 120
     elif case == "pile3d_pkg":
         world, warm, frames = read_scene("pile3d").build(threads=threads, sleep=False), 300, 30
+    elif case == "pour_on_sleep":
+        world = read_scene("pile").build(threads=threads)
+        world.step(1 / 60, 450)
+        x = np.array(world.positions)  # a copy: a view would pin the arrays add_particles grows
+        rng = np.random.default_rng(0)
+        drops = np.column_stack([rng.uniform(x[:, 0].min() + 0.5, x[:, 0].max() - 0.5, 300),
+                                 x[:, 1].max() + 1.0 + rng.uniform(0.0, 3.0, 300)])
+        world.add_particles(drops, radius=0.05)
+        # A few drops spawn overlapping (the solver parts them): the warning is not news here.
+        warnings.filterwarnings("ignore", message=".*overlap by more than half")
+        warm, frames = 0, 60
     elif case.startswith("pile_"):
         _, n, dim = case.split("_")
         scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)

@@ -475,13 +475,41 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
   });
 }
 
+/// The pairs the search passed over as two sleepers' that now have a woken end, put back in
+/// their columns where the search met them: the list is the one a search after the wake
+/// would make (its pairs in its order), without that second search.
+template <int D>
+void put_back_woken_pairs(ContactList<D>& list, const Particles<D>& p, const ContactContext& context,
+                          std::int64_t columns, int threads) {
+  const std::uint32_t* rows = list.rows.data();
+  parallel_for(columns, threads, [&](std::int64_t column) {
+    const std::vector<std::array<std::uint32_t, 3>>& passed = list.asleep_scratch[column];
+    auto woken = [&](const std::array<std::uint32_t, 3>& e) {
+      return !(p.asleep[rows[e[0]]] && p.asleep[rows[e[1]]]) && may_collide<D>(p, rows[e[0]], rows[e[1]], context);
+    };
+    if (std::none_of(passed.begin(), passed.end(), woken)) return;
+    std::vector<std::array<std::uint32_t, 2>>& out = list.scratch[column];
+    std::vector<std::array<std::uint32_t, 2>> merged;
+    merged.reserve(out.size() + passed.size());
+    std::size_t taken = 0;
+    for (const std::array<std::uint32_t, 3>& e : passed) {
+      if (!woken(e)) continue;
+      merged.insert(merged.end(), out.begin() + taken, out.begin() + e[2]);
+      taken = e[2];
+      merged.push_back({e[0], e[1]});
+    }
+    merged.insert(merged.end(), out.begin() + taken, out.end());
+    out.swap(merged);
+  }, /*min_items=*/2);
+}
+
 }  // namespace
 
 template <int D>
 void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticles<D>& sorted,
                              const Particles<D>& p, const std::vector<Collider<D>>& colliders,
                              ColliderGrid<D>& collider_grid, const ContactContext& context, const ListReach& reach,
-                             float requested_cell, int threads) {
+                             float requested_cell, int threads, const WakeTouched<D>& wake) {
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame);
@@ -505,6 +533,8 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   list.clear_patch();
   const std::int64_t columns = grid.dims[0];
   if (list.scratch.size() < static_cast<std::size_t>(columns)) list.scratch.resize(columns);
+  const bool may_wake = reach.any_asleep && wake;
+  if (may_wake && list.asleep_scratch.size() < static_cast<std::size_t>(columns)) list.asleep_scratch.resize(columns);
   const float* x = sorted.position.data();
   const float* d = sorted.displacement.data();
   const float* r = sorted.radius.data();
@@ -519,11 +549,15 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   parallel_for(columns, nt, [&](std::int64_t column) {
     std::vector<std::array<std::uint32_t, 2>>& out = list.scratch[column];
     out.clear();
+    if (may_wake) list.asleep_scratch[column].clear();
     auto add = [&](std::uint32_t i, std::uint32_t j) {
       if (plain) {
         if (!(w[i] + w[j] > 0.0f)) return;  // what may_collide tests of such a world
       } else {
-        if (p.asleep[rows[i]] && p.asleep[rows[j]]) return;  // carried below
+        if (p.asleep[rows[i]] && p.asleep[rows[j]]) {  // carried below, or put back if woken
+          if (may_wake) list.asleep_scratch[column].push_back({i, j, static_cast<std::uint32_t>(out.size())});
+          return;
+        }
         if (!may_collide<D>(p, rows[i], rows[j], context)) return;
       }
       out.push_back({i, j});
@@ -536,6 +570,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
       }
     });
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
+  if (may_wake && wake(list)) put_back_woken_pairs(list, p, context, columns, threads);
   concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
     PairContact<D> c = make_pair<D>(x, d, i, j, rows[i], rows[j], p, context);
     carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
@@ -762,7 +797,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> find_contacts_brute_force(con
   template void build_contact_list_grid<D>(ContactList<D>&, Grid<D>&, SortedParticles<D>&, const Particles<D>&, \
                                            const std::vector<Collider<D>>&, ColliderGrid<D>&,                \
                                            const ContactContext&,                                            \
-                                           const ListReach&, float, int);                                    \
+                                           const ListReach&, float, int, const WakeTouched<D>&);             \
   template bool keep_contact_list<D>(ContactList<D>&, SortedParticles<D>&, const Particles<D>&,               \
                                      const std::vector<Collider<D>>&, const ListReach&, int);                \
   template void build_contact_list_brute_force<D>(ContactList<D>&, SortedParticles<D>&, const Particles<D>&,                      \

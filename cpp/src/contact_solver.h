@@ -3,6 +3,7 @@
 // and a soft, warm-started solve every substep (solve_contacts.cpp).
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <utility>
 #include <vector>
 
@@ -78,13 +79,19 @@ struct SoftContact {
   }
 };
 
+/// What wakes the sleeping islands that a grid build's search found touched: it reads the
+/// pairs found (`scratch`, by slot) and `rows`, wakes islands in `particles`, and says whether
+/// any woke. The build then goes on with them awake, as a second build would.
+template <int D> using WakeTouched = std::function<bool(const ContactList<D>&)>;
+
 /// Builds the frame's list: particle pairs and particle-collider contacts within reach, the
-/// colliders found through `collider_grid` (which it rebuilds).
+/// colliders found through `collider_grid` (which it rebuilds). With sleepers, `wake` (if
+/// given) runs between the search and the pairs it makes.
 template <int D>
 void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticles<D>& sorted,
                              const Particles<D>& particles, const std::vector<Collider<D>>& colliders,
                              ColliderGrid<D>& collider_grid, const ContactContext& context, const ListReach& reach,
-                             float requested_cell, int threads);
+                             float requested_cell, int threads, const WakeTouched<D>& wake = {});
 
 /// Keeps a list built in an earlier frame for this one when every particle's drift since
 /// that build, plus the motion this frame may add (the skins the build would give it now),

@@ -13,6 +13,8 @@
 // (a checksum), or the API changed the world (velocities, constraints, pins, filters,
 // colliders, settings, removal). The islands are found serially in list order, so the
 // thread count changes nothing.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -79,6 +81,25 @@ template <int D> void World<D>::begin_sleep_frame() {
 }
 
 template <int D> bool World<D>::wake_touched_islands(int substeps) {
+  return wake_islands_touched_by(substeps, [&](auto&& pair) {
+    for (const PairContact<D>& c : contacts_.pairs) pair(contacts_.rows[c.a], contacts_.rows[c.b], c.reach);
+  });
+}
+
+template <int D> bool World<D>::wake_touched_by_search(const ContactList<D>& list) {
+  const float* radius = particles_.radius.data();
+  return wake_islands_touched_by(list.lifetime, [&](auto&& pair) {
+    for (const std::vector<std::array<std::uint32_t, 2>>& column : list.scratch)
+      for (const std::array<std::uint32_t, 2>& slots : column) {
+        // As the pair's entry will have it: lower row first, reach r_a + r_b (make_pair).
+        const std::uint32_t a = std::min(list.rows[slots[0]], list.rows[slots[1]]);
+        const std::uint32_t b = std::max(list.rows[slots[0]], list.rows[slots[1]]);
+        pair(a, b, radius[a] + radius[b]);
+      }
+  });
+}
+
+template <int D> template <typename EachPair> bool World<D>::wake_islands_touched_by(int substeps, EachPair&& each_pair) {
   if (sleepers_ == 0) return false;
   const Particles<D>& p = particles_;
   std::vector<std::uint8_t> wake(p.size(), 0);  // by island root
@@ -88,21 +109,20 @@ template <int D> bool World<D>::wake_touched_islands(int substeps) {
     if (p.inverse_mass[i] > 0.0f) return true;
     return row<D>(p.displacement.data(), i).squaredNorm() > 0.0f;
   };
-  for (const PairContact<D>& c : contacts_.pairs) {
-    const std::size_t a = contacts_.rows[c.a], b = contacts_.rows[c.b];
-    if (p.asleep[a] == p.asleep[b]) continue;
+  each_pair([&](std::size_t a, std::size_t b, float reach) {
+    if (p.asleep[a] == p.asleep[b]) return;
     const std::size_t sleeper = p.asleep[a] ? a : b, mover = p.asleep[a] ? b : a;
-    if (!moving(mover)) continue;
+    if (!moving(mover)) return;
     const Vec<D> delta = row<D>(p.position.data(), a) - row<D>(p.position.data(), b);
     const float distance = delta.norm();
-    const float gap = distance - c.reach;
+    const float gap = distance - reach;
     const float closing = distance > 0.0f
         ? (row<D>(p.displacement.data(), a) - row<D>(p.displacement.data(), b)).dot(delta / distance) : -1.0f;
     if (gap + static_cast<float>(substeps) * std::min(closing, 0.0f) < 0.0f) {
       wake[island_[sleeper]] = 1;
       any = true;
     }
-  }
+  });
   if (!any) return false;
   for (std::size_t i = 0; i < p.size(); ++i)
     if (p.asleep[i] && wake[island_[i]]) {
@@ -217,6 +237,7 @@ template <int D> void World<D>::end_sleep_frame(float dt) {
   template bool World<D>::frozen() const;                        \
   template void World<D>::begin_sleep_frame();                   \
   template bool World<D>::wake_touched_islands(int);             \
+  template bool World<D>::wake_touched_by_search(const ContactList<D>&); \
   template void World<D>::hold_sleepers();                       \
   template void World<D>::release_sleepers();                    \
   template void World<D>::end_sleep_frame(float);                \

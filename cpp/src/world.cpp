@@ -84,10 +84,13 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
 
 template <int D> int World<D>::search_contacts(float h, int s) {
   if (s > 0) release_sleepers();  // the list keeps sleepers' pairs (and their impulses)
-  if (s > 0 || !keep_contact_list(h)) build_contact_list(h, settings_.substeps - s, s > 0);
+  const bool kept = s == 0 && keep_contact_list(h);
+  if (!kept) build_contact_list(h, settings_.substeps - s, s > 0);
   // The list leaves out what sleepers need only awake (their pairs with each other that
-  // carry nothing, their collider contacts): the woken get a list of their own.
-  if (wake_touched_islands(contacts_.lifetime)) build_contact_list(h, settings_.substeps - s, s > 0);
+  // carry nothing, their collider contacts): the woken get a list of their own. A grid
+  // search wakes them itself and goes on as that second search would.
+  if ((kept || settings_.broadphase != Broadphase::Grid) && wake_touched_islands(contacts_.lifetime))
+    build_contact_list(h, settings_.substeps - s, s > 0);
   hold_sleepers();
   Clock::time_point batching = Clock::now();
   form_batches<D>(contacts_, thread_count());
@@ -145,7 +148,8 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
   ++stats_.list_builds;
   if (settings_.broadphase == Broadphase::Grid)
     build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, collider_grid_, context, reach,
-                               settings_.cell_size, thread_count());
+                               settings_.cell_size, thread_count(),
+                               [this](const ContactList<D>& list) { return wake_touched_by_search(list); });
   else
     build_contact_list_brute_force<D>(contacts_, sorted_, particles_, colliders_, context, reach);
   motion_at_ = contacts_.identity_order ? MotionAt::Rows : MotionAt::Both;

@@ -40,6 +40,25 @@ def test_a_sphere_landing_on_a_sleeping_pile_wakes_it_and_it_sleeps_again():
     assert world.asleep.all()
 
 
+def test_the_search_that_wakes_an_island_gives_it_its_pairs_without_a_second_search():
+    # The search passes over two sleepers' pairs; when it wakes their island it puts them back
+    # where a second search would have found them: in that frame every touching pair of the
+    # woken carries a solved impulse, and the frame searched once.
+    world = settled_pile()
+    top = float(world.positions[:, 1].max())
+    world.add_particles([[0.0, top + 1.0]], radius=0.2, mass=0.5)
+    for _ in range(60):
+        world.step(1 / 60)
+        if not world.asleep[:-1].all():
+            break
+    awake = set(world.ids[~world.asleep].tolist())
+    touching = {tuple(p) for p in world.find_contacts().tolist() if p[0] in awake and p[1] in awake}
+    carried = {tuple(sorted(p)) for p in world.contact_impulses()["ids"].tolist()}
+    assert len(awake) > 20 and len(touching) > 20
+    assert touching <= carried
+    assert world.stats["list_builds"] == 1
+
+
 def test_sleeping_keeps_thread_counts_bit_identical():
     hashes = []
     for threads in (1, 2):

@@ -128,6 +128,9 @@ template <int D> struct ContactList {
   /// Per-column scratch of the build, kept for its capacity: the slots of each pair found
   /// (8 bytes a pair; the pairs themselves are made once, in place).
   std::vector<std::vector<std::array<std::uint32_t, 2>>> scratch;
+  /// And the pairs of two sleepers it passed over, each with where in its column's scratch
+  /// it would have gone: put back there for the islands the search wakes.
+  std::vector<std::vector<std::array<std::uint32_t, 3>>> asleep_scratch;
   /// The colliders each slot found near it while counting, up to kNearKept a slot (a slot
   /// with more looks them up again while filling).
   static constexpr std::uint32_t kNearKept = 2;

@@ -264,7 +264,9 @@ template <int D> class World {
   // Sleeping (sleeping.cpp): checks at the frame's start, sleepers held still during it,
   // timers and islands after it.
   void begin_sleep_frame();
-  bool wake_touched_islands(int substeps);  // true if any woke
+  bool wake_touched_islands(int substeps);  // by the list's pairs; true if any woke
+  bool wake_touched_by_search(const ContactList<D>& list);  // by a grid search's pairs
+  template <typename EachPair> bool wake_islands_touched_by(int substeps, EachPair&& each_pair);
   void hold_sleepers();
   void release_sleepers();
   void end_sleep_frame(float dt);
