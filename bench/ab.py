@@ -17,7 +17,8 @@ child drops it. Cases:
   pile_pkg_sleep   the packaged pile, sleep on (its default), frames 300-420 (falling asleep)
   pile3d_pkg       the packaged 3D pile, sleep off, frames 300-330 (at rest)
   pour_on_sleep    the packaged pile asleep at frame 450 and 300 spheres (r 0.05) dropped on
-                   it from 1-4 m above its top, frames 0-60 after (the islands they hit wake)
+                   it from 1-4 m above its top, frames 20-80 after (they land over frames
+                   27-54, waking the islands they hit)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
                    frames 20-27 (the pour landing)
 Prints the median wall and CPU ms a frame of each side, and every wall time.
@@ -65,7 +66,7 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
         world.add_particles(drops, radius=0.05)
         # A few drops spawn overlapping (the solver parts them): the warning is not news here.
         warnings.filterwarnings("ignore", message=".*overlap by more than half")
-        warm, frames = 0, 60
+        warm, frames = 20, 60
     elif case.startswith("pile_"):
         _, n, dim = case.split("_")
         scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)

@@ -476,13 +476,20 @@ std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std:
 
 }  // namespace
 
+/// Threads for a substep's contact passes and copies, by the slots they move: a pile that is
+/// mostly asleep visits a few hundred pairs a pass, where jobs cost more than they share.
+template <int D> int contact_threads(const ContactList<D>& list, std::size_t particles, int threads) {
+  const std::size_t moving = list.awake_slots.empty() ? particles : list.awake_slots.size();
+  return moving < min_parallel_items(Work::Heavy) ? 1 : threads;
+}
+
 template <int D>
 ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedParticles<D>& sorted,
                              const std::vector<Collider<D>>& colliders, const SoftContact& soft, ContactPhase phase,
                              bool restitute, int threads) {
   ContactCounts counts;
   if (list.pairs.empty() && list.collider_contacts.empty()) return counts;
-  const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
+  const int nt = contact_threads(list, p.size(), threads);
   const SlotArrays s = list.identity_order
       ? SlotArrays{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()}
       : SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
@@ -523,7 +530,7 @@ void copy_motion(const ContactList<D>& list, Particles<D>& p, SortedParticles<D>
   float* by_slot[2] = {sorted.position.data(), sorted.displacement.data()};
   const bool all = list.awake_slots.empty();
   const std::int64_t copied = static_cast<std::int64_t>(all ? list.rows.size() : list.awake_slots.size());
-  const int nt = p.size() < min_parallel_items(Work::Heavy) ? 1 : threads;
+  const int nt = contact_threads(list, p.size(), threads);
   parallel_for(copied, nt, [&](std::int64_t j) {
     const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
     for (int field = 0; field < 2; ++field) {
