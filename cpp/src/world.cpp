@@ -90,7 +90,7 @@ template <int D> int World<D>::search_contacts(float h, int s) {
   // carry nothing, their collider contacts): the woken get a list of their own. A grid
   // search wakes them itself and goes on as that second search would.
   if ((kept || settings_.broadphase != Broadphase::Grid) && wake_touched_islands(contacts_.lifetime))
-    build_contact_list(h, settings_.substeps - s, s > 0);
+    build_contact_list(h, settings_.substeps - s, s > 0, /*wake=*/false);
   hold_sleepers();
   Clock::time_point batching = Clock::now();
   form_batches<D>(contacts_, thread_count());
@@ -140,7 +140,7 @@ template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>
   return true;
 }
 
-template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame) {
+template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame, bool wake) {
   motion_to_rows();  // the build reads rows and copies what the passes read into slot order
   Clock::time_point t = Clock::now();
   const ContactContext context = contact_context(h);
@@ -149,7 +149,8 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
   if (settings_.broadphase == Broadphase::Grid)
     build_contact_list_grid<D>(contacts_, grid_, sorted_, particles_, colliders_, collider_grid_, context, reach,
                                settings_.cell_size, thread_count(),
-                               [this](const ContactList<D>& list) { return wake_touched_by_search(list); });
+                               wake ? WakeTouched<D>([this](const ContactList<D>& list) { return wake_touched_by_search(list); })
+                                    : WakeTouched<D>());
   else
     build_contact_list_brute_force<D>(contacts_, sorted_, particles_, colliders_, context, reach);
   motion_at_ = contacts_.identity_order ? MotionAt::Rows : MotionAt::Both;
@@ -255,8 +256,8 @@ template void World<2>::motion_to_slots();
 template void World<3>::motion_to_slots();
 template void World<2>::substep(float, int, int&);
 template void World<3>::substep(float, int, int&);
-template void World<2>::build_contact_list(float, int, bool);
-template void World<3>::build_contact_list(float, int, bool);
+template void World<2>::build_contact_list(float, int, bool, bool);
+template void World<3>::build_contact_list(float, int, bool, bool);
 template bool World<2>::keep_contact_list(float);
 template bool World<3>::keep_contact_list(float);
 template ListReach World<2>::list_reach(float, int, bool) const;

@@ -299,7 +299,7 @@ def _max_penetration(x: Floats, r: Floats, judged: npt.NDArray[np.bool_], collid
     if not colliders or not np.any(judged):
         return 0.0
     posed = poses if poses is not None else [None] * len(colliders)
-    sdf = np.min([collider_sdf(shape_points(x[judged], pose), c) for c, pose in zip(colliders, posed)], axis=0)
+    sdf = np.min([collider_sdf(shape_points(x[judged], pose), c) for c, pose in zip(colliders, posed, strict=True)], axis=0)
     return penetration(r[judged], sdf)
 
 
@@ -377,8 +377,9 @@ def quality(positions: npt.ArrayLike, velocities: npt.ArrayLike, radii: npt.Arra
 
 
 def world_quality(world: World) -> dict[str, Any]:
-    """:func:`quality` of a verletpp World as it is now (its distance constraints, and its
-    colliders where they are now; long-range attachments are a store of their own)."""
+    """:func:`quality` of a verletpp World as it is now (its distance constraints; penetration
+    judged where its colliders are now, escapes against them as added; long-range attachments
+    are a store of their own)."""
     c = world.distance_constraints
     colliders = world.colliders
     poses = [world.collider_motion(k) for k in range(len(colliders))]

@@ -281,7 +281,10 @@ template <int D> class World {
   ColliderMotion<D>& collider_motion_at(std::int64_t index);
   std::uint64_t sleepers_checksum() const;
   /// Finds the candidate pairs for the coming frame (or substep: `substeps` = 1).
-  void build_contact_list(float h, int substeps, bool same_frame);
+  /// `wake`: a grid search wakes the sleeping islands its pairs touch. Off for the build
+  /// that follows a wake by a kept list's pairs: a search wakes once (what that build's
+  /// pairs touch in turn wakes next frame, as before).
+  void build_contact_list(float h, int substeps, bool same_frame, bool wake = true);
   /// Keeps the last frame's list for this frame when no particle has left its skin; false
   /// when the frame needs a new one.
   bool keep_contact_list(float h);
