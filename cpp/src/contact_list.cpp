@@ -28,9 +28,9 @@ namespace {
 /// pile at rest drifts a few micrometres a frame, so its list lasts hundreds of frames with
 /// the least room; a chain still swinging beside a sleeping pile moves 5-70% of its radius
 /// a frame (the reference scene's, frames 360-600: 0.34 r in the median frame, more than
-/// 0.3 r in two frames of three), and its room lets the list last a few frames. The room is given only while
-/// every particle moves less than kKeepMax of its radius in a frame, and most less than
-/// kKeepMin (compute_skins). The cost is the more pairs just out of reach (the room of a
+/// 0.3 r in two frames of three), and its room lets the list last a few frames. The room is
+/// given only while every particle moves less than kKeepMax of its radius in a frame, and
+/// most less than kKeepMin (compute_skins). The cost is the more pairs just out of reach (the room of a
 /// particle at rest stays small: a loose lattice lists twice the pairs at 0.3 r), which the
 /// pair passes do not visit (park_out_of_reach), bigger cells for the search, and the
 /// collider contacts in the extra reach, which the passes do visit.

@@ -27,7 +27,7 @@ template <int D> struct OutrunCheck {
 };
 
 /// Slots k..k + 3 at positions `at`, dynamic where `dynamic`: each lane as check_one does it
-/// (the sums lane by lane, added up in lane order when the block ends: check_done).
+/// (the sums lane by lane, added up in lane order when the block ends: done).
 template <int D> struct OutrunLanes {
   Lanes shift[D], sum[D];
   explicit OutrunLanes(const Vec<D>& common) {

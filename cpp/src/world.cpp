@@ -161,8 +161,8 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const bool last = s + 1 == settings_.substeps;
   const int threads = thread_count();
   const ContactContext context = contact_context(h);
-  Vec<D> gravity;
-  for (int k = 0; k < D; ++k) gravity[k] = settings_.gravity[k];
+  Vec<D> gravity_h2;
+  for (int k = 0; k < D; ++k) gravity_h2[k] = settings_.gravity[k] * (h * h);
   Clock::time_point t = Clock::now();
 
   // Where the motion is: in slots from the list's build until the constraints need rows.
@@ -174,10 +174,10 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const float* r = in_slots ? sorted_.radius.data() : p.radius.data();
   // The patch's check rides on the integration where that runs in slot order.
   OutrunCheck<D> check;
-  const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity * (h * h),
+  const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity_h2,
                                                  static_cast<std::int64_t>(stashed_inverse_mass_.size()), check);
   const bool checks = can_check && (in_slots || contacts_.identity_order);
-  const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity * (h * h),
+  const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity_h2,
                                          std::exp(-settings_.damping * h), threads, checks ? &check : nullptr);
   motion_at_ = in_slots ? MotionAt::Slots : MotionAt::Rows;
   stats_.time.integrate_ms += elapsed_ms(t);

@@ -28,10 +28,10 @@ struct BrokenConstraint {
   float strain;  // |length - rest| / rest when it broke
 };
 
-/// Every add_* validates all of its input before changing anything: on error it throws
-/// (std::invalid_argument, or std::out_of_range for unknown ids) and the world is unchanged.
 template <int D> struct OutrunCheck;
 
+/// Every add_* validates all of its input before changing anything: on error it throws
+/// (std::invalid_argument, or std::out_of_range for unknown ids) and the world is unchanged.
 template <int D> class World {
  public:
   static constexpr int dimension = D;
