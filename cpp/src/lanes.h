@@ -39,6 +39,7 @@ VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a, Lanes b) { return {_mm_sub_ps(a.
 VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return {_mm_mul_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return {_mm_div_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return {_mm_sqrt_ps(a.v)}; }
+VERLETPP_ALWAYS_INLINE Lanes abs(Lanes a) { return {_mm_andnot_ps(_mm_set1_ps(-0.0f), a.v)}; }  // the sign bit cleared
 // _mm_max_ps(x, y) is x > y ? x : y, so std::max(a, b) = (a < b ? b : a) is max_ps(b, a).
 VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return {_mm_max_ps(b.v, a.v)}; }
 // And std::min(a, b) = (b < a ? b : a) is min_ps(b, a).
@@ -84,6 +85,7 @@ VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a, Lanes b) { return each([&](int l
 VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] * b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] / b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return each([&](int l) { return std::sqrt(a.v[l]); }); }
+VERLETPP_ALWAYS_INLINE Lanes abs(Lanes a) { return each([&](int l) { return std::fabs(a.v[l]); }); }
 VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] < b.v[l] ? b.v[l] : a.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes min(Lanes a, Lanes b) { return each([&](int l) { return b.v[l] < a.v[l] ? b.v[l] : a.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator<(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] < b.v[l]; }); }
@@ -116,6 +118,17 @@ VERLETPP_ALWAYS_INLINE Lanes dot_terms(const Lanes (&u)[D], const Lanes (&v)[D])
 template <int D> VERLETPP_ALWAYS_INLINE Lanes dot(const Lanes (&u)[D], const Lanes (&v)[D]) {
   return dot_terms<0, D>(u, v);
 }
+
+/// The sum of u's D terms in dot's order (Eigen's `.sum()`).
+template <int First, int Count, int D> VERLETPP_ALWAYS_INLINE Lanes sum_terms(const Lanes (&u)[D]) {
+  if constexpr (Count == 1) {
+    return u[First];
+  } else {
+    constexpr int half = Count / 2;
+    return sum_terms<First, half>(u) + sum_terms<First + half, Count - half>(u);
+  }
+}
+template <int D> VERLETPP_ALWAYS_INLINE Lanes sum(const Lanes (&u)[D]) { return sum_terms<0, D>(u); }
 
 /// out[k] lane l = base[index[l] * D + k]: the D coordinates of four rows.
 template <int D>

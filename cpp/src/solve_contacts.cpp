@@ -158,43 +158,63 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
   const float slowest_bounce = 0.999f * soft.restitution_threshold;
   // Pairs of two sleepers need neither: no pass visits them, and both keep zero
   // displacements all frame, so their approach is the zero the list gave them.
+  auto note_approach = [&](PairContact<D>& c, const Vec<D>& delta, const Vec<D>& n) {
+    const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
+    const float speed = relative.cwiseAbs().sum();
+    if (speed < slowest_bounce) {
+      c.approach = 0.0f;  // an earlier substep's note must not outlive this one
+      return;
+    }
+    // A pair that cannot touch this substep notes its approach in a later one.
+    const float reach = c.reach + speed;
+    if (delta.squaredNorm() < reach * reach) c.approach = relative.dot(n);
+  };
   auto prepare = [&](const std::uint32_t begin, const std::uint32_t end) {
     std::uint32_t p = begin;
-    // The normals four at a time (read-only: any four pairs will do), then one at a time.
+    // Four at a time (read-only on the particles: any four pairs will do), then one at a time.
     for (; p + 4 <= end; p += 4) {
-      const PairContact<D>* c = &list.pairs[p];
+      PairContact<D>* c = &list.pairs[p];
       const std::uint32_t a[4] = {c[0].a, c[1].a, c[2].a, c[3].a}, b[4] = {c[0].b, c[1].b, c[2].b, c[3].b};
-      Lanes xa[D], xb[D], n[D];
+      Lanes xa[D], xb[D], delta[D], n[D];
       load_rows<D>(s.x, a, xa);
       load_rows<D>(s.x, b, xb);
-      for (int k = 0; k < D; ++k) n[k] = xa[k] - xb[k];
-      const Lanes distance = sqrt(dot<D>(n, n));
+      for (int k = 0; k < D; ++k) delta[k] = xa[k] - xb[k];
+      const Lanes squared = dot<D>(delta, delta);
+      const Lanes distance = sqrt(squared);
       const Lanes inverse = Lanes::all(1.0f) / distance;
-      for (int k = 0; k < D; ++k) n[k] = n[k] * inverse;
+      for (int k = 0; k < D; ++k) n[k] = delta[k] * inverse;
       store_next_rows<D>(list.normals[p].data(), n);
       const int coincident = (distance > Lanes::all(0.0f)).bits() ^ 0xF;
       for (int l = 0; l < 4; ++l)
         if (coincident >> l & 1) list.normals[p + l] = coincident_direction<D>(s.rows[a[l]], s.rows[b[l]]);
+      // Restitution's note, for pairs that have not pushed yet and may bounce.
+      const Lanes zero = Lanes::all(0.0f);
+      const Mask unpushed = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].max_normal_impulse; }) == zero;
+      const int noted = and_not(unpushed, lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].restitution; }) == zero).bits();
+      if (noted == 0) continue;
+      if (coincident) load_next_rows<D>(list.normals[p].data(), n);
+      Lanes da[D], db[D], relative[D], magnitude[D];
+      load_rows<D>(s.d, a, da);
+      load_rows<D>(s.d, b, db);
+      for (int k = 0; k < D; ++k) relative[k] = da[k] - db[k], magnitude[k] = abs(relative[k]);
+      const Lanes speed = sum<D>(magnitude);
+      const Lanes reach = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].reach; }) + speed;
+      const int slow = (speed < Lanes::all(slowest_bounce)).bits(), touches = (squared < reach * reach).bits();
+      float approach[4];
+      dot<D>(relative, n).store(approach);
+      for (int l = 0; l < 4; ++l) {
+        if (!(noted >> l & 1)) continue;
+        if (slow >> l & 1)
+          c[l].approach = 0.0f;
+        else if (touches >> l & 1)
+          c[l].approach = approach[l];
+      }
     }
     for (; p < end; ++p) {
-      const PairContact<D>& c = list.pairs[p];
+      PairContact<D>& c = list.pairs[p];
       const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
       list.normals[p] = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
-    }
-    for (p = begin; p < end; ++p) {
-      PairContact<D>& c = list.pairs[p];
-      if (c.max_normal_impulse != 0.0f || c.restitution == 0.0f) continue;
-      const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
-      const Vec<D>& n = list.normals[p];
-      const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
-      const float speed = relative.cwiseAbs().sum();
-      if (speed < slowest_bounce) {
-        c.approach = 0.0f;  // an earlier substep's note must not outlive this one
-        continue;
-      }
-      // A pair that cannot touch this substep notes its approach in a later one.
-      const float reach = c.reach + speed;
-      if (delta.squaredNorm() < reach * reach) c.approach = relative.dot(n);
+      if (c.max_normal_impulse == 0.0f && c.restitution != 0.0f) note_approach(c, delta, list.normals[p]);
     }
   };
   parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
