@@ -21,6 +21,8 @@ child drops it. Cases:
                    27-54, waking the islands they hit)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
                    frames 20-27 (the pour landing)
+  scene_NAME       the packaged scene NAME (cloth, bridge, blobs, ...) at its defaults,
+                   frames 60-180
 Prints the median wall and CPU ms a frame of each side, and every wall time.
 
 --in-process loads both builds into one process instead (as packages of their own) and
@@ -71,6 +73,8 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
         _, n, dim = case.split("_")
         scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)
         world, warm, frames = scene.build(threads=threads, sleep=False), 20, 8
+    elif case.startswith("scene_"):
+        world, warm, frames = read_scene(case[len("scene_"):]).build(threads=threads), 60, 120
     else:
         raise SystemExit(f"unknown case {case!r}")
     world.step(1 / 60, warm)

@@ -41,9 +41,14 @@ void colour_rows(ColouredOrder& out, std::size_t count, int arity, std::size_t p
   out.dirty = false;
 }
 
-/// solve(s) for every slot s of the solve order (row order.order[s]), colour after colour;
-/// the slots of one colour may run in parallel.
-template <typename Solve> void for_each_coloured(const ColouredOrder& order, int threads, Solve&& solve) {
+/// for_each_coloured four slots at a time: four(s) for slots s..s+3 of one colour (rows
+/// with no particle in common), one(s) for a colour's last few and for the overflow colour.
+/// A colour takes threads from as many rows as a Light loop. From 256 rows (the packaged
+/// cloth's colours) its frame took 1.3x less at 2 threads, but lost 4-9% to 1 thread while
+/// another program kept a core busy: hundreds of short jobs a frame, each waiting on a
+/// worker that the busy core holds up.
+template <typename Four, typename One>
+void for_each_coloured_four(const ColouredOrder& order, int threads, Four&& four, One&& one) {
   // Colours fill from the lowest, so the first colour that starts at the end is past the
   // last used one (chains use 2 of the 64; each empty colour would still cost a loop setup).
   const std::int64_t total = order.colour_begin[kMaxColours];
@@ -52,11 +57,25 @@ template <typename Solve> void for_each_coloured(const ColouredOrder& order, int
     if (begin == total) break;
     // The overflow colour may share particles between rows: it always runs serially.
     if (col == kMaxColours - 1) {
-      for (std::int64_t s = begin; s < end; ++s) solve(s);
+      for (std::int64_t s = begin; s < end; ++s) one(s);
       continue;
     }
-    parallel_for(end - begin, threads, [&](std::int64_t k) { solve(begin + k); });
+    parallel_for((end - begin + 3) / 4, threads, [&](std::int64_t k) {
+      const std::int64_t s = begin + 4 * k;
+      if (s + 4 <= end)
+        four(s);
+      else
+        for (std::int64_t t = s; t < end; ++t) one(t);
+    }, min_parallel_items(Work::Light) / 4);
   }
+}
+
+/// solve(s) for every slot s of the solve order (row order.order[s]), colour after colour;
+/// the slots of one colour may run in parallel.
+template <typename Solve> void for_each_coloured(const ColouredOrder& order, int threads, Solve&& solve) {
+  for_each_coloured_four(order, threads, [&](std::int64_t s) {
+    for (std::int64_t t = s; t < s + 4; ++t) solve(t);
+  }, solve);
 }
 
 }  // namespace verletpp

@@ -6,6 +6,7 @@
 
 #include "colouring.h"
 #include "constraint_passes.h"
+#include "lanes.h"
 #include "snapshot_checks.h"
 #include "validate.h"
 #include "verletpp/world.h"
@@ -96,6 +97,61 @@ inline void project(Particles<D>& p, DistanceConstraints::Packed& c, float inver
   move_particle<D>(p, b, -wb * step);
 }
 
+// project() for four rows of one colour (no particle in common), lane l being row l: each
+// lane computes what project() does, so the bits are the same.
+template <int D>
+inline void project_four(Particles<D>& p, DistanceConstraints::Packed* c, float inverse_h2) {
+  std::uint32_t a[4], b[4];
+  for (int l = 0; l < 4; ++l) a[l] = static_cast<std::uint32_t>(c[l].a), b[l] = static_cast<std::uint32_t>(c[l].b);
+  const float* w = p.inverse_mass.data();
+  const Lanes wa = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return w[a[l]]; });
+  const Lanes wb = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return w[b[l]]; });
+  const Lanes alpha = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].compliance; }) * Lanes::all(inverse_h2);
+  const Lanes denominator = wa + wb + alpha;
+  const Lanes zero = Lanes::all(0.0f);
+  Lanes xa[D], xb[D], delta[D], n[D];
+  load_rows<D>(p.position.data(), a, xa);
+  load_rows<D>(p.position.data(), b, xb);
+  for (int k = 0; k < D; ++k) delta[k] = xa[k] - xb[k];
+  const Lanes length = sqrt(dot<D>(delta, delta));
+  const Mask apart = length > zero;
+  const Vec<D> fallback = fallback_normal<D>();
+  for (int k = 0; k < D; ++k) n[k] = select(apart, delta[k] / length, Lanes::all(fallback[k]));
+  const Lanes violation = length - lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].rest_length; });
+  const Mask tethered = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].tether ? 1.0f : 0.0f; }) > zero;
+  // project()'s early returns: two kinematic ends, and a slack rope.
+  const Mask moves = and_not(and_not(zero == zero, zero >= denominator), tethered & (zero >= violation));
+  const int lanes = moves.bits();
+  if (lanes == 0) return;
+  const Lanes lambda = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].lambda; });
+  const Lanes dlambda = (-violation - alpha * lambda) / denominator;
+  float updated[4];
+  (lambda + dlambda).store(updated);
+  for (int l = 0; l < 4; ++l)
+    if (lanes >> l & 1) c[l].lambda = updated[l];
+  Lanes step_a[D], step_b[D];
+  for (int k = 0; k < D; ++k) {
+    const Lanes step = dlambda * n[k];
+    step_a[k] = wa * step;
+    step_b[k] = wb * step;  // project() adds (-w_b) step: the same bits as subtracting w_b step
+  }
+  for (float* field : {p.position.data(), p.displacement.data()}) {
+    Lanes va[D], vb[D];
+    if (field == p.position.data()) {
+      for (int k = 0; k < D; ++k) va[k] = xa[k], vb[k] = xb[k];
+    } else {
+      load_rows<D>(field, a, va);
+      load_rows<D>(field, b, vb);
+    }
+    for (int k = 0; k < D; ++k) {
+      va[k] = select(moves, va[k] + step_a[k], va[k]);
+      vb[k] = select(moves, vb[k] - step_b[k], vb[k]);
+    }
+    store_rows<D>(field, a, va);
+    store_rows<D>(field, b, vb);
+  }
+}
+
 // Damping removes a fraction min(1, damping h) of the relative speed along each damped
 // constraint once per substep, in row order (serial: damped constraints are few).
 template <int D> void damp(Particles<D>& p, const DistanceConstraints& c, float h) {
@@ -134,7 +190,9 @@ void begin_distance_solve(DistanceConstraints& c, std::size_t particle_count) {
 }
 
 template <int D> void solve_distance_pass(Particles<D>& p, DistanceConstraints& c, float inverse_h2, int threads) {
-  for_each_coloured(c.solve_order, threads, [&](std::int64_t s) { project<D>(p, c.packed[s], inverse_h2); });
+  for_each_coloured_four(
+      c.solve_order, threads, [&](std::int64_t s) { project_four<D>(p, &c.packed[s], inverse_h2); },
+      [&](std::int64_t s) { project<D>(p, c.packed[s], inverse_h2); });
 }
 
 // The force a link transmits is its multiplier over h^2 (lambda < 0 pulls the ends

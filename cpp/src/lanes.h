@@ -38,6 +38,7 @@ VERLETPP_ALWAYS_INLINE Lanes operator+(Lanes a, Lanes b) { return {_mm_add_ps(a.
 VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a, Lanes b) { return {_mm_sub_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return {_mm_mul_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return {_mm_div_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a) { return {_mm_xor_ps(_mm_set1_ps(-0.0f), a.v)}; }  // the sign bit flipped
 VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return {_mm_sqrt_ps(a.v)}; }
 VERLETPP_ALWAYS_INLINE Lanes abs(Lanes a) { return {_mm_andnot_ps(_mm_set1_ps(-0.0f), a.v)}; }  // the sign bit cleared
 // _mm_max_ps(x, y) is x > y ? x : y, so std::max(a, b) = (a < b ? b : a) is max_ps(b, a).
@@ -84,6 +85,7 @@ VERLETPP_ALWAYS_INLINE Lanes operator+(Lanes a, Lanes b) { return each([&](int l
 VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] - b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes operator*(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] * b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes operator/(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] / b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Lanes operator-(Lanes a) { return each([&](int l) { return -a.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes sqrt(Lanes a) { return each([&](int l) { return std::sqrt(a.v[l]); }); }
 VERLETPP_ALWAYS_INLINE Lanes abs(Lanes a) { return each([&](int l) { return std::fabs(a.v[l]); }); }
 VERLETPP_ALWAYS_INLINE Lanes max(Lanes a, Lanes b) { return each([&](int l) { return a.v[l] < b.v[l] ? b.v[l] : a.v[l]; }); }
