@@ -9,6 +9,7 @@
 
 #include "contact.h"
 #include "outrun_check.h"
+#include "stage_clock.h"
 #include "stages.h"
 #include "verletpp/broadphase_grid.h"
 #include "verletpp/collider_grid.h"
@@ -152,7 +153,7 @@ enum class ContactPhase { Solve, Relax, Whole };
 
 struct ContactCounts {
   std::int64_t pairs = 0, colliders = 0;
-  double collider_ms = 0.0;  // of the time, the collider passes'
+  double pair_ms = 0.0, collider_ms = 0.0;  // the time, the pair passes' and the collider passes'
 };
 
 /// Copies the frame's motion (positions and displacements) into the list's slot order, or
@@ -163,12 +164,13 @@ template <int D>
 void copy_motion(const ContactList<D>& list, Particles<D>& particles, SortedParticles<D>& sorted,
                  MotionCopy direction, int threads);
 
-/// Returns the overlapping pairs and particle-collider contacts the solve pass met. The
+/// Returns the overlapping pairs and particle-collider contacts the solve pass met, and the
+/// time since `clock`'s last lap split between the pair passes and the collider passes. The
 /// motion is read and written in slot order: `sorted`'s (copy_motion to slots first), or the
 /// particles' own for a list in row order.
 template <int D>
 ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& particles, SortedParticles<D>& sorted,
                              const std::vector<Collider<D>>& colliders, const SoftContact& soft, ContactPhase phase,
-                             bool restitute, int threads);
+                             bool restitute, int threads, StageClock& clock);
 
 }  // namespace verletpp

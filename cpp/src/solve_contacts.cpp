@@ -28,7 +28,6 @@
 // group (an x column of grid cells), and groups of one parity at once, as the grid stage
 // always did: no two threads touch a particle and the order does not depend on threads.
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstddef>
 
@@ -506,38 +505,50 @@ template <int D> int contact_threads(const ContactList<D>& list, std::size_t par
 template <int D>
 ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedParticles<D>& sorted,
                              const std::vector<Collider<D>>& colliders, const SoftContact& soft, ContactPhase phase,
-                             bool restitute, int threads) {
+                             bool restitute, int threads, StageClock& clock) {
   ContactCounts counts;
-  if (list.pairs.empty() && list.collider_contacts.empty()) return counts;
+  if (list.pairs.empty() && list.collider_contacts.empty()) {
+    counts.pair_ms = clock.lap();
+    return counts;
+  }
   const int nt = contact_threads(list, p.size(), threads);
   const SlotArrays s = list.identity_order
       ? SlotArrays{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()}
       : SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
                    sorted.inverse_mass.data(), list.rows.data()};
-  using Clock = std::chrono::steady_clock;
-  auto timed = [&](auto&& pass) {
-    const Clock::time_point start = Clock::now();
-    const std::int64_t found = pass();
-    counts.collider_ms += std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-    return found;
+  // A lap at each change between pair and collider passes; a list without collider contacts
+  // has empty collider passes, which take no lap of their own.
+  const bool colliding = !list.collider_slots.empty();
+  auto pairs_done = [&] { counts.pair_ms += clock.lap(); };
+  auto colliders_done = [&] {
+    if (colliding) counts.collider_ms += clock.lap();
   };
   if (phase != ContactPhase::Relax) {
     prepare_pairs<D>(list, s, colliders, soft, nt);
     warm_start_pairs<D>(list, s, nt);
-    counts.colliders = timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous); });
+    if (colliding) pairs_done();
+    counts.colliders = collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous);
+    colliders_done();
     counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
+    pairs_done();
   }
   if (phase != ContactPhase::Solve) {
+    if (phase == ContactPhase::Relax && colliding) pairs_done();  // the copy to slots after the constraints
     // The colliders again before relaxing: the constraints may have pulled a particle in,
     // and the pairs' solve may have taken back some of a warm start that the collider had
     // absorbed, lifting a bottom particle off the floor (a leaning stack of two on a slope
     // hopped at 0.02 m/s forever that way). This pass lowers the collider's impulse instead.
-    timed([&] { return collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt); });
+    collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt);
+    colliders_done();
     pair_pass<D, Pass::Relax>(list, s, soft, nt);
-    timed([&] { return collider_pass<D, Pass::Relax>(list, s, colliders, soft, nt); });
+    pairs_done();
+    collider_pass<D, Pass::Relax>(list, s, colliders, soft, nt);
+    colliders_done();
     if (restitute) {
       pair_pass<D, Pass::Restitution>(list, s, soft, nt);
-      timed([&] { return collider_pass<D, Pass::Restitution>(list, s, colliders, soft, nt); });
+      pairs_done();
+      collider_pass<D, Pass::Restitution>(list, s, colliders, soft, nt);
+      colliders_done();
     }
   }
   return counts;
@@ -565,7 +576,7 @@ void copy_motion(const ContactList<D>& list, Particles<D>& p, SortedParticles<D>
 #define VERLETPP_INSTANTIATE(D)                                                                              \
   template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
                                            const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
-                                           bool, int);                                                 \
+                                           bool, int, StageClock&);                                                 \
   template void copy_motion<D>(const ContactList<D>&, Particles<D>&, SortedParticles<D>&, MotionCopy, int);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

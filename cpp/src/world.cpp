@@ -7,6 +7,7 @@
 
 #include "contact_solver.h"
 #include "parallel.h"
+#include "stage_clock.h"
 #include "stages.h"
 #include "validate.h"
 #include "verletpp/world.h"
@@ -15,13 +16,6 @@ namespace verletpp {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double elapsed_ms(Clock::time_point& since) {
-  const Clock::time_point now = Clock::now();
-  const double ms = std::chrono::duration<double, std::milli>(now - since).count();
-  since = now;
-  return ms;
-}
 
 }  // namespace
 
@@ -92,9 +86,9 @@ template <int D> int World<D>::search_contacts(float h, int s) {
   if ((kept || settings_.broadphase != Broadphase::Grid) && wake_touched_islands(contacts_.lifetime))
     build_contact_list(h, settings_.substeps - s, s > 0, /*wake=*/false);
   hold_sleepers();
-  Clock::time_point batching = Clock::now();
+  StageClock batching;
   form_batches<D>(contacts_, thread_count());
-  stats_.time.broadphase_ms += elapsed_ms(batching);
+  stats_.time.broadphase_ms += batching.lap();
   return s + contacts_.lifetime;
 }
 
@@ -106,16 +100,15 @@ template <int D> ListReach World<D>::list_reach(float h, int substeps, bool same
 template <int D> bool World<D>::keep_contact_list(float h) {
   if (settings_.broadphase != Broadphase::Grid) return false;
   motion_to_rows();
-  Clock::time_point t = Clock::now();
+  StageClock clock;
   const bool kept = verletpp::keep_contact_list<D>(contacts_, sorted_, particles_, colliders_,
                                                    list_reach(h, settings_.substeps, false), thread_count());
   if (kept) motion_at_ = MotionAt::Both;
-  stats_.time.broadphase_ms += elapsed_ms(t);
+  stats_.time.broadphase_ms += clock.lap();
   return kept;
 }
 
 template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>& check, bool checked) {
-  Clock::time_point t = Clock::now();
   Particles<D>& p = particles_;
   // A list with nothing in it leaves the motion in rows: the check reads them there, and the
   // motion goes to slots, which a search of the patch reads, only when something is searched.
@@ -134,7 +127,6 @@ template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>
       slots ? sorted_.position.data() : p.position.data(), slots ? sorted_.displacement.data() : p.displacement.data(),
       slots ? sorted_.inverse_mass.data() : p.inverse_mass.data(), slots ? sorted_.radius.data() : p.radius.data(),
       max_radius_, check, checked, thread_count());
-  stats_.time.broadphase_ms += elapsed_ms(t);
   if (added < 0) return false;
   stats_.patched_pairs += added;
   return true;
@@ -142,7 +134,7 @@ template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>
 
 template <int D> void World<D>::build_contact_list(float h, int substeps, bool same_frame, bool wake) {
   motion_to_rows();  // the build reads rows and copies what the passes read into slot order
-  Clock::time_point t = Clock::now();
+  StageClock clock;
   const ContactContext context = contact_context(h);
   const ListReach reach = list_reach(h, substeps, same_frame);
   ++stats_.list_builds;
@@ -154,7 +146,7 @@ template <int D> void World<D>::build_contact_list(float h, int substeps, bool s
   else
     build_contact_list_brute_force<D>(contacts_, sorted_, particles_, colliders_, context, reach);
   motion_at_ = contacts_.identity_order ? MotionAt::Rows : MotionAt::Both;
-  stats_.time.broadphase_ms += elapsed_ms(t);
+  stats_.time.broadphase_ms += clock.lap();
 }
 
 template <int D> void World<D>::substep(float h, int s, int& search_at) {
@@ -163,7 +155,7 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const ContactContext context = contact_context(h);
   Vec<D> gravity_h2;
   for (int k = 0; k < D; ++k) gravity_h2[k] = settings_.gravity[k] * (h * h);
-  Clock::time_point t = Clock::now();
+  StageClock clock;
 
   // Where the motion is: in slots from the list's build until the constraints need rows.
   const bool in_slots = motion_at_ != MotionAt::Rows;
@@ -180,19 +172,21 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity_h2,
                                          std::exp(-settings_.damping * h), threads, checks ? &check : nullptr);
   motion_at_ = in_slots ? MotionAt::Slots : MotionAt::Rows;
-  stats_.time.integrate_ms += elapsed_ms(t);
+  stats_.time.integrate_ms += clock.lap();
 
   if (fast > 0) {
     motion_to_rows();  // rare: the sweep walks rows
     sweep_fast_particles<D>(particles_, fast, context, max_radius_, settings_.continuous, threads);
+    stats_.time.collide_particles_ms += clock.lap();
   }
-  stats_.time.collide_particles_ms += elapsed_ms(t);
 
   // The sweep moves particles after the check: the patch checks again then. A patch that
   // gives way leaves this substep to the list as it is and searches before the next one (a
   // search here, between integration and solve, let cloth sink 1.5% r into its collider).
-  if (can_check && !patch_contact_list(h, check, checks && fast == 0)) search_at = s + 1;
-  t = Clock::now();
+  if (can_check) {
+    if (!patch_contact_list(h, check, checks && fast == 0)) search_at = s + 1;
+    stats_.time.broadphase_ms += clock.lap();
+  }
 
   const float hertz = std::min(settings_.contact_hertz, 0.25f / h);
   SoftContact soft = SoftContact::make(hertz, settings_.contact_damping_ratio, h);
@@ -203,23 +197,24 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const bool constrained = constraints_.size() > 0;
   motion_to_slots();
   const ContactCounts counts = solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft,
-                                                 constrained ? ContactPhase::Solve : ContactPhase::Whole, last, threads);
+                                                 constrained ? ContactPhase::Solve : ContactPhase::Whole, last, threads,
+                                                 clock);
   stats_.contacts = counts.pairs;
   stats_.contacts_all_substeps += counts.pairs;
   stats_.collider_contacts = counts.colliders;
   stats_.time.collide_colliders_ms += counts.collider_ms;
-  stats_.time.collide_particles_ms += elapsed_ms(t) - counts.collider_ms;
+  stats_.time.collide_particles_ms += counts.pair_ms;
 
   if (constrained) {
     motion_to_rows();
     solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
     remove_broken_constraints();
-    stats_.time.solve_constraints_ms += elapsed_ms(t);
+    stats_.time.solve_constraints_ms += clock.lap();
     motion_to_slots();
     const ContactCounts relaxed =
-        solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft, ContactPhase::Relax, last, threads);
+        solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft, ContactPhase::Relax, last, threads, clock);
     stats_.time.collide_colliders_ms += relaxed.collider_ms;
-    stats_.time.collide_particles_ms += elapsed_ms(t) - relaxed.collider_ms;
+    stats_.time.collide_particles_ms += relaxed.pair_ms;
   }
 }
 
