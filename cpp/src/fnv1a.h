@@ -1,6 +1,7 @@
 #pragma once
 // 64-bit FNV-1a over bytes: the state hash and the snapshot checksum; over 32-bit words
-// (a quarter of the multiplies) where only a change matters: the sleepers' checksum.
+// (a quarter of the multiplies), in four chains, where only a change matters: the sleepers'
+// checksum.
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -14,12 +15,26 @@ inline void fnv1a(std::uint64_t& hash, const void* data, std::size_t size) {
   for (std::size_t k = 0; k < size; ++k) hash = (hash ^ bytes[k]) * 0x100000001B3ull;
 }
 
-inline void fnv1a_words(std::uint64_t& hash, const float* data, std::size_t count) {
-  for (std::size_t k = 0; k < count; ++k) {
-    std::uint32_t word;
-    std::memcpy(&word, data + k, sizeof word);
-    hash = (hash ^ word) * 0x100000001B3ull;
+/// FNV-1a over 32-bit words in four chains, word k to chain k % 4, hashed together by
+/// value(): each chain's multiply waits only for its own last one, so four words go at
+/// once. Any change of a word still changes its chain (each step is one-to-one in the
+/// word), and so the value.
+struct Fnv1aChains {
+  std::uint64_t chain[4] = {kFnv1aBasis, kFnv1aBasis, kFnv1aBasis, kFnv1aBasis};
+
+  /// Words data[0..Count), word k to chain k % 4.
+  template <std::size_t Count> void words(const float* data) {
+    for (std::size_t k = 0; k < Count; ++k) {
+      std::uint32_t word;
+      std::memcpy(&word, data + k, sizeof word);
+      chain[k % 4] = (chain[k % 4] ^ word) * 0x100000001B3ull;
+    }
   }
-}
+  std::uint64_t value() const {
+    std::uint64_t hash = kFnv1aBasis;
+    fnv1a(hash, chain, sizeof chain);
+    return hash;
+  }
+};
 
 }  // namespace verletpp

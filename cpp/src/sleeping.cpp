@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -52,13 +53,15 @@ template <int D> void World<D>::wake_all() {
 }
 
 template <int D> std::uint64_t World<D>::sleepers_checksum() const {
-  std::uint64_t hash = kFnv1aBasis;
+  Fnv1aChains hash;
   for (std::size_t i = 0; i < particles_.size(); ++i)
     if (particles_.asleep[i]) {
-      fnv1a_words(hash, &particles_.position[i * D], D);
-      fnv1a_words(hash, &particles_.displacement[i * D], D);
+      float words[2 * D];
+      std::memcpy(words, &particles_.position[i * D], D * sizeof(float));
+      std::memcpy(words + D, &particles_.displacement[i * D], D * sizeof(float));
+      hash.words<2 * D>(words);
     }
-  return hash;
+  return hash.value();
 }
 
 template <int D> bool World<D>::frozen() const {
