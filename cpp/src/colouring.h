@@ -43,10 +43,9 @@ void colour_rows(ColouredOrder& out, std::size_t count, int arity, std::size_t p
 
 /// for_each_coloured four slots at a time: four(s) for slots s..s+3 of one colour (rows
 /// with no particle in common), one(s) for a colour's last few and for the overflow colour.
-/// A colour takes threads from as many rows as a Light loop. From 256 rows (the packaged
-/// cloth's colours) its frame took 1.3x less at 2 threads, but lost 4-9% to 1 thread while
-/// another program kept a core busy: hundreds of short jobs a frame, each waiting on a
-/// worker that the busy core holds up.
+/// A colour takes threads from as many rows as a Light loop: much smaller colours (a cloth's
+/// few hundred rows) made hundreds of short jobs a frame, and 2 threads lost to 1 whenever
+/// another program held a core.
 template <typename Four, typename One>
 void for_each_coloured_four(const ColouredOrder& order, int threads, Four&& four, One&& one) {
   // Colours fill from the lowest, so the first colour that starts at the end is past the

@@ -120,8 +120,8 @@ inline void project_four(Particles<D>& p, DistanceConstraints::Packed* c, float 
   const Lanes violation = length - lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].rest_length; });
   const Mask tethered = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].tether ? 1.0f : 0.0f; }) > zero;
   // project()'s early returns: two kinematic ends, and a slack rope.
-  const Mask moves = and_not(and_not(zero == zero, zero >= denominator), tethered & (zero >= violation));
-  const int lanes = moves.bits();
+  const Mask stays = (zero >= denominator) | (tethered & (zero >= violation));
+  const int lanes = stays.bits() ^ 0xF;
   if (lanes == 0) return;
   const Lanes lambda = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].lambda; });
   const Lanes dlambda = (-violation - alpha * lambda) / denominator;
@@ -135,21 +135,20 @@ inline void project_four(Particles<D>& p, DistanceConstraints::Packed* c, float 
     step_a[k] = wa * step;
     step_b[k] = wb * step;  // project() adds (-w_b) step: the same bits as subtracting w_b step
   }
-  for (float* field : {p.position.data(), p.displacement.data()}) {
-    Lanes va[D], vb[D];
-    if (field == p.position.data()) {
-      for (int k = 0; k < D; ++k) va[k] = xa[k], vb[k] = xb[k];
-    } else {
-      load_rows<D>(field, a, va);
-      load_rows<D>(field, b, vb);
-    }
+  // Positions and displacements move together (move_particle).
+  auto move = [&](float* field, Lanes (&va)[D], Lanes (&vb)[D]) VERLETPP_ALWAYS_INLINE_LAMBDA {
     for (int k = 0; k < D; ++k) {
-      va[k] = select(moves, va[k] + step_a[k], va[k]);
-      vb[k] = select(moves, vb[k] - step_b[k], vb[k]);
+      va[k] = select(stays, va[k], va[k] + step_a[k]);
+      vb[k] = select(stays, vb[k], vb[k] - step_b[k]);
     }
     store_rows<D>(field, a, va);
     store_rows<D>(field, b, vb);
-  }
+  };
+  move(p.position.data(), xa, xb);
+  Lanes da[D], db[D];
+  load_rows<D>(p.displacement.data(), a, da);
+  load_rows<D>(p.displacement.data(), b, db);
+  move(p.displacement.data(), da, db);
 }
 
 // Damping removes a fraction min(1, damping h) of the relative speed along each damped
@@ -253,6 +252,8 @@ void DistanceConstraints::check_snapshot_layout(std::size_t particles) const {
   require_size(break_force, m, "break_force"), require_size(damping, m, "damping");
   require_size(tether, m, "tether");
   require_rows(a, particles, "a distance constraint"), require_rows(b, particles, "a distance constraint");
+  for (std::size_t k = 0; k < m; ++k)
+    if (a[k] == b[k]) fail("a distance constraint joins a particle to itself");
   require_ids(ids, m, "distance constraints");
   for (std::uint8_t t : tether)
     if (t > 1) fail("a distance constraint's tether is out of range");

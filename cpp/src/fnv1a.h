@@ -15,10 +15,10 @@ inline void fnv1a(std::uint64_t& hash, const void* data, std::size_t size) {
   for (std::size_t k = 0; k < size; ++k) hash = (hash ^ bytes[k]) * 0x100000001B3ull;
 }
 
-/// FNV-1a over 32-bit words in four chains, word k to chain k % 4, hashed together by
-/// value(): each chain's multiply waits only for its own last one, so four words go at
-/// once. Any change of a word still changes its chain (each step is one-to-one in the
-/// word), and so the value.
+/// FNV-1a over 32-bit words in four chains, word k of each words() call to chain k % 4,
+/// folded together by value(): each chain's multiply waits only for its own last one, so
+/// four words go at once. Any one changed word still changes its chain (each step is
+/// one-to-one in the word), and so the value.
 struct Fnv1aChains {
   std::uint64_t chain[4] = {kFnv1aBasis, kFnv1aBasis, kFnv1aBasis, kFnv1aBasis};
 
@@ -30,9 +30,10 @@ struct Fnv1aChains {
       chain[k % 4] = (chain[k % 4] ^ word) * 0x100000001B3ull;
     }
   }
+  /// The chains folded a whole word at a time, so that each step stays one-to-one in its chain.
   std::uint64_t value() const {
     std::uint64_t hash = kFnv1aBasis;
-    fnv1a(hash, chain, sizeof chain);
+    for (const std::uint64_t c : chain) hash = (hash ^ c) * 0x100000001B3ull;
     return hash;
   }
 };

@@ -50,6 +50,7 @@ VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return {_mm_cmpgt_ps(a
 VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return {_mm_cmpge_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator==(Lanes a, Lanes b) { return {_mm_cmpeq_ps(a.v, b.v)}; }
 VERLETPP_ALWAYS_INLINE Mask operator&(Mask a, Mask b) { return {_mm_and_ps(a.v, b.v)}; }
+VERLETPP_ALWAYS_INLINE Mask operator|(Mask a, Mask b) { return {_mm_or_ps(a.v, b.v)}; }
 /// m ? a : b, lane by lane.
 VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return {_mm_or_ps(_mm_and_ps(m.v, a.v), _mm_andnot_ps(m.v, b.v))}; }
 /// a and not m, lane by lane.
@@ -95,6 +96,7 @@ VERLETPP_ALWAYS_INLINE Mask operator>(Lanes a, Lanes b) { return each_mask([&](i
 VERLETPP_ALWAYS_INLINE Mask operator>=(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] >= b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator==(Lanes a, Lanes b) { return each_mask([&](int l) { return a.v[l] == b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask operator&(Mask a, Mask b) { return each_mask([&](int l) { return a.v[l] && b.v[l]; }); }
+VERLETPP_ALWAYS_INLINE Mask operator|(Mask a, Mask b) { return each_mask([&](int l) { return a.v[l] || b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Lanes select(Mask m, Lanes a, Lanes b) { return each([&](int l) { return m.v[l] ? a.v[l] : b.v[l]; }); }
 VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return each_mask([&](int l) { return a.v[l] && !m.v[l]; }); }
 
@@ -105,23 +107,8 @@ template <typename Get> VERLETPP_ALWAYS_INLINE Lanes lanes_of(Get get) {
   return Lanes::of(get(0), get(1), get(2), get(3));
 }
 
-/// u[first..first + count) . v[..], lane by lane, summed as Eigen sums a fixed-size vector's
-/// terms (halves first: u0 v0 + (u1 v1 + u2 v2) in 3D), so that a batch gives the bits the
-/// one-pair code does.
-template <int First, int Count, int D>
-VERLETPP_ALWAYS_INLINE Lanes dot_terms(const Lanes (&u)[D], const Lanes (&v)[D]) {
-  if constexpr (Count == 1) {
-    return u[First] * v[First];
-  } else {
-    constexpr int half = Count / 2;
-    return dot_terms<First, half>(u, v) + dot_terms<First + half, Count - half>(u, v);
-  }
-}
-template <int D> VERLETPP_ALWAYS_INLINE Lanes dot(const Lanes (&u)[D], const Lanes (&v)[D]) {
-  return dot_terms<0, D>(u, v);
-}
-
-/// The sum of u's D terms in dot's order (Eigen's `.sum()`).
+/// The sum of u's D terms, lane by lane, as Eigen sums a fixed-size vector's terms (halves
+/// first: u0 + (u1 + u2) in 3D), so that a batch gives the bits the one-pair code does.
 template <int First, int Count, int D> VERLETPP_ALWAYS_INLINE Lanes sum_terms(const Lanes (&u)[D]) {
   if constexpr (Count == 1) {
     return u[First];
@@ -131,6 +118,13 @@ template <int First, int Count, int D> VERLETPP_ALWAYS_INLINE Lanes sum_terms(co
   }
 }
 template <int D> VERLETPP_ALWAYS_INLINE Lanes sum(const Lanes (&u)[D]) { return sum_terms<0, D>(u); }
+
+/// u . v lane by lane, the products summed as sum() does (Eigen's dot).
+template <int D> VERLETPP_ALWAYS_INLINE Lanes dot(const Lanes (&u)[D], const Lanes (&v)[D]) {
+  Lanes products[D];
+  for (int k = 0; k < D; ++k) products[k] = u[k] * v[k];
+  return sum<D>(products);
+}
 
 /// out[k] lane l = base[index[l] * D + k]: the D coordinates of four rows.
 template <int D>

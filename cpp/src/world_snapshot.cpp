@@ -25,8 +25,10 @@ using namespace snapshot;
 namespace {
 
 constexpr char kMagic[8] = {'V', 'P', 'P', 'S', 'N', 'A', 'P', '\0'};
-constexpr std::uint32_t kVersion = 4;  // 2: sampled and composite colliders, collider motion; 3: bullets;
-                                       // 4: shape groups own their collision exclusions
+constexpr std::uint32_t kVersion = 5;  // 2: sampled and composite colliders, collider motion; 3: bullets;
+                                       // 4: shape groups own their collision exclusions; 5: the
+                                       // sleepers' checksum in four chains (a version 4 one would
+                                       // wake every island)
 constexpr std::uint8_t kFull = 0, kStateOnly = 1;
 constexpr std::size_t kHeader = sizeof kMagic + 4 + 4 + 1 + 8;
 

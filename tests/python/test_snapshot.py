@@ -123,6 +123,26 @@ def _fnv1a(data: bytes, start: int = 0, state: int = 0xCBF29CE484222325) -> int:
     return state
 
 
+def test_a_forged_constraint_joining_a_particle_to_itself_is_refused():
+    """add_distance_constraints refuses such a row, and so must restore: the solve moves
+    four rows of a colour at once and assumes each joins two particles."""
+    world = vp.World(dim=2)
+    world.add_particles([(0.0, 1.0), (0.5, 1.0)])
+    world.add_distance_constraints([(0, 1)])
+    body = bytearray(world.snapshot()[:-8])
+    count = (1).to_bytes(8, "little")
+    pair = count + (0).to_bytes(4, "little") + count + (1).to_bytes(4, "little")  # arrays a and b
+    at = bytes(body).find(pair)
+    assert at > 0 and bytes(body).find(pair, at + 1) == -1
+    body[at + len(pair) - 4] = 0  # b = a
+    forged = bytes(body) + _fnv1a(bytes(body)).to_bytes(8, "little")
+    target = vp.World(dim=2)
+    before = target.state_hash(), len(target)
+    with pytest.raises(ValueError, match="itself"):
+        target.restore(forged)
+    assert (target.state_hash(), len(target)) == before
+
+
 def test_forged_snapshots_with_a_valid_checksum_never_crash():
     """Random bytes changed and the checksum redone: restore either raises ValueError and
     leaves the world as it was, or gives a world that steps (or refuses to) cleanly."""
