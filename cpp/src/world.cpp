@@ -1,6 +1,5 @@
 // The frame: `substeps` repetitions of the four stages. Nothing else lives here.
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -13,11 +12,6 @@
 #include "verletpp/world.h"
 
 namespace verletpp {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-
-}  // namespace
 
 template <int D> void World<D>::step(float dt, int frames) {
   require_frame_dt(dt);
@@ -48,7 +42,7 @@ template <int D> void World<D>::step(float dt, int frames) {
 template <int D> void World<D>::step_frames(float dt, int frames) {
   const float h = substep_dt_;
   for (int frame = 0; frame < frames; ++frame) {
-    const Clock::time_point start = Clock::now();
+    StageClock frame_clock;
     stats_ = FrameStats{};
     broken_.clear();
     if (begin_collider_frame(dt)) wake_all();  // a moving collider may carry anything
@@ -72,7 +66,7 @@ template <int D> void World<D>::step_frames(float dt, int frames) {
     stats_.substeps = settings_.substeps;
     stats_.threads = thread_count();
     if (settings_.contact_events) update_contact_events();
-    stats_.time.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+    stats_.time.total_ms = frame_clock.lap();
   }
 }
 
