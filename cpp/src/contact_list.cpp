@@ -439,16 +439,56 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
   constexpr std::uint32_t kept = ContactList<D>::kNearKept;
   list.near_colliders.resize(n * kept);
   std::uint32_t* kept_near = list.near_colliders.data();
-  parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
-    // Sleepers are held still: they need collider contacts only once woken (a new list).
-    if (w[k] <= 0.0f || p.asleep[list.rows[k]]) return;
+  // Sleepers are held still: they need collider contacts only once woken (a new list).
+  auto skips = [&](std::size_t k) { return w[k] <= 0.0f || p.asleep[list.rows[k]]; };
+  auto count_near = [&](std::size_t k, auto&& each) {
     std::uint32_t found = 0;
-    each_near(k, [&](std::uint32_t index) {
+    each([&](std::uint32_t index) {
       if (found < kept) kept_near[k * kept + found] = index;
       ++found;
     });
     begin[k + 1] = found;
-  });
+  };
+  if ((grid && grid->active) || colliders.size() > 32) {  // 32: the bits of a slot's mask below
+    parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
+      if (!skips(k)) count_near(k, [&](auto&& visit) { each_near(k, visit); });
+    });
+  } else {
+    // Few colliders, every one tested against every slot: the bounds tests four slots at a
+    // time in lanes, each lane as may_touch does it, and the distances only where they pass.
+    const std::int64_t fours = static_cast<std::int64_t>(n) / 4;
+    parallel_for(fours + 1, threads, [&](std::int64_t item) {
+      const std::size_t first = 4 * static_cast<std::size_t>(item), last = std::min(n, first + 4);
+      if (last - first < 4) {
+        for (std::size_t k = first; k < last; ++k)
+          if (!skips(k)) count_near(k, [&](auto&& visit) { each_near(k, visit); });
+        return;
+      }
+      Lanes at[D];
+      load_next_rows<D>(x + D * first, at);
+      const Lanes reach_base = Lanes::load(r + first) + Lanes::load(s + first);
+      std::uint32_t touching[4] = {0, 0, 0, 0};  // bit i: collider i's bounds
+      for (std::uint32_t index = 0; index < colliders.size(); ++index) {
+        const Collider<D>& c = colliders[index];
+        const Lanes reach = reach_base + Lanes::all(c.sweep);
+        Mask outside = (at[0] < Lanes::all(c.bounds_min[0]) - reach) | (at[0] > Lanes::all(c.bounds_max[0]) + reach);
+        for (int a = 1; a < D; ++a)
+          outside = outside | (at[a] < Lanes::all(c.bounds_min[a]) - reach) | (at[a] > Lanes::all(c.bounds_max[a]) + reach);
+        const int inside = outside.bits() ^ 0xF;
+        for (int l = 0; l < 4; ++l) touching[l] |= static_cast<std::uint32_t>(inside >> l & 1) << index;
+      }
+      for (int l = 0; l < 4; ++l) {
+        const std::size_t k = first + l;
+        if (skips(k)) continue;
+        count_near(k, [&](auto&& visit) {
+          const float reach_k = r[k] + s[k];
+          const Vec<D> position = row<D>(x, k);
+          for (std::uint32_t bits = touching[l], index = 0; bits != 0; bits >>= 1, ++index)
+            if ((bits & 1) && distance<D>(colliders[index], position) < reach_k + colliders[index].sweep) visit(index);
+        });
+      }
+    }, min_parallel_items(Work::Light) / 4);
+  }
   for (std::size_t k = 0; k < n; ++k) {
     if (begin[k + 1] > 0) list.collider_slots.push_back(static_cast<std::uint32_t>(k));
     begin[k + 1] += begin[k];
