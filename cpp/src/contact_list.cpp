@@ -255,7 +255,7 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
 
 /// Calls add(i, j) for every slot j in [begin, end), ascending, whose gap to slot i is
 /// within the two skins. The distance tests run first, over blocks of slots, four at a time
-/// in lanes and without a branch (most candidates are too far), and only the near ones go on.
+/// in lanes, and only the near ones go on.
 /// Each lane tests as the one-slot loop does, so the pairs found are the same.
 template <int D, typename Add>
 inline void for_each_within(const float* x, const float* r, const float* s, std::uint32_t i, std::uint32_t begin,
@@ -275,6 +275,7 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
       for (int k = 0; k < D; ++k) delta[k] = at_lanes[k] - delta[k];
       const Lanes within = r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
       const int close = (dot<D>(delta, delta) < within * within).bits();
+      if (close == 0) continue;  // most fours: the loop below waits on its count four times
       for (int l = 0; l < 4; ++l) {
         near[count] = j + l;
         count += close >> l & 1;
