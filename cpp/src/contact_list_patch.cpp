@@ -211,19 +211,39 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
       low[c] = static_cast<std::int64_t>(std::clamp(std::floor((from - reach) * grid->inverse_cell), 0.0, last));
       high[c] = static_cast<std::int64_t>(std::clamp(std::floor((from + reach) * grid->inverse_cell), 0.0, last));
     }
-    auto visit_cell = [&](std::int64_t cell) {
-      for (std::uint32_t j = grid->cell_begin[cell], end = grid->cell_begin[cell + 1]; j < end; ++j)
+    // The slots of cells first..last (adjacent along the last axis), the distance tests four
+    // at a time in lanes as consider() makes its first (NaN included), and consider() for
+    // the near ones: most are out of reach.
+    Lanes at_lanes[D];
+    for (int c = 0; c < D; ++c) at_lanes[c] = Lanes::all(at[c]);
+    const Lanes r_i = Lanes::all(r[i]), widen = Lanes::all(1.0f + kSkinMargin);
+    auto visit_cells = [&](std::int64_t first, std::int64_t last) {
+      std::uint32_t j = grid->cell_begin[first];
+      const std::uint32_t end = grid->cell_begin[last + 1];
+      for (; j + 4 <= end; j += 4) {
+        Lanes delta[D];
+        load_next_rows<D>(x + D * static_cast<std::size_t>(j), delta);
+        for (int c = 0; c < D; ++c) delta[c] = at_lanes[c] - delta[c];
+        const Lanes reach = (r_i + Lanes::load(r + j)) * widen;
+        const int near = (dot<D>(delta, delta) >= reach * reach).bits() ^ 0xF;
+        if (near == 0) continue;
+        for (int l = 0; l < 4; ++l)
+          if ((near >> l & 1) && !searching[j + l]) consider(i, at, j + l);
+      }
+      for (; j < end; ++j)
         if (!searching[j]) consider(i, at, j);
     };
     // Cells are x-major: cell = (x * dims[1] + y) * dims[2] + z.
-    for (std::int64_t cx = low[0]; cx <= high[0]; ++cx)
-      for (std::int64_t cy = low[1]; cy <= high[1]; ++cy) {
-        if constexpr (D == 2) {
-          visit_cell(cx * grid->dims[1] + cy);
-        } else {
-          for (std::int64_t cz = low[2]; cz <= high[2]; ++cz) visit_cell((cx * grid->dims[1] + cy) * grid->dims[2] + cz);
+    for (std::int64_t cx = low[0]; cx <= high[0]; ++cx) {
+      if constexpr (D == 2) {
+        visit_cells(cx * grid->dims[1] + low[1], cx * grid->dims[1] + high[1]);
+      } else {
+        for (std::int64_t cy = low[1]; cy <= high[1]; ++cy) {
+          const std::int64_t row = (cx * grid->dims[1] + cy) * grid->dims[2];
+          visit_cells(row + low[2], row + high[2]);
         }
       }
+    }
   }
   for (std::uint32_t k : searched) searching[k] = 0;
   return added;
