@@ -142,23 +142,29 @@ template <int D> struct Skins {
   float frame = 1.0f;            // substeps in a frame
   float largest = 0.0f;          // the largest pair skin
 
-  /// What the lifetime's motion needs, for a particle of displacement d, radius r and inverse mass w.
-  template <typename V> float pair_needed(const V& d, float r, float w) const {
-    const float relative = (Vec<D>(d) - mean).norm();
+  /// Particle i's displacement relative to the common motion, which its pair skin grows with.
+  float relative(const Particles<D>& p, std::size_t i) const {
+    return (Vec<D>(row<D>(p.displacement.data(), i)) - mean).norm();
+  }
+  /// What the lifetime's motion needs, for a particle of that `relative` displacement,
+  /// radius r and inverse mass w.
+  float pair_needed(float relative, float r, float w) const {
     return std::min(substeps * relative + (w <= 0.0f ? fall : 0.0f) + kSkinMargin * r, cap);
   }
   float pair_needed(const Particles<D>& p, std::size_t i) const {
-    return pair_needed(row<D>(p.displacement.data(), i), p.radius[i], p.inverse_mass[i]);
+    return pair_needed(relative(p, i), p.radius[i], p.inverse_mass[i]);
   }
-  /// Particle i's room to drift (kKeepMin and kKeepMax), or none.
-  float room(const Particles<D>& p, std::size_t i) const {
-    if (!keep) return 0.0f;
-    const float relative = (Vec<D>(row<D>(p.displacement.data(), i)) - mean).norm();
-    return std::clamp(kKeepFrames * frame * relative, kKeepMin * p.radius[i], kKeepMax * p.radius[i]);
+  /// The room to drift (kKeepMin and kKeepMax of the radius r), or none.
+  float room(float relative, float r) const {
+    return keep ? std::clamp(kKeepFrames * frame * relative, kKeepMin * r, kKeepMax * r) : 0.0f;
   }
+  float room(const Particles<D>& p, std::size_t i) const { return keep ? room(relative(p, i), p.radius[i]) : 0.0f; }
   /// The list's skin: what the motion needs and the room to drift.
   float with_room(float needed, float drift_room) const { return std::min(needed + drift_room, cap); }
-  float pair(const Particles<D>& p, std::size_t i) const { return with_room(pair_needed(p, i), room(p, i)); }
+  float pair(const Particles<D>& p, std::size_t i) const {
+    const float moved = relative(p, i);  // once, for both
+    return with_room(pair_needed(moved, p.radius[i], p.inverse_mass[i]), room(moved, p.radius[i]));
+  }
   float collider_needed(const Particles<D>& p, std::size_t i) const {
     const bool kinematic = p.inverse_mass[i] <= 0.0f;
     return substeps * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + kSkinMargin * p.radius[i];
@@ -312,8 +318,9 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
-    s.frame_skin[k] = skins.pair_needed(p, i);
-    const float drift_room = skins.room(p, i);  // once, for both skins
+    const float moved = skins.relative(p, i);
+    s.frame_skin[k] = skins.pair_needed(moved, p.radius[i], p.inverse_mass[i]);
+    const float drift_room = skins.room(moved, p.radius[i]);  // once, for both skins
     s.skin[k] = skins.with_room(s.frame_skin[k], drift_room);
     s.collider_skin[k] = skins.collider_needed(p, i) + drift_room;
   });
@@ -392,18 +399,37 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
 /// list's lifetime: each slot's collider skin grows by the most any of its pairs can hand
 /// it, or a sphere resting near a wall, struck by a fast one, is driven past its skin into
 /// the wall it has no contact with. (One hop: a push passed on down a row is not covered.)
+/// The groups of one parity go to the threads at once, as in the pair passes (they share no
+/// slot); the last group, which holds the sleepers' resting pairs, goes alone. Max is exact,
+/// so the order does not matter.
 template <int D>
 void widen_collider_skins(const ContactList<D>& list, const float* d, const float* w, float substeps, std::size_t n,
-                          float* collider_skin) {
+                          float* collider_skin, int threads) {
   std::vector<float> handed(n, 0.0f);
-  for (const PairContact<D>& c : list.pairs) {
-    const float sum = w[c.a] + w[c.b];
-    if (!(sum > 0.0f)) continue;
-    const float push = substeps * (1.0f + c.restitution) * (row<D>(d, c.a) - row<D>(d, c.b)).norm() / sum;
-    handed[c.a] = std::max(handed[c.a], push * w[c.a]);
-    handed[c.b] = std::max(handed[c.b], push * w[c.b]);
+  auto hand = [&](std::uint32_t begin, std::uint32_t end) {
+    for (std::uint32_t e = begin; e < end; ++e) {
+      const PairContact<D>& c = list.pairs[e];
+      const float sum = w[c.a] + w[c.b];
+      if (!(sum > 0.0f)) continue;
+      const float push = substeps * (1.0f + c.restitution) * (row<D>(d, c.a) - row<D>(d, c.b)).norm() / sum;
+      handed[c.a] = std::max(handed[c.a], push * w[c.a]);
+      handed[c.b] = std::max(handed[c.b], push * w[c.b]);
+    }
+  };
+  const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
+  if (nt == 1) {
+    hand(0, static_cast<std::uint32_t>(list.pairs.size()));
+  } else {
+    const std::int64_t last = static_cast<std::int64_t>(list.group_begin.size()) - 2;
+    for (int parity = 0; parity < 2; ++parity)
+      parallel_for((last - parity + 1) / 2, nt, [&](std::int64_t k) {
+        const std::int64_t g = parity + 2 * k;
+        hand(list.group_begin[g], list.group_begin[g + 1]);
+      }, /*min_items=*/2);
+    if (last >= 0) hand(list.group_begin[last], list.group_begin[last + 1]);
+    hand(list.group_begin.back(), static_cast<std::uint32_t>(list.pairs.size()));  // none at a build
   }
-  for (std::size_t k = 0; k < n; ++k) collider_skin[k] += handed[k];
+  parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) { collider_skin[k] += handed[k]; });
 }
 
 /// Collider contacts of every slot within reach of its skin (and of a moving collider's sweep
@@ -621,7 +647,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   if (skins.keep) park_out_of_reach(list, sorted, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (!colliders.empty())
-    widen_collider_skins<D>(list, d, w, static_cast<float>(list.lifetime), n, sorted.collider_skin.data());
+    widen_collider_skins<D>(list, d, w, static_cast<float>(list.lifetime), n, sorted.collider_skin.data(), threads);
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
                              reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
@@ -765,7 +791,7 @@ void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& so
     return c;
   });
   if (!colliders.empty())
-    widen_collider_skins<D>(list, d, p.inverse_mass.data(), static_cast<float>(list.lifetime), n, collider_skin.data());
+    widen_collider_skins<D>(list, d, p.inverse_mass.data(), static_cast<float>(list.lifetime), n, collider_skin.data(), 1);
   build_collider_contacts<D>(list, x, p.radius.data(), collider_skin.data(), p.inverse_mass.data(), n,
                              colliders, nullptr, p, context, carried, 1);
 }
