@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <cassert>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -146,18 +147,16 @@ template <int D> struct Skins {
   float relative(const Particles<D>& p, std::size_t i) const {
     return (Vec<D>(row<D>(p.displacement.data(), i)) - mean).norm();
   }
-  /// What the lifetime's motion needs, for a particle of that `relative` displacement,
-  /// radius r and inverse mass w.
-  float pair_needed(float relative, float r, float w) const {
-    return std::min(substeps * relative + (w <= 0.0f ? fall : 0.0f) + kSkinMargin * r, cap);
-  }
-  float pair_needed(const Particles<D>& p, std::size_t i) const {
-    return pair_needed(relative(p, i), p.radius[i], p.inverse_mass[i]);
+  /// What the lifetime's motion needs, for a particle that `moved` that much relative to
+  /// the common motion, of radius r and inverse mass w.
+  float pair_needed(float moved, float r, float w) const {
+    return std::min(substeps * moved + (w <= 0.0f ? fall : 0.0f) + kSkinMargin * r, cap);
   }
   /// The room to drift (kKeepMin and kKeepMax of the radius r), or none.
-  float room(float relative, float r) const {
-    return keep ? std::clamp(kKeepFrames * frame * relative, kKeepMin * r, kKeepMax * r) : 0.0f;
+  float room(float moved, float r) const {
+    return keep ? std::clamp(kKeepFrames * frame * moved, kKeepMin * r, kKeepMax * r) : 0.0f;
   }
+  // (Without room, no norm to take.)
   float room(const Particles<D>& p, std::size_t i) const { return keep ? room(relative(p, i), p.radius[i]) : 0.0f; }
   /// The list's skin: what the motion needs and the room to drift.
   float with_room(float needed, float drift_room) const { return std::min(needed + drift_room, cap); }
@@ -222,7 +221,7 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
     bool still = true;
     std::int64_t moving = 0;
     for (auto [i, end] = block_range(b); i < end; ++i) {
-      const float relative = (row<D>(p.displacement.data(), i) - skins.mean).norm();
+      const float relative = skins.relative(p, i);
       still = still && all * relative <= kKeepMax * p.radius[i];
       moving += all * relative > kKeepMin * p.radius[i];
       const float room = cap - kSkinMargin * p.radius[i];
@@ -281,7 +280,7 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
       for (int k = 0; k < D; ++k) delta[k] = at_lanes[k] - delta[k];
       const Lanes within = r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
       const int close = (dot<D>(delta, delta) < within * within).bits();
-      if (close == 0) continue;  // most fours: the loop below waits on its count four times
+      if (close == 0) continue;  // most fours: the compaction below is four dependent adds
       for (int l = 0; l < 4; ++l) {
         near[count] = j + l;
         count += close >> l & 1;
@@ -400,8 +399,8 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
 /// it, or a sphere resting near a wall, struck by a fast one, is driven past its skin into
 /// the wall it has no contact with. (One hop: a push passed on down a row is not covered.)
 /// The groups of one parity go to the threads at once, as in the pair passes (they share no
-/// slot); the last group, which holds the sleepers' resting pairs, goes alone. Max is exact,
-/// so the order does not matter.
+/// slot); the last group, which holds the sleepers' resting pairs, goes alone. Max is exact
+/// (and a NaN push never gets in: std::max keeps the first), so the order does not matter.
 template <int D>
 void widen_collider_skins(const ContactList<D>& list, const float* d, const float* w, float substeps, std::size_t n,
                           float* collider_skin, int threads) {
@@ -418,7 +417,7 @@ void widen_collider_skins(const ContactList<D>& list, const float* d, const floa
   };
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
   if (nt == 1) {
-    hand(0, static_cast<std::uint32_t>(list.pairs.size()));
+    hand(0, static_cast<std::uint32_t>(list.pairs.size()));  // in list order: the parity order costs 18% more
   } else {
     const std::int64_t last = static_cast<std::int64_t>(list.group_begin.size()) - 2;
     for (int parity = 0; parity < 2; ++parity)
@@ -426,8 +425,7 @@ void widen_collider_skins(const ContactList<D>& list, const float* d, const floa
         const std::int64_t g = parity + 2 * k;
         hand(list.group_begin[g], list.group_begin[g + 1]);
       }, /*min_items=*/2);
-    if (last >= 0) hand(list.group_begin[last], list.group_begin[last + 1]);
-    hand(list.group_begin.back(), static_cast<std::uint32_t>(list.pairs.size()));  // none at a build
+    if (last >= 0) hand(list.group_begin[last], static_cast<std::uint32_t>(list.pairs.size()));
   }
   parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) { collider_skin[k] += handed[k]; });
 }
@@ -468,53 +466,60 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
   std::uint32_t* kept_near = list.near_colliders.data();
   // Sleepers are held still: they need collider contacts only once woken (a new list).
   auto skips = [&](std::size_t k) { return w[k] <= 0.0f || p.asleep[list.rows[k]]; };
-  auto count_near = [&](std::size_t k, auto&& each) {
-    std::uint32_t found = 0;
-    each([&](std::uint32_t index) {
-      if (found < kept) kept_near[k * kept + found] = index;
-      ++found;
-    });
-    begin[k + 1] = found;
+  // One more collider near slot k (counted in `found`), the first few kept by index.
+  auto note_near = [&](std::size_t k, std::uint32_t& found, std::uint32_t index) {
+    if (found < kept) kept_near[k * kept + found] = index;
+    ++found;
   };
   if ((grid && grid->active) || colliders.size() > 32) {  // 32: the bits of a slot's mask below
     parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) {
-      if (!skips(k)) count_near(k, [&](auto&& visit) { each_near(k, visit); });
+      if (skips(k)) return;
+      std::uint32_t found = 0;
+      each_near(k, [&](std::uint32_t index) { note_near(k, found, index); });
+      begin[k + 1] = found;
     });
   } else {
     // Few colliders, every one tested against every slot: the bounds tests four slots at a
-    // time in lanes, each lane as may_touch does it, and the distances only where they pass.
-    const std::int64_t fours = static_cast<std::int64_t>(n) / 4;
-    parallel_for(fours + 1, threads, [&](std::int64_t item) {
-      const std::size_t first = 4 * static_cast<std::size_t>(item), last = std::min(n, first + 4);
+    // time in lanes, each lane as may_touch does it (NaN included), and the distances only
+    // where they pass, in ascending order as each_near takes them.
+    auto count_touching = [&](std::size_t k, std::uint32_t touching) {  // bit i: k overlaps collider i's bounds
+      if (skips(k)) return;
+      const float particle_reach = r[k] + s[k];
+      const Vec<D> at = row<D>(x, k);
+      std::uint32_t found = 0;
+      for (std::uint32_t index = 0; touching != 0; touching >>= 1, ++index)
+        if ((touching & 1) && distance<D>(colliders[index], at) < particle_reach + colliders[index].sweep)
+          note_near(k, found, index);
+      begin[k + 1] = found;
+    };
+    const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
+    parallel_for(static_cast<std::int64_t>((n + 3) / 4), nt, [&](std::int64_t four) {
+      const std::size_t first = 4 * static_cast<std::size_t>(four), last = std::min(n, first + 4);
       if (last - first < 4) {
-        for (std::size_t k = first; k < last; ++k)
-          if (!skips(k)) count_near(k, [&](auto&& visit) { each_near(k, visit); });
+        for (std::size_t k = first; k < last; ++k) {
+          std::uint32_t touching = 0;
+          for (std::uint32_t index = 0; index < colliders.size(); ++index)
+            touching |= std::uint32_t{may_touch<D>(colliders[index], row<D>(x, k), r[k] + s[k] + colliders[index].sweep)}
+                        << index;
+          count_touching(k, touching);
+        }
         return;
       }
       Lanes at[D];
       load_next_rows<D>(x + D * first, at);
-      const Lanes reach_base = Lanes::load(r + first) + Lanes::load(s + first);
-      std::uint32_t touching[4] = {0, 0, 0, 0};  // bit i: collider i's bounds
+      const Lanes particle_reach = Lanes::load(r + first) + Lanes::load(s + first);
+      std::uint32_t touching[4] = {0, 0, 0, 0};
       for (std::uint32_t index = 0; index < colliders.size(); ++index) {
         const Collider<D>& c = colliders[index];
-        const Lanes reach = reach_base + Lanes::all(c.sweep);
+        const Lanes reach = particle_reach + Lanes::all(c.sweep);
         Mask outside = (at[0] < Lanes::all(c.bounds_min[0]) - reach) | (at[0] > Lanes::all(c.bounds_max[0]) + reach);
         for (int a = 1; a < D; ++a)
           outside = outside | (at[a] < Lanes::all(c.bounds_min[a]) - reach) | (at[a] > Lanes::all(c.bounds_max[a]) + reach);
         const int inside = outside.bits() ^ 0xF;
         for (int l = 0; l < 4; ++l) touching[l] |= static_cast<std::uint32_t>(inside >> l & 1) << index;
       }
-      for (int l = 0; l < 4; ++l) {
-        const std::size_t k = first + l;
-        if (skips(k)) continue;
-        count_near(k, [&](auto&& visit) {
-          const float reach_k = r[k] + s[k];
-          const Vec<D> position = row<D>(x, k);
-          for (std::uint32_t bits = touching[l], index = 0; bits != 0; bits >>= 1, ++index)
-            if ((bits & 1) && distance<D>(colliders[index], position) < reach_k + colliders[index].sweep) visit(index);
-        });
-      }
-    }, min_parallel_items(Work::Light) / 4);
+      for (int l = 0; l < 4; ++l) count_touching(first + l, touching[l]);
+    }, /*min_items=*/2);
   }
   for (std::size_t k = 0; k < n; ++k) {
     if (begin[k + 1] > 0) list.collider_slots.push_back(static_cast<std::uint32_t>(k));
@@ -536,10 +541,13 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
       c.restitution = m.restitution;
       carried.apply(list.rows[k], c);
     };
+    // The count above met the same colliders (the lanes test as near() does): the fill
+    // writes exactly the slot's range.
     if (count <= kept)
       for (std::uint32_t j = 0; j < count; ++j) add(kept_near[k * kept + j]);
     else
       each_near(k, add);
+    assert(at == begin[k + 1]);
   });
 }
 

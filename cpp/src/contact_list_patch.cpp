@@ -194,6 +194,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   }
   // The others by where the list's cells hold them: an unmarked slot stays within its skin
   // of there (and of its frame origin, with the drift to the keep).
+  const Lanes push_margin = Lanes::all(1.0f + kSkinMargin);  // consider()'s, for the substep's pushes
   for (const std::uint32_t i : searched) {
     const Vec<D> at = at_slot(i);
     if (!grid) {
@@ -211,21 +212,21 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
       low[c] = static_cast<std::int64_t>(std::clamp(std::floor((from - reach) * grid->inverse_cell), 0.0, last));
       high[c] = static_cast<std::int64_t>(std::clamp(std::floor((from + reach) * grid->inverse_cell), 0.0, last));
     }
-    // The slots of cells first..last (adjacent along the last axis), the distance tests four
-    // at a time in lanes as consider() makes its first (NaN included), and consider() for
-    // the near ones: most are out of reach.
+    // Visits the slots of cells first..last (one run along the last axis): consider()'s
+    // distance test four slots at a time, as its complement so that a NaN goes on as there,
+    // then consider() for those that pass (most are out of reach).
     Lanes at_lanes[D];
     for (int c = 0; c < D; ++c) at_lanes[c] = Lanes::all(at[c]);
-    const Lanes r_i = Lanes::all(r[i]), widen = Lanes::all(1.0f + kSkinMargin);
+    const Lanes r_i = Lanes::all(r[i]);
     auto visit_cells = [&](std::int64_t first, std::int64_t last) {
       std::uint32_t j = grid->cell_begin[first];
       const std::uint32_t end = grid->cell_begin[last + 1];
       for (; j + 4 <= end; j += 4) {
-        Lanes delta[D];
-        load_next_rows<D>(x + D * static_cast<std::size_t>(j), delta);
-        for (int c = 0; c < D; ++c) delta[c] = at_lanes[c] - delta[c];
-        const Lanes reach = (r_i + Lanes::load(r + j)) * widen;
-        const int near = (dot<D>(delta, delta) >= reach * reach).bits() ^ 0xF;
+        Lanes others[D], delta[D];
+        load_next_rows<D>(x + D * static_cast<std::size_t>(j), others);
+        for (int c = 0; c < D; ++c) delta[c] = at_lanes[c] - others[c];
+        const Lanes touch = (r_i + Lanes::load(r + j)) * push_margin;
+        const int near = (dot<D>(delta, delta) >= touch * touch).bits() ^ 0xF;
         if (near == 0) continue;
         for (int l = 0; l < 4; ++l)
           if ((near >> l & 1) && !searching[j + l]) consider(i, at, j + l);
@@ -239,8 +240,8 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
         visit_cells(cx * grid->dims[1] + low[1], cx * grid->dims[1] + high[1]);
       } else {
         for (std::int64_t cy = low[1]; cy <= high[1]; ++cy) {
-          const std::int64_t row = (cx * grid->dims[1] + cy) * grid->dims[2];
-          visit_cells(row + low[2], row + high[2]);
+          const std::int64_t z_line = (cx * grid->dims[1] + cy) * grid->dims[2];
+          visit_cells(z_line + low[2], z_line + high[2]);
         }
       }
     }

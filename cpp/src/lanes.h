@@ -1,6 +1,6 @@
 #pragma once
-// Four float lanes: what the batched contact passes (solve_contacts.cpp), integration, the
-// grid search's distance tests and the check that keeps a contact list compute with.
+// Four float lanes, for the batched contact passes, the distance and bounds tests of the
+// searches, integration and the checks on a kept list.
 // SSE2 where the target has it (every x86-64), plain loops elsewhere. Each operation is the
 // IEEE operation lane by lane, so both give the bits the scalar code would; `max(a, b)` and
 // `min(a, b)` are std::max and std::min exactly (NaN and signed zero included).
