@@ -131,7 +131,10 @@ endif()
 if(MSVC)
   target_compile_options(verletpp PRIVATE /W4)
 else()
-  target_compile_options(verletpp PRIVATE -Wall -Wextra -Wno-unknown-pragmas)
+  # -ffp-contract=off: no fused multiply-adds, so that the four-lane kernels and the scalar
+  # code round alike on every CPU and with VERLETPP_NATIVE (GCC fuses in its GNU mode and
+  # Clang within an expression when the target has FMA; a native build's bits differed).
+  target_compile_options(verletpp PRIVATE -Wall -Wextra -Wno-unknown-pragmas -ffp-contract=off)
 endif()
 if(VERLETPP_NATIVE)
   target_compile_options(verletpp PRIVATE -march=native)
@@ -142,6 +145,9 @@ if(VERLETPP_PYTHON)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core cpp/bindings/module.cpp)
   target_link_libraries(_core PRIVATE verletpp)
+  if(NOT MSVC)
+    target_compile_options(_core PRIVATE -ffp-contract=off)  # as the library's
+  endif()
   install(TARGETS _core DESTINATION verletpp)
 else()
   # A plain CMake build installs the C++ library for embedding: headers, the static
