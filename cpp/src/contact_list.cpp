@@ -479,30 +479,22 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
       begin[k + 1] = found;
     });
   } else {
-    // Few colliders, every one tested against every slot: the bounds tests four slots at a
-    // time in lanes, each lane as may_touch does it (NaN included), and the distances only
-    // where they pass, in ascending order as each_near takes them.
-    auto count_touching = [&](std::size_t k, std::uint32_t touching) {  // bit i: k overlaps collider i's bounds
+    // Few colliders, every one tested against every slot: a prefilter tests the bounds four
+    // slots at a time in lanes, each lane as may_touch does it (NaN included), and near()
+    // decides for the colliders that pass, in ascending order as each_near takes them.
+    auto count_touching = [&](std::size_t k, std::uint32_t touching) {  // bit i: collider i may be near
       if (skips(k)) return;
-      const float particle_reach = r[k] + s[k];
-      const Vec<D> at = row<D>(x, k);
       std::uint32_t found = 0;
       for (std::uint32_t index = 0; touching != 0; touching >>= 1, ++index)
-        if ((touching & 1) && distance<D>(colliders[index], at) < particle_reach + colliders[index].sweep)
-          note_near(k, found, index);
+        if ((touching & 1) && near(k, colliders[index])) note_near(k, found, index);
       begin[k + 1] = found;
     };
+    const std::uint32_t every = colliders.size() == 32 ? ~0u : (1u << colliders.size()) - 1;
     const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
     parallel_for(static_cast<std::int64_t>((n + 3) / 4), nt, [&](std::int64_t four) {
       const std::size_t first = 4 * static_cast<std::size_t>(four), last = std::min(n, first + 4);
       if (last - first < 4) {
-        for (std::size_t k = first; k < last; ++k) {
-          std::uint32_t touching = 0;
-          for (std::uint32_t index = 0; index < colliders.size(); ++index)
-            touching |= std::uint32_t{may_touch<D>(colliders[index], row<D>(x, k), r[k] + s[k] + colliders[index].sweep)}
-                        << index;
-          count_touching(k, touching);
-        }
+        for (std::size_t k = first; k < last; ++k) count_touching(k, every);
         return;
       }
       Lanes at[D];
@@ -541,8 +533,8 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
       c.restitution = m.restitution;
       carried.apply(list.rows[k], c);
     };
-    // The count above met the same colliders (the lanes test as near() does): the fill
-    // writes exactly the slot's range.
+    // The count took the colliders near() took, as this does: the fill writes exactly the
+    // slot's range.
     if (count <= kept)
       for (std::uint32_t j = 0; j < count; ++j) add(kept_near[k * kept + j]);
     else
