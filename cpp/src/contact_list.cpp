@@ -309,12 +309,14 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   s.origin.resize(n * D);
   s.frame_skin.resize(n);
   s.frame_origin.resize(n * D);
+  s.frame_motion.resize(n * D);
   parallel_for(n, threads, [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.origin.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.frame_origin.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.displacement.data(), k) = row<D>(p.displacement.data(), i);
+    row<D>(s.frame_motion.data(), k) = row<D>(p.displacement.data(), i);
     s.radius[k] = p.radius[i];
     s.inverse_mass[k] = p.inverse_mass[i];
     const float moved = skins.relative(p, i);
@@ -355,20 +357,45 @@ void concatenate(ContactList<D>& list, std::size_t groups, int threads, Make&& m
   }, /*min_items=*/2);
 }
 
+/// Visits the groups' pair ranges [begin, end) that `range(g)` gives, the groups of one
+/// column parity at once on threads (they share no slot), the last group, which holds the
+/// sleepers' resting pairs, alone. One thread: in list order.
+template <int D, typename Range, typename Visit>
+void for_each_group_by_parity(const ContactList<D>& list, int threads, Range&& range, Visit&& visit) {
+  const std::int64_t groups = static_cast<std::int64_t>(list.group_begin.size()) - 1;
+  if (threads == 1) {
+    for (std::int64_t g = 0; g < groups; ++g) visit(range(g));
+    return;
+  }
+  const std::int64_t last = groups - 1;
+  for (int parity = 0; parity < 2; ++parity)
+    parallel_for((last - parity + 1) / 2, threads, [&](std::int64_t k) { visit(range(parity + 2 * k)); },
+                 /*min_items=*/2);
+  if (last >= 0) visit(range(last));
+}
+
 /// Moves each group's pairs that cannot touch before the list's lifetime ends (apart by more
-/// than their two `frame_skin`s, and carrying nothing) behind the others, where the passes
-/// do not visit them (`group_awake_end`): the room to drift would cost every pass of every
-/// substep otherwise. Stable: the pairs in reach keep their order (a pair that comes back
-/// into reach in a kept list goes behind them). `new_frame`: also give every pair
-/// restitution's notes as a new frame's (no push yet, no approach: prepare_pairs notes it
-/// before the pair's first push).
+/// than parked_reach, and carrying nothing) behind the others, where the passes do not visit
+/// them (`group_awake_end`): the room to drift would cost every pass of every substep
+/// otherwise. Stable: the pairs in reach keep their order (a pair that comes back into reach
+/// in a kept list goes behind them). Sets the path margins of the slots in pairs that only
+/// the paths park. `new_frame`: also give every pair restitution's notes as a new frame's
+/// (no push yet, no approach: prepare_pairs notes it before the pair's first push).
 template <int D>
-void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, bool new_frame, int threads) {
+void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float gravity_h2, bool new_frame,
+                       int threads) {
   const std::size_t groups = list.group_begin.size() - 1;
   list.group_awake_end.resize(groups);
+  const float life = static_cast<float>(list.lifetime);
+  list.path_fall = 0.5f * life * (life + 1.0f) * gravity_h2;
   const float* x = sorted.position.data();
   const float* skin = sorted.frame_skin.data();
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
+  auto by_skins_only = [&](const PairContact<D>& c) {  // in reach, but for the paths
+    const float by_skins = c.reach + skin[c.a] + skin[c.b];
+    return (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < by_skins * by_skins;
+  };
+  std::vector<std::uint32_t> path_parked(groups, 0);
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
@@ -378,19 +405,51 @@ void park_out_of_reach(ContactList<D>& list, const SortedParticles<D>& sorted, b
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
       PairContact<D>& c = list.pairs[e];
       if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
-      const float reach = c.reach + skin[c.a] + skin[c.b];
+      const float reach = parked_reach<D>(list, sorted, c.a, c.b, c.reach);
       const bool in_reach =
           c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach;
       dropped |= !in_reach && e < batched_for;
-      if (in_reach)
+      if (in_reach) {
         list.pairs[end++] = c;
-      else
+      } else {
         parked.push_back(c);
+        path_parked[g] += by_skins_only(c);
+      }
     }
     std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
     list.group_awake_end[g] = end;
     if (dropped) list.unbatch(g);
   }, /*min_items=*/2);
+  // The parked pairs that the skins alone would visit: their slots' paths are checked, and
+  // each slot's such pairs are indexed for when it strays (none: no path is checked).
+  list.path_parked_begin.clear();
+  list.path_parked.clear();
+  sorted.path_margin.clear();
+  if (std::all_of(path_parked.begin(), path_parked.end(), [](std::uint32_t k) { return k == 0; })) return;
+  const std::size_t n = sorted.radius.size();
+  sorted.path_margin.assign(n, std::numeric_limits<float>::infinity());
+  float* margin = sorted.path_margin.data();
+  const float* r = sorted.radius.data();
+  std::vector<std::uint32_t>& begin = list.path_parked_begin;
+  begin.assign(n + 1, 0);
+  auto parked_range = [&](std::int64_t g) { return std::make_pair(list.group_awake_end[g], list.group_begin[g + 1]); };
+  auto for_each_path_parked = [&](auto&& visit) {
+    for_each_group_by_parity(list, nt, parked_range, [&](std::pair<std::uint32_t, std::uint32_t> range) {
+      for (std::uint32_t e = range.first; e < range.second; ++e)
+        if (by_skins_only(list.pairs[e])) visit(e, list.pairs[e]);
+    });
+  };
+  for_each_path_parked([&](std::uint32_t, const PairContact<D>& c) {
+    margin[c.a] = kPathMargin * r[c.a], margin[c.b] = kPathMargin * r[c.b];
+    ++begin[c.a + 1], ++begin[c.b + 1];
+  });
+  for (std::size_t k = 0; k < n; ++k) begin[k + 1] += begin[k];
+  list.path_parked.resize(begin[n]);
+  std::vector<std::uint32_t> at(begin.begin(), begin.end() - 1);
+  for_each_path_parked([&](std::uint32_t e, const PairContact<D>& c) {
+    list.path_parked[at[c.a]++] = e;
+    list.path_parked[at[c.b]++] = e;
+  });
 }
 
 /// A pair's contact can hand one of its particles up to (1 + e) w_i / (w_a + w_b) of their
@@ -416,17 +475,12 @@ void widen_collider_skins(const ContactList<D>& list, const float* d, const floa
     }
   };
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
-  if (nt == 1) {
-    hand(0, static_cast<std::uint32_t>(list.pairs.size()));  // in list order: the parity order costs 18% more
-  } else {
-    const std::int64_t last = static_cast<std::int64_t>(list.group_begin.size()) - 2;
-    for (int parity = 0; parity < 2; ++parity)
-      parallel_for((last - parity + 1) / 2, nt, [&](std::int64_t k) {
-        const std::int64_t g = parity + 2 * k;
-        hand(list.group_begin[g], list.group_begin[g + 1]);
-      }, /*min_items=*/2);
-    if (last >= 0) hand(list.group_begin[last], static_cast<std::uint32_t>(list.pairs.size()));
-  }
+  const std::int64_t last = static_cast<std::int64_t>(list.group_begin.size()) - 2;
+  // In list order on one thread (the parity order costs it 18% more); the last group runs to
+  // the list's end.
+  for_each_group_by_parity(list, nt, [&](std::int64_t g) {
+    return std::make_pair(list.group_begin[g], g == last ? static_cast<std::uint32_t>(list.pairs.size()) : list.group_begin[g + 1]);
+  }, [&](std::pair<std::uint32_t, std::uint32_t> range) { hand(range.first, range.second); });
   parallel_for(static_cast<std::int64_t>(n), threads, [&](std::int64_t k) { collider_skin[k] += handed[k]; });
 }
 
@@ -644,7 +698,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
     return c;
   });
-  if (skins.keep) park_out_of_reach(list, sorted, false, threads);
+  park_out_of_reach(list, sorted, reach.gravity_h2, false, threads);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (!colliders.empty())
     widen_collider_skins<D>(list, d, w, static_cast<float>(list.lifetime), n, sorted.collider_skin.data(), threads);
@@ -687,6 +741,7 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
     row<D>(sorted.position.data(), k) = row<D>(x, i);
     row<D>(sorted.frame_origin.data(), k) = row<D>(x, i);
     row<D>(sorted.displacement.data(), k) = row<D>(d, i);
+    row<D>(sorted.frame_motion.data(), k) = row<D>(d, i);
     if (changed(i, k)) return true;
     const Vec<D> drift = row<D>(x, i) - row<D>(origin, k);
     sorted.frame_skin[k] = need.pair(p, i);
@@ -702,6 +757,7 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
     store_next_rows<D>(sorted.position.data() + D * k, at);
     store_next_rows<D>(sorted.frame_origin.data() + D * k, at);
     store_next_rows<D>(sorted.displacement.data() + D * k, motion);
+    store_next_rows<D>(sorted.frame_motion.data() + D * k, motion);
     for (int l = 0; l < 4; ++l)
       if (changed(i[l], k + l)) return true;
     const Lanes zero = Lanes::all(0.0f), cap = Lanes::all(need.cap), lifetime = Lanes::all(need.substeps);
@@ -743,8 +799,8 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   if (fell_short.load(std::memory_order_relaxed)) return false;
   // The impulses carry over where they are; restitution's notes start as a new frame's.
   for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;
-  park_out_of_reach(list, sorted, /*new_frame=*/true, threads);
   list.lifetime = reach.substeps;
+  park_out_of_reach(list, sorted, reach.gravity_h2, /*new_frame=*/true, threads);
   list.mean_motion = need.mean;
   list.kept_drift = common;
   list.clear_patch();
@@ -765,6 +821,10 @@ void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& so
   // What the patch measures, as for a grid build (slots are rows here).
   sorted.frame_origin = p.position;
   sorted.frame_skin = skin;
+  sorted.frame_motion.clear();  // nothing is parked: no path is checked
+  sorted.path_margin.clear();
+  list.path_parked_begin.clear();
+  list.path_parked.clear();
   list.mean_motion = skins.mean;
   list.kept_drift.setZero();
   list.largest_skin = skins.largest;

@@ -11,11 +11,14 @@
 // searched again around where it is, and the pairs the list lacks go behind its groups (the
 // patch), solved one at a time after them. A marked particle stays searched, every substep,
 // until the next search. When too many are marked (a pour's landing front), a new search is
-// the cheaper way.
+// the cheaper way. A particle that strays from its own path, within its skin, needs no
+// search: the list has all its pairs, and those that only the paths parked (parked_reach)
+// go back among their groups' visited pairs.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <iterator>
+#include <limits>
 #include <vector>
 
 #include "contact_solver.h"
@@ -46,6 +49,14 @@ bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted
   check.skin = sorted.frame_skin.data();
   check.blocks = &list.patch_blocks;
   check.held = held;
+  if (!list.path_parked.empty() && sorted.path_margin.size() == count && sorted.frame_motion.size() == count * D) {
+    check.motion = sorted.frame_motion.data();
+    check.path_margin = sorted.path_margin.data();
+    const float steps = static_cast<float>(list.offsets + 1);  // integrations since the frame origins
+    check.steps = steps;
+    check.half_fall = (0.25f * steps * (steps + 1.0f)) * gravity_h2;
+    check.half_fall_norm = check.half_fall.norm();
+  }
   // The common motion: any will do (a pair closes by at most its two particles' motions
   // relative to it), and the closer to the particles' own, the fewer are marked. The
   // dynamic particles' mean offset from their origins, extrapolated from the last two
@@ -71,12 +82,12 @@ std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& ch
       at = row<D>(x, rows[k]);
       return w[rows[k]] > 0.0f;
     });
-    return static_cast<std::int64_t>(list.patch_blocks[b].marked.size());
+    return static_cast<std::int64_t>(list.patch_blocks[b].marked.size() + list.patch_blocks[b].strayed.size());
   }, /*min_items=*/2);
 }
 
 template <int D>
-std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
+std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Grid<D>* grid,
                                 const Particles<D>& p, const ContactContext& context, const float* x, const float* d,
                                 const float* w, const float* r, float max_radius, const OutrunCheck<D>& check,
                                 bool checked, int threads) {
@@ -118,7 +129,47 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   ++list.offsets;
   // A position gone non-finite leaves it to the search, which stops the step with an error.
   if (!list.last_offset.allFinite()) return -1;
-  if (marked.empty() && list.patched_slots.empty()) return 0;
+  const std::uint32_t* rows = list.rows.data();
+  // A slot that strays from its path, within its skin: the search found all its pairs, and
+  // those that only the paths parked join their groups' visited pairs (as made where the
+  // slot is now), swapped with each group's first parked pair. Its path is not checked again
+  // this frame. The slots go in slot order and each one's pairs by index, so the swaps do
+  // not depend on the threads.
+  std::vector<std::uint32_t>& index = list.path_parked;
+  const std::vector<std::uint32_t>& index_begin = list.path_parked_begin;
+  auto reindex = [&](std::uint32_t slot, std::uint32_t from, std::uint32_t to) {
+    for (std::uint32_t m = index_begin[slot]; m < index_begin[slot + 1]; ++m)
+      if (index[m] == from) index[m] = to;
+  };
+  auto group_of_pair = [&](std::uint32_t e) {
+    return static_cast<std::size_t>(std::upper_bound(list.group_begin.begin(), list.group_begin.end(), e) -
+                                    list.group_begin.begin() - 1);
+  };
+  constexpr std::uint32_t kUnparked = std::numeric_limits<std::uint32_t>::max();
+  std::int64_t unparked = 0;
+  for (std::int64_t b = 0; b < blocks; ++b)
+    for (const std::uint32_t k : list.patch_blocks[b].strayed) {
+      sorted.path_margin[k] = std::numeric_limits<float>::infinity();
+      std::sort(index.begin() + index_begin[k], index.begin() + index_begin[k + 1]);
+      for (std::uint32_t m = index_begin[k]; m < index_begin[k + 1]; ++m) {
+        const std::uint32_t e = index[m];
+        if (e == kUnparked) continue;
+        const std::uint32_t i = list.pairs[e].a, j = list.pairs[e].b;
+        reindex(i, e, kUnparked);
+        reindex(j, e, kUnparked);
+        const std::size_t g = group_of_pair(e);
+        const std::uint32_t first = list.group_awake_end[g]++;
+        if (first != e) {
+          const PairContact<D>& moved = list.pairs[first];
+          reindex(moved.a, first, e);
+          reindex(moved.b, first, e);
+          list.pairs[e] = moved;
+        }
+        list.pairs[first] = make_pair<D>(x, d, i, j, rows[i], rows[j], p, context);
+        ++unparked;
+      }
+    }
+  if (marked.empty() && list.patched_slots.empty()) return unparked;
   std::vector<std::uint32_t> searched;
   std::set_union(list.patched_slots.begin(), list.patched_slots.end(), marked.begin(), marked.end(),
                  std::back_inserter(searched));
@@ -127,6 +178,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
     if (!at_slot(k).allFinite()) return -1;
   list.keepable = false;  // the next frame searches: a kept list would have to keep its patch
 
+  std::int64_t added = 0;
   std::vector<std::uint8_t>& searching = list.patch_flags;  // 1 for the searched slots
   if (searching.size() != n) searching.assign(n, 0);
   for (std::uint32_t k : searched) searching[k] = 1;
@@ -140,7 +192,6 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
   const float* searched_at = grid ? sorted.origin.data() : sorted.frame_origin.data();
   const float* search_skin = grid ? sorted.skin.data() : sorted.frame_skin.data();
   const float* frame_origin = sorted.frame_origin.data();
-  const float* frame_skin = sorted.frame_skin.data();
   const std::size_t groups = list.group_begin.size() - 1;
   const bool by_column = grid && groups == static_cast<std::size_t>(grid->dims[0]);
   auto group_of = [&](std::uint32_t i) -> std::size_t {
@@ -157,7 +208,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
     const float within = r[i] + r[j] + search_skin[i] + search_skin[j];
     if ((row<D>(searched_at, i) - row<D>(searched_at, j)).squaredNorm() >= within * within) return false;
     if (list.group_awake_end.empty()) return true;
-    const float in_reach = reach + frame_skin[a] + frame_skin[b];
+    const float in_reach = parked_reach<D>(list, sorted, a, b, reach);
     if ((row<D>(frame_origin, a) - row<D>(frame_origin, b)).squaredNorm() < in_reach * in_reach) return true;
     const std::size_t g = group_of(i);
     for (std::uint32_t e = list.group_begin[g], end = list.awake_end(g); e < end; ++e)
@@ -165,8 +216,6 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
     return false;
   };
 
-  std::int64_t added = 0;
-  const std::uint32_t* rows = list.rows.data();
   auto consider = [&](std::uint32_t i, const Vec<D>& at, std::uint32_t j) {
     const float reach = (r[i] + r[j]) * (1.0f + kSkinMargin);  // the substep's pushes
     if ((at - at_slot(j)).squaredNorm() >= reach * reach) return;
@@ -247,7 +296,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
     }
   }
   for (std::uint32_t k : searched) searching[k] = 0;
-  return added;
+  return added + unparked;
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                                   \
@@ -255,7 +304,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& 
                                         std::int64_t, OutrunCheck<D>&);                                                        \
   template std::int64_t check_outrun_by_rows<D>(ContactList<D>&, const OutrunCheck<D>&, const float*,            \
                                                 const float*, int);                                              \
-  template std::int64_t patch_contact_list<D>(ContactList<D>&, const SortedParticles<D>&, const Grid<D>*,        \
+  template std::int64_t patch_contact_list<D>(ContactList<D>&, SortedParticles<D>&, const Grid<D>*,              \
                                               const Particles<D>&, const ContactContext&, const float*,           \
                                               const float*, const float*, const float*, float,                     \
                                               const OutrunCheck<D>&, bool, int);

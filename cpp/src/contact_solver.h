@@ -32,6 +32,34 @@ struct ListReach {
 /// Extra reach on top of the predicted motion, as a fraction of the radius: contacts
 /// change speeds during the frame, and a pair just outside the list would overlap unseen.
 constexpr float kSkinMargin = 0.1f;
+/// How far a particle may stray from its path (parked_reach) before the patch searches it,
+/// as a fraction of its radius.
+constexpr float kPathMargin = 0.1f;
+
+/// The distance (centre to centre, from the frame origins) beyond which slots a < b's pair,
+/// `reach` its radii's sum, cannot touch before the list's lifetime ends, unless a particle
+/// outruns its frame skin or strays from its path (outrun_check.h). Two tests, the nearer
+/// wins:
+/// - the skins: each particle moves at most its frame skin from where the common motion
+///   takes it;
+/// - the paths: each stays within its margin of its own path (its frame displacement every
+///   substep, and any part of gravity's fall if dynamic), so the pair closes by at most
+///   `lifetime` times the difference of their displacements, the fall if either is dynamic
+///   (their paths' falls may differ by all of it) and the two margins. In a pour the skins,
+///   measured from the mean motion, count the fall of both particles of a resting pair; the
+///   paths count none.
+template <int D>
+inline float parked_reach(const ContactList<D>& list, const SortedParticles<D>& sorted, std::uint32_t a,
+                          std::uint32_t b, float reach) {
+  const float by_skins = sorted.frame_skin[a] + sorted.frame_skin[b];
+  if (sorted.frame_motion.empty()) return reach + by_skins;  // brute force's list parks nothing by path
+  const float* w = sorted.inverse_mass.data();
+  const float least = (w[a] > 0.0f || w[b] > 0.0f ? list.path_fall : 0.0f) + kPathMargin * (sorted.radius[a] + sorted.radius[b]);
+  if (by_skins <= least) return reach + by_skins;  // the paths allow no less (a pile at rest): no norm
+  const Vec<D> closing = row<D>(sorted.frame_motion.data(), a) - row<D>(sorted.frame_motion.data(), b);
+  const float by_paths = static_cast<float>(list.lifetime) * closing.norm() + least;
+  return reach + std::min(by_skins, by_paths);
+}
 
 /// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
 template <int D>
@@ -125,7 +153,7 @@ std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& ch
 /// Returns the pairs added, or -1 when so much outran the skins that a new search is the
 /// cheaper way.
 template <int D>
-std::int64_t patch_contact_list(ContactList<D>& list, const SortedParticles<D>& sorted, const Grid<D>* grid,
+std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Grid<D>* grid,
                                 const Particles<D>& particles, const ContactContext& context, const float* x,
                                 const float* d, const float* w, const float* r, float max_radius,
                                 const OutrunCheck<D>& check, bool checked, int threads);

@@ -1,7 +1,8 @@
 #pragma once
 // The contact-list patch's check (contact_list_patch.cpp), four slots at a time or one: which
 // slots lie further than their frame skin from their frame origin moved by the common motion,
-// and the dynamic ones' offsets from their origins. Integration runs it on the positions it
+// or further than their path margin from their own path (parked_reach), and the dynamic
+// ones' offsets from their origins. Integration runs it on the positions it
 // has just made (integrate.cpp); the patch runs it itself where integration could not.
 #include <algorithm>
 #include <cstdint>
@@ -20,6 +21,15 @@ template <int D> struct OutrunCheck {
   const float* skin = nullptr;
   Vec<D> common = Vec<D>::Zero();
   std::vector<OutrunBlock<D>>* blocks = nullptr;
+  /// The paths (null: no slot's pairs rely on them): frame displacements and path margins by
+  /// slot, the substeps since the frame origins, and half the fall over them. A dynamic
+  /// slot's path allows any part of the fall: it may stray by its margin plus half the fall
+  /// from the path's middle.
+  const float* motion = nullptr;
+  const float* path_margin = nullptr;
+  float steps = 0.0f;
+  Vec<D> half_fall = Vec<D>::Zero();
+  float half_fall_norm = 0.0f;
   /// Dynamic particles held still (sleepers): the skins' mean counts them, at zero motion,
   /// and so does the measured common motion (a pour onto a sleeping pile measured over the
   /// pour alone would mark every sleeper).
@@ -35,18 +45,31 @@ template <int D> struct OutrunLanes {
   }
   VERLETPP_ALWAYS_INLINE void check_four(const OutrunCheck<D>& check, std::int64_t k, const Lanes (&at)[D], Mask dynamic,
                                          OutrunBlock<D>& block) {
-    Lanes off[D];
+    Lanes off[D], strayed[D];
     load_next_rows<D>(check.origin + D * k, off);
     for (int c = 0; c < D; ++c) {
       off[c] = at[c] - off[c];
       sum[c] = sum[c] + select(dynamic, off[c], Lanes::all(0.0f));
+      strayed[c] = off[c];
       off[c] = off[c] - shift[c];
     }
     block.dynamic += count_bits(dynamic.bits());
     const Lanes s = Lanes::load(check.skin + k);
     const int out = (s * s >= dot<D>(off, off)).bits() ^ 0xF;  // not within: a NaN is marked
-    for (int l = 0; l < 4; ++l)
+    int strays = 0;
+    if (check.motion) {
+      Lanes motion[D];
+      load_next_rows<D>(check.motion + D * k, motion);
+      const Lanes steps = Lanes::all(check.steps), zero = Lanes::all(0.0f);
+      for (int c = 0; c < D; ++c)
+        strayed[c] = strayed[c] - steps * motion[c] - select(dynamic, Lanes::all(check.half_fall[c]), zero);
+      const Lanes allowed = Lanes::load(check.path_margin + k) + select(dynamic, Lanes::all(check.half_fall_norm), zero);
+      strays = ((allowed * allowed >= dot<D>(strayed, strayed)).bits() ^ 0xF) & ~out;
+    }
+    for (int l = 0; l < 4; ++l) {
       if (out >> l & 1) block.marked.push_back(static_cast<std::uint32_t>(k + l));
+      if (strays >> l & 1) block.strayed.push_back(static_cast<std::uint32_t>(k + l));
+    }
   }
   void done(OutrunBlock<D>& block) const {
     for (int c = 0; c < D; ++c) {
@@ -63,7 +86,13 @@ inline void check_one(const OutrunCheck<D>& check, std::int64_t k, const Vec<D>&
   const Vec<D> offset = at - row<D>(check.origin, k);
   if (dynamic) block.offset += offset.template cast<double>(), ++block.dynamic;
   const float s = check.skin[k];
-  if (!((offset - check.common).squaredNorm() <= s * s)) block.marked.push_back(static_cast<std::uint32_t>(k));
+  if (!((offset - check.common).squaredNorm() <= s * s)) {
+    block.marked.push_back(static_cast<std::uint32_t>(k));
+  } else if (check.motion) {
+    const Vec<D> strayed = offset - check.steps * row<D>(check.motion, k) - (dynamic ? check.half_fall : Vec<D>(Vec<D>::Zero()));
+    const float allowed = check.path_margin[k] + (dynamic ? check.half_fall_norm : 0.0f);
+    if (!(strayed.squaredNorm() <= allowed * allowed)) block.strayed.push_back(static_cast<std::uint32_t>(k));
+  }
 }
 
 /// The check's blocks over `count` slots, with `check.blocks` grown to hold them.
@@ -81,6 +110,7 @@ VERLETPP_ALWAYS_INLINE void check_block(const OutrunCheck<D>& check, std::int64_
                                         One&& one) {
   OutrunBlock<D>& block = (*check.blocks)[b];
   block.marked.clear();
+  block.strayed.clear();
   block.offset.setZero();
   block.dynamic = 0;
   std::int64_t k = b * OutrunBlock<D>::kSlots;

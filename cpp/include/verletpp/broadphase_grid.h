@@ -35,6 +35,11 @@ template <int D> struct SortedParticles {
   std::vector<float> origin;      // the positions at the build, which a kept list's skins are measured from
   std::vector<float> frame_skin;  // the pair skin this frame's motion needs, without the room to drift
   std::vector<float> frame_origin;  // the positions when the list was built or kept this frame
+  std::vector<float> frame_motion;  // the displacements then: each particle's path this frame
+  /// How far a slot may stray from its path this frame before the patch searches it again:
+  /// the margin where some pair of it is parked by the paths (park_out_of_reach), infinite
+  /// where none is.
+  std::vector<float> path_margin;
 };
 
 /// Sorts particles into cells. `min_cell_size` is the smallest correct edge (largest

@@ -42,6 +42,7 @@ template <int D> struct ColliderContact {
 template <int D> struct OutrunBlock {
   static constexpr std::int64_t kSlots = 1024;  // a multiple of four
   std::vector<std::uint32_t> marked;
+  std::vector<std::uint32_t> strayed;  // within their skins, but off their paths
   Eigen::Matrix<double, D, 1> offset = Eigen::Matrix<double, D, 1>::Zero();
   std::int64_t dynamic = 0;
 };
@@ -98,6 +99,13 @@ template <int D> struct ContactList {
   /// for that; the list is then rebuilt after `lifetime` substeps (the impulses carry over
   /// as across frames).
   int lifetime = 1;
+  /// Gravity's fall over the lifetime, |g| h^2 L (L + 1) / 2: what the paths allow a pair
+  /// for it (parked_reach).
+  float path_fall = 0.0f;
+  /// The pairs that only the paths park, by slot (CSR: slot k's are
+  /// path_parked[path_parked_begin[k] .. path_parked_begin[k + 1]), as pair indices): what a
+  /// slot that strays from its path hands to the patch (empty: none).
+  std::vector<std::uint32_t> path_parked_begin, path_parked;
   /// What the patch (patch_contact_list) measures the motion against: the dynamic
   /// particles' mean displacement when the list was built or kept this frame, the common
   /// drift from the build to that keep (zero after a build: the grid's cells hold the slots
