@@ -142,6 +142,7 @@ template <int D> struct Skins {
   bool keep = false;             // the list gets room to drift
   float frame = 1.0f;            // substeps in a frame
   float largest = 0.0f;          // the largest pair skin
+  bool paths_may_park = true;    // some pair's paths may keep it further apart than its skins
 
   /// Particle i's displacement relative to the common motion, which its pair skin grows with.
   float relative(const Particles<D>& p, std::size_t i) const {
@@ -207,21 +208,25 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   const std::int64_t blocks = (static_cast<std::int64_t>(n) + kBlock - 1) / kBlock;
   struct Limits {
     float lifetime, largest;
+    float relative;       // the largest relative motion of a dynamic particle
+    bool kinematic;       // any kinematic particle
     bool still;          // every particle drifts less than kKeepMax of its radius in a frame
     std::int64_t moving;  // particles that drift more than kKeepMin of it
   };
-  std::vector<Limits> limits(blocks, Limits{all, 0.0f, true, 0});
+  std::vector<Limits> limits(blocks, Limits{all, 0.0f, 0.0f, false, true, 0});
   auto block_range = [&](std::int64_t b) {
     return std::pair<std::size_t, std::size_t>(b * kBlock, std::min<std::size_t>(n, (b + 1) * kBlock));
   };
   const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
   // Each block works in locals and writes its limits once (neighbouring blocks share a cache line).
   parallel_for(blocks, nt, [&](std::int64_t b) {
-    float lifetime = all;
-    bool still = true;
+    float lifetime = all, most_relative = 0.0f;
+    bool still = true, kinematic = false;
     std::int64_t moving = 0;
     for (auto [i, end] = block_range(b); i < end; ++i) {
       const float relative = skins.relative(p, i);
+      kinematic = kinematic || p.inverse_mass[i] <= 0.0f;
+      if (p.inverse_mass[i] > 0.0f) most_relative = std::max(most_relative, relative);
       still = still && all * relative <= kKeepMax * p.radius[i];
       moving += all * relative > kKeepMin * p.radius[i];
       const float room = cap - kSkinMargin * p.radius[i];
@@ -232,14 +237,18 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
         lifetime = std::min(lifetime, room / relative);
     }
     limits[b].lifetime = lifetime;
+    limits[b].relative = most_relative;
+    limits[b].kinematic = kinematic;
     limits[b].still = still;
     limits[b].moving = moving;
   }, /*min_items=*/2);
-  float lifetime = all;
-  bool still = true;
+  float lifetime = all, most_relative = 0.0f;
+  bool still = true, kinematic = false;
   std::int64_t moving = 0;
-  for (const Limits& block : limits)
+  for (const Limits& block : limits) {
     lifetime = std::min(lifetime, block.lifetime), still = still && block.still, moving += block.moving;
+    most_relative = std::max(most_relative, block.relative), kinematic = kinematic || block.kinematic;
+  }
   const int k = std::clamp(static_cast<int>(std::max(lifetime, 1.0f)), 1, substeps);
   // Room to drift pays only where the next frame can keep the list: not while much moves. A
   // few moving particles (a chain swinging beside a pile at rest) get room of their own; a
@@ -248,6 +257,9 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   skins.frame = all;
   skins.substeps = static_cast<float>(k);
   skins.fall = 0.5f * skins.substeps * skins.substeps * gravity_h2;
+  // A pair parks by its paths only where its frame skins, less the margins, pass the
+  // paths' fall (parked_reach): a dynamic particle's is at most lifetime * its relative motion.
+  skins.paths_may_park = kinematic || 2.0f * skins.substeps * most_relative > paths_fall(skins.substeps, gravity_h2);
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float largest = 0.0f;
     for (auto [i, end] = block_range(b); i < end; ++i) largest = std::max(largest, skins.pair(p, i));
@@ -357,6 +369,13 @@ void concatenate(ContactList<D>& list, std::size_t groups, int threads, Make&& m
   }, /*min_items=*/2);
 }
 
+/// A list with no pair parked by the paths: no path is checked.
+template <int D> void park_none_by_paths(ContactList<D>& list, SortedParticles<D>& sorted) {
+  list.path_parked_begin.clear();
+  list.path_parked.clear();
+  sorted.path_margin.clear();
+}
+
 /// Visits the groups' pair ranges [begin, end) that `range(g)` gives, the groups of one
 /// column parity at once on threads (they share no slot), the last group, which holds the
 /// sleepers' resting pairs, alone. One thread: in list order.
@@ -387,7 +406,7 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   const std::size_t groups = list.group_begin.size() - 1;
   list.group_awake_end.resize(groups);
   const float life = static_cast<float>(list.lifetime);
-  list.path_fall = 0.5f * life * (life + 1.0f) * gravity_h2;
+  list.path_fall = paths_fall(life, gravity_h2);
   const float* x = sorted.position.data();
   const float* skin = sorted.frame_skin.data();
   const int nt = list.pairs.size() < min_parallel_items(Work::Light) ? 1 : threads;
@@ -410,7 +429,8 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
           c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach;
       dropped |= !in_reach && e < batched_for;
       if (in_reach) {
-        list.pairs[end++] = c;
+        if (end != e) list.pairs[end] = c;  // until the first parked pair, each stays where it is
+        ++end;
       } else {
         parked.push_back(c);
         path_parked[g] += by_skins_only(c);
@@ -422,9 +442,7 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   }, /*min_items=*/2);
   // The parked pairs that the skins alone would visit: their slots' paths are checked, and
   // each slot's such pairs are indexed for when it strays (none: no path is checked).
-  list.path_parked_begin.clear();
-  list.path_parked.clear();
-  sorted.path_margin.clear();
+  park_none_by_paths(list, sorted);
   if (std::all_of(path_parked.begin(), path_parked.end(), [](std::uint32_t k) { return k == 0; })) return;
   const std::size_t n = sorted.radius.size();
   sorted.path_margin.assign(n, std::numeric_limits<float>::infinity());
@@ -698,7 +716,10 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
     return c;
   });
-  park_out_of_reach(list, sorted, reach.gravity_h2, false, threads);
+  if (skins.keep || skins.paths_may_park)
+    park_out_of_reach(list, sorted, reach.gravity_h2, false, threads);
+  else
+    park_none_by_paths(list, sorted);
   carried.append_resting(list, p.asleep, reach.same_frame);
   if (!colliders.empty())
     widen_collider_skins<D>(list, d, w, static_cast<float>(list.lifetime), n, sorted.collider_skin.data(), threads);
@@ -822,9 +843,7 @@ void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& so
   sorted.frame_origin = p.position;
   sorted.frame_skin = skin;
   sorted.frame_motion.clear();  // nothing is parked: no path is checked
-  sorted.path_margin.clear();
-  list.path_parked_begin.clear();
-  list.path_parked.clear();
+  park_none_by_paths(list, sorted);
   list.mean_motion = skins.mean;
   list.kept_drift.setZero();
   list.largest_skin = skins.largest;

@@ -52,6 +52,7 @@ bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted
   if (!list.path_parked.empty() && sorted.path_margin.size() == count && sorted.frame_motion.size() == count * D) {
     check.motion = sorted.frame_motion.data();
     check.path_margin = sorted.path_margin.data();
+    check.path_parked_begin = list.path_parked_begin.data();
     const float steps = static_cast<float>(list.offsets + 1);  // integrations since the frame origins
     check.steps = steps;
     check.half_fall = (0.25f * steps * (steps + 1.0f)) * gravity_h2;

@@ -36,6 +36,10 @@ constexpr float kSkinMargin = 0.1f;
 /// as a fraction of its radius.
 constexpr float kPathMargin = 0.1f;
 
+/// Gravity's fall over `lifetime` substeps (|g| h^2 as `gravity_h2`): what the paths allow a
+/// pair for it.
+inline float paths_fall(float lifetime, float gravity_h2) { return 0.5f * lifetime * (lifetime + 1.0f) * gravity_h2; }
+
 /// The distance (centre to centre, from the frame origins) beyond which slots a < b's pair,
 /// `reach` its radii's sum, cannot touch before the list's lifetime ends, unless a particle
 /// outruns its frame skin or strays from its path (outrun_check.h). Two tests, the nearer

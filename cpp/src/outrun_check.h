@@ -22,11 +22,14 @@ template <int D> struct OutrunCheck {
   Vec<D> common = Vec<D>::Zero();
   std::vector<OutrunBlock<D>>* blocks = nullptr;
   /// The paths (null: no slot's pairs rely on them): frame displacements and path margins by
-  /// slot, the substeps since the frame origins, and half the fall over them. A dynamic
+  /// slot, the index of the pairs that rely on them (ContactList::path_parked_begin: a block
+  /// without any skips the test), the substeps since the frame origins, and half the fall
+  /// over them. A dynamic
   /// slot's path allows any part of the fall: it may stray by its margin plus half the fall
   /// from the path's middle.
   const float* motion = nullptr;
   const float* path_margin = nullptr;
+  const std::uint32_t* path_parked_begin = nullptr;
   float steps = 0.0f;
   Vec<D> half_fall = Vec<D>::Zero();
   float half_fall_norm = 0.0f;
@@ -44,7 +47,7 @@ template <int D> struct OutrunLanes {
     for (int c = 0; c < D; ++c) shift[c] = Lanes::all(common[c]), sum[c] = Lanes::all(0.0f);
   }
   VERLETPP_ALWAYS_INLINE void check_four(const OutrunCheck<D>& check, std::int64_t k, const Lanes (&at)[D], Mask dynamic,
-                                         OutrunBlock<D>& block) {
+                                         OutrunBlock<D>& block, bool paths) {
     Lanes off[D], strayed[D];
     load_next_rows<D>(check.origin + D * k, off);
     for (int c = 0; c < D; ++c) {
@@ -57,7 +60,7 @@ template <int D> struct OutrunLanes {
     const Lanes s = Lanes::load(check.skin + k);
     const int out = (s * s >= dot<D>(off, off)).bits() ^ 0xF;  // not within: a NaN is marked
     int strays = 0;
-    if (check.motion) {
+    if (paths) {
       Lanes motion[D];
       load_next_rows<D>(check.motion + D * k, motion);
       const Lanes steps = Lanes::all(check.steps), zero = Lanes::all(0.0f);
@@ -82,13 +85,14 @@ template <int D> struct OutrunLanes {
 
 /// Slot k at position `at` (the slots no four-lane step covers).
 template <int D>
-inline void check_one(const OutrunCheck<D>& check, std::int64_t k, const Vec<D>& at, bool dynamic, OutrunBlock<D>& block) {
+inline void check_one(const OutrunCheck<D>& check, std::int64_t k, const Vec<D>& at, bool dynamic, OutrunBlock<D>& block,
+                      bool paths) {
   const Vec<D> offset = at - row<D>(check.origin, k);
   if (dynamic) block.offset += offset.template cast<double>(), ++block.dynamic;
   const float s = check.skin[k];
   if (!((offset - check.common).squaredNorm() <= s * s)) {
     block.marked.push_back(static_cast<std::uint32_t>(k));
-  } else if (check.motion) {
+  } else if (paths) {
     const Vec<D> strayed = offset - check.steps * row<D>(check.motion, k) - (dynamic ? check.half_fall : Vec<D>(Vec<D>::Zero()));
     const float allowed = check.path_margin[k] + (dynamic ? check.half_fall_norm : 0.0f);
     if (!(strayed.squaredNorm() <= allowed * allowed)) block.strayed.push_back(static_cast<std::uint32_t>(k));
@@ -115,19 +119,20 @@ VERLETPP_ALWAYS_INLINE void check_block(const OutrunCheck<D>& check, std::int64_
   block.dynamic = 0;
   std::int64_t k = b * OutrunBlock<D>::kSlots;
   const std::int64_t end = std::min(count, k + OutrunBlock<D>::kSlots);
+  const bool paths = check.motion && check.path_parked_begin[k] != check.path_parked_begin[end];
   if constexpr (!std::is_null_pointer_v<std::decay_t<Four>>) {
     OutrunLanes<D> lanes(check.common);
     for (; k + 4 <= end; k += 4) {
       Lanes at[D];
       const Mask dynamic = four(k, at);
-      lanes.check_four(check, k, at, dynamic, block);
+      lanes.check_four(check, k, at, dynamic, block, paths);
     }
     lanes.done(block);
   }
   for (; k < end; ++k) {
     Vec<D> at;
     const bool dynamic = one(k, at);
-    check_one<D>(check, k, at, dynamic, block);
+    check_one<D>(check, k, at, dynamic, block, paths);
   }
 }
 
