@@ -11,6 +11,7 @@
 #include <cassert>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <utility>
 
 #include "contact.h"
@@ -39,6 +40,9 @@ constexpr float kKeepMin = 0.1f, kKeepMax = 1.0f, kKeepFrames = 3.0f;
 /// The room is given only while at most 1 / kMostlyStill of the particles move more than
 /// kKeepMin of their radius in a frame.
 constexpr std::int64_t kMostlyStill = 10;
+/// The paths park pairs (parked_reach) only where they park at least one pair for every
+/// kPathsPay slots (park_out_of_reach).
+constexpr std::size_t kPathsPay = 2;
 
 /// The old list's impulses by lower row: for each row, (higher row, entry) of every pair
 /// that carried an impulse. Rows are stable between frames (removing particles clears the list).
@@ -371,6 +375,7 @@ void concatenate(ContactList<D>& list, std::size_t groups, int threads, Make&& m
 
 /// A list with no pair parked by the paths: no path is checked.
 template <int D> void park_none_by_paths(ContactList<D>& list, SortedParticles<D>& sorted) {
+  list.parks_by_paths = false;
   list.path_parked_begin.clear();
   list.path_parked.clear();
   sorted.path_margin.clear();
@@ -414,7 +419,30 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
     const float by_skins = c.reach + skin[c.a] + skin[c.b];
     return (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < by_skins * by_skins;
   };
+  // Each pair's reach first: 0 in reach, 1 out of the skins' reach, 2 out of the paths' only.
+  enum : std::uint8_t { kInReach, kOutOfSkins, kOutOfPaths };
+  std::vector<std::uint8_t> kind(list.group_begin[groups]);
   std::vector<std::uint32_t> path_parked(groups, 0);
+  list.parks_by_paths = true;
+  parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
+    for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
+      const PairContact<D>& c = list.pairs[e];
+      const float reach = parked_reach<D>(list, sorted, c.a, c.b, c.reach);
+      if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach) {
+        kind[e] = kInReach;
+      } else {
+        kind[e] = by_skins_only(c) ? kOutOfPaths : kOutOfSkins;
+        path_parked[g] += kind[e] == kOutOfPaths;
+      }
+    }
+  }, /*min_items=*/2);
+  // The paths pay where they park more pairs than half the slots: the check then tests
+  // every such slot's path each substep (frames 20-27 of scene_library.pile: 100k in 2D,
+  // 0.2 pairs a slot, 4% slower with them; 10k in 2D, 0.77, 1.2x faster; 100k in 3D, 2.4,
+  // 1.35x faster).
+  const std::size_t n = sorted.radius.size();
+  const std::size_t by_paths = std::accumulate(path_parked.begin(), path_parked.end(), std::size_t{0});
+  list.parks_by_paths = by_paths > 0 && by_paths * kPathsPay >= n;
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
@@ -424,16 +452,13 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
       PairContact<D>& c = list.pairs[e];
       if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
-      const float reach = parked_reach<D>(list, sorted, c.a, c.b, c.reach);
-      const bool in_reach =
-          c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach;
+      const bool in_reach = kind[e] == kInReach || (kind[e] == kOutOfPaths && !list.parks_by_paths);
       dropped |= !in_reach && e < batched_for;
       if (in_reach) {
         if (end != e) list.pairs[end] = c;  // until the first parked pair, each stays where it is
         ++end;
       } else {
         parked.push_back(c);
-        path_parked[g] += by_skins_only(c);
       }
     }
     std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
@@ -442,9 +467,10 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   }, /*min_items=*/2);
   // The parked pairs that the skins alone would visit: their slots' paths are checked, and
   // each slot's such pairs are indexed for when it strays (none: no path is checked).
+  const bool paths = list.parks_by_paths;
   park_none_by_paths(list, sorted);
-  if (std::all_of(path_parked.begin(), path_parked.end(), [](std::uint32_t k) { return k == 0; })) return;
-  const std::size_t n = sorted.radius.size();
+  if (!paths) return;
+  list.parks_by_paths = true;
   sorted.path_margin.assign(n, std::numeric_limits<float>::infinity());
   float* margin = sorted.path_margin.data();
   const float* r = sorted.radius.data();

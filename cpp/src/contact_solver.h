@@ -56,7 +56,7 @@ template <int D>
 inline float parked_reach(const ContactList<D>& list, const SortedParticles<D>& sorted, std::uint32_t a,
                           std::uint32_t b, float reach) {
   const float by_skins = sorted.frame_skin[a] + sorted.frame_skin[b];
-  if (sorted.frame_motion.empty()) return reach + by_skins;  // brute force's list parks nothing by path
+  if (!list.parks_by_paths) return reach + by_skins;
   const float* w = sorted.inverse_mass.data();
   const float least = (w[a] > 0.0f || w[b] > 0.0f ? list.path_fall : 0.0f) + kPathMargin * (sorted.radius[a] + sorted.radius[b]);
   if (by_skins <= least) return reach + by_skins;  // the paths allow no less (a pile at rest): no norm

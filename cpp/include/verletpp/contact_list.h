@@ -102,6 +102,8 @@ template <int D> struct ContactList {
   /// Gravity's fall over the lifetime, |g| h^2 L (L + 1) / 2: what the paths allow a pair
   /// for it (parked_reach).
   float path_fall = 0.0f;
+  /// Whether pairs are parked by the paths at all (parked_reach, park_out_of_reach).
+  bool parks_by_paths = false;
   /// The pairs that only the paths park, by slot (CSR: slot k's are
   /// path_parked[path_parked_begin[k] .. path_parked_begin[k + 1]), as pair indices): what a
   /// slot that strays from its path hands to the patch (empty: none).
