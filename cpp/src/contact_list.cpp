@@ -422,17 +422,19 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   // Each pair's reach first: 0 in reach, 1 out of the skins' reach, 2 out of the paths' only.
   enum : std::uint8_t { kInReach, kOutOfSkins, kOutOfPaths };
   std::vector<std::uint8_t> kind(list.group_begin[groups]);
-  std::vector<std::uint32_t> path_parked(groups, 0);
+  std::vector<std::uint32_t> path_parked(groups, 0), skin_parked(groups, 0);
   list.parks_by_paths = true;
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
-      const PairContact<D>& c = list.pairs[e];
+      PairContact<D>& c = list.pairs[e];
+      if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
       const float reach = parked_reach<D>(list, sorted, c.a, c.b, c.reach);
       if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach) {
         kind[e] = kInReach;
       } else {
         kind[e] = by_skins_only(c) ? kOutOfPaths : kOutOfSkins;
         path_parked[g] += kind[e] == kOutOfPaths;
+        skin_parked[g] += kind[e] == kOutOfSkins;
       }
     }
   }, /*min_items=*/2);
@@ -443,6 +445,11 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   const std::size_t n = sorted.radius.size();
   const std::size_t by_paths = std::accumulate(path_parked.begin(), path_parked.end(), std::size_t{0});
   list.parks_by_paths = by_paths > 0 && by_paths * kPathsPay >= n;
+  if (!list.parks_by_paths && std::all_of(skin_parked.begin(), skin_parked.end(), [](std::uint32_t k) { return k == 0; })) {
+    for (std::size_t g = 0; g < groups; ++g) list.group_awake_end[g] = list.group_begin[g + 1];  // nothing parks
+    park_none_by_paths(list, sorted);
+    return;
+  }
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
     parked.clear();
@@ -450,8 +457,7 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
     bool dropped = false;
     std::uint32_t end = list.group_begin[g];
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
-      PairContact<D>& c = list.pairs[e];
-      if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
+      const PairContact<D>& c = list.pairs[e];
       const bool in_reach = kind[e] == kInReach || (kind[e] == kOutOfPaths && !list.parks_by_paths);
       dropped |= !in_reach && e < batched_for;
       if (in_reach) {
