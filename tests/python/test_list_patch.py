@@ -46,16 +46,21 @@ def overlap_b_c(world):
     return 0.2 - np.linalg.norm(world.positions[2] - world.positions[1])
 
 
-@pytest.mark.parametrize("broadphase", ["grid", "brute_force"])
-@pytest.mark.parametrize("dim", [2, 3])
-def test_a_kicked_particle_stops_at_a_neighbour_its_list_left_out(dim, broadphase):
-    world = kicked_row(dim, broadphase=broadphase)
-    # The reference: one substep a step, so every substep searches.
-    searched = kicked_row(dim, substeps=1, broadphase=broadphase)
+def beside_searched(dim, **scene):
+    """Three frames of kicked_row(dim, **scene) beside the reference, one substep a step (so
+    every substep searches): yields (frame, world, reference) after each."""
+    world, searched = kicked_row(dim, **scene), kicked_row(dim, substeps=1, **scene)
     for frame in range(3):
         world.step(1 / 60)
         for _ in range(8):
             searched.step(1 / 480)
+        yield frame, world, searched
+
+
+@pytest.mark.parametrize("broadphase", ["grid", "brute_force"])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_kicked_particle_stops_at_a_neighbour_its_list_left_out(dim, broadphase):
+    for frame, world, searched in beside_searched(dim, broadphase=broadphase):
         if frame == 0:
             assert world.stats["list_builds"] == 1  # no search inside the frame...
             assert world.stats["patched_pairs"] >= 1  # ...the patch paired B with C
@@ -73,17 +78,12 @@ def test_a_kicked_particle_stops_at_a_neighbour_only_its_path_parked(dim):
     # paths park a pair for every slot, so they pay). The hit (2.9 m/s) moves B off its
     # path, but not out of its skin within the frame: only the path check sees it, and hands
     # B-C back.
-    world = kicked_row(dim, crowd=True)
-    searched = kicked_row(dim, substeps=1, crowd=True)
-    for frame in range(3):
-        world.step(1 / 60)
-        for _ in range(8):
-            searched.step(1 / 480)
+    for frame, world, searched in beside_searched(dim, crowd=True):
         if frame == 0:
             assert world.stats["list_builds"] == 1
             assert world.stats["patched_pairs"] >= 1  # B-C, back among the visited pairs
-        # Without the path check, B ends the first frame 0.004 m inside C (its skin check comes
-        # too late); with it, 0.0002 m.
+        # Without the path check, B ends the first frame 0.0066 m inside C (its skin check
+        # comes too late); with it, 0.0002 m.
         assert overlap_b_c(world) < 0.002
         np.testing.assert_allclose(world.positions[:3], searched.positions[:3], rtol=0, atol=0.002)
 
