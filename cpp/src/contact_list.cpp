@@ -46,13 +46,26 @@ constexpr std::size_t kPathsPay = 2;
 
 /// The old list's impulses by lower row: for each row, (higher row, entry) of every pair
 /// that carried an impulse. Rows are stable between frames (removing particles clears the list).
+/// Each row's entries lie at the new list's slot of that row (`slot_of_row`), so that the
+/// build, which makes its pairs in slot order, looks them up in nearly ascending order (by
+/// row, a 3D pile's lookups missed the cache: half the time of making its pairs).
 template <int D> struct CarriedImpulses {
-  std::vector<std::uint32_t> begin;                       // row -> first entry (rows + 1)
+  std::vector<std::uint32_t> begin;                       // slot -> first entry (slots + 1)
   std::vector<std::pair<std::uint32_t, PairContact<D>>> entries;
+  std::vector<std::uint32_t> slot_of_row;                 // empty: slots are rows
   /// Inside a frame, collider contacts by row too: (row, contact) sorted by row.
   std::vector<std::pair<std::uint32_t, ColliderContact<D>>> collider_entries;
 
-  void collect(const ContactList<D>& old, std::size_t row_count, bool same_frame) {
+  std::uint32_t slot(std::uint32_t row) const { return slot_of_row.empty() ? row : slot_of_row[row]; }
+
+  /// `new_rows`: the new list's row of each slot (null: the new list's slots are its rows).
+  void collect(const ContactList<D>& old, std::size_t row_count, bool same_frame,
+               const std::vector<std::uint32_t>* new_rows = nullptr) {
+    slot_of_row.clear();
+    if (new_rows != nullptr) {
+      slot_of_row.resize(row_count);
+      for (std::size_t k = 0; k < new_rows->size(); ++k) slot_of_row[(*new_rows)[k]] = static_cast<std::uint32_t>(k);
+    }
     begin.assign(row_count + 1, 0);
     entries.clear();
     collider_entries.clear();
@@ -66,18 +79,19 @@ template <int D> struct CarriedImpulses {
     if (old.pairs.empty() || old.rows.empty()) return;
     auto carries = [](const PairContact<D>& c) { return c.normal_impulse > 0.0f; };
     for (const PairContact<D>& c : old.pairs)
-      if (carries(c)) ++begin[old.rows[c.a] + 1];
+      if (carries(c)) ++begin[slot(old.rows[c.a]) + 1];
     for (std::size_t r = 0; r < row_count; ++r) begin[r + 1] += begin[r];
     entries.resize(begin[row_count]);
     std::vector<std::uint32_t> fill(begin.begin(), begin.end() - 1);
     for (const PairContact<D>& c : old.pairs)
-      if (carries(c)) entries[fill[old.rows[c.a]]++] = {old.rows[c.b], c};
+      if (carries(c)) entries[fill[slot(old.rows[c.a])]++] = {old.rows[c.b], c};
   }
 
-  /// Copies the impulses of (ra, rb) into c when the old list had the pair.
-  void apply(std::uint32_t ra, std::uint32_t rb, PairContact<D>& c, bool same_frame) const {
-    if (ra + 1 >= begin.size()) return;
-    for (std::uint32_t k = begin[ra]; k < begin[ra + 1]; ++k) {
+  /// Copies the impulses of the pair of rows (ra, rb) into c when the old list had it;
+  /// `slot_a` is ra's slot in the new list.
+  void apply(std::uint32_t slot_a, std::uint32_t rb, PairContact<D>& c, bool same_frame) const {
+    if (slot_a + 1 >= begin.size()) return;
+    for (std::uint32_t k = begin[slot_a]; k < begin[slot_a + 1]; ++k) {
       if (entries[k].first != rb) continue;
       const PairContact<D>& old = entries[k].second;
       c.normal_impulse = old.normal_impulse;
@@ -96,19 +110,14 @@ template <int D> struct CarriedImpulses {
   /// skips such pairs; those that carry nothing are found again once one of them wakes.
   void append_resting(ContactList<D>& list, const std::vector<std::uint8_t>& asleep, bool same_frame) const {
     const std::size_t rows = begin.size() - 1;
-    std::vector<std::uint32_t> slot_of_row;
     for (std::uint32_t ra = 0; ra < rows; ++ra) {
       if (!asleep[ra]) continue;
-      for (std::uint32_t k = begin[ra]; k < begin[ra + 1]; ++k) {
+      for (std::uint32_t k = begin[slot(ra)]; k < begin[slot(ra) + 1]; ++k) {
         const std::uint32_t rb = entries[k].first;
         if (!asleep[rb]) continue;
-        if (slot_of_row.empty()) {
-          slot_of_row.resize(rows);
-          for (std::uint32_t slot = 0; slot < list.rows.size(); ++slot) slot_of_row[list.rows[slot]] = slot;
-        }
         PairContact<D> c = entries[k].second;
-        c.a = slot_of_row[ra];
-        c.b = slot_of_row[rb];
+        c.a = slot(ra);
+        c.b = slot(rb);
         if (!same_frame) c.approach = c.max_normal_impulse = 0.0f;  // what a new entry starts with
         list.pairs.push_back(c);
       }
@@ -683,8 +692,6 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
                              ColliderGrid<D>& collider_grid, const ContactContext& context, const ListReach& reach,
                              float requested_cell, int threads, const WakeTouched<D>& wake) {
   const std::size_t n = p.size();
-  CarriedImpulses<D> carried;
-  carried.collect(list, n, reach.same_frame);
   // The skins decide the cell size, and the grid decides the slot order.
   Skins<D> skins;
   // A list built with sleepers lacks their pairs with each other that carry nothing, and
@@ -695,6 +702,8 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
                                    skins, threads);
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
+  CarriedImpulses<D> carried;
+  carried.collect(list, n, reach.same_frame, &grid.sorted);
 
   list.rows = grid.sorted;
   list.identity_order = false;
@@ -745,7 +754,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   if (may_wake && wake(list)) put_back_woken_pairs(list, p, context, columns, threads);
   concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
     PairContact<D> c = make_pair<D>(x, d, i, j, rows[i], rows[j], p, context);
-    carried.apply(rows[c.a], rows[c.b], c, reach.same_frame);
+    carried.apply(c.a, rows[c.b], c, reach.same_frame);
     return c;
   });
   if (skins.keep || skins.paths_may_park)
