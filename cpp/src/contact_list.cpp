@@ -753,7 +753,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   if (may_wake && wake(list)) put_back_woken_pairs(list, p, context, columns, threads);
   concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
-    PairContact<D> c = make_pair<D>(x, d, i, j, rows[i], rows[j], p, context);
+    PairContact<D> c = make_pair<D>(x, d, r, i, j, rows[i], rows[j], p, context);
     carried.apply(c.a, rows[c.b], c, reach.same_frame);
     return c;
   });
@@ -906,7 +906,7 @@ void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& so
       out.push_back({i, j});
     }
   concatenate(list, 1, 1, [&](std::uint32_t i, std::uint32_t j) {
-    PairContact<D> c = make_pair<D>(x, d, i, j, i, j, p, context);
+    PairContact<D> c = make_pair<D>(x, d, p.radius.data(), i, j, i, j, p, context);
     carried.apply(i, j, c, reach.same_frame);
     return c;
   });

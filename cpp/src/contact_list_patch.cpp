@@ -166,7 +166,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
           reindex(moved.b, first, e);
           list.pairs[e] = moved;
         }
-        list.pairs[first] = make_pair<D>(x, d, i, j, rows[i], rows[j], p, context);
+        list.pairs[first] = make_pair<D>(x, d, r, i, j, rows[i], rows[j], p, context);
         ++unparked;
       }
     }
@@ -225,7 +225,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
     const std::uint64_t key = pair_key(i, j);
     auto known = std::lower_bound(list.patched_pairs.begin(), list.patched_pairs.end(), key);
     if (known != list.patched_pairs.end() && *known == key) return;
-    const PairContact<D> c = make_pair<D>(x, d, i, j, ri, rj, p, context);
+    const PairContact<D> c = make_pair<D>(x, d, r, i, j, ri, rj, p, context);
     if (visited(std::min(i, j), std::max(i, j), c.a, c.b, c.reach)) return;
     list.patched_pairs.insert(known, key);
     list.pairs.push_back(c);

@@ -65,10 +65,11 @@ inline float parked_reach(const ContactList<D>& list, const SortedParticles<D>& 
   return reach + std::min(by_skins, by_paths);
 }
 
-/// A new list entry for slots i, j (rows ri, rj), oriented lower row first.
+/// A new list entry for slots i, j (rows ri, rj), oriented lower row first. x, d and r are
+/// by slot (the build's and the patch's reads stay near each other; rows are scattered).
 template <int D>
-inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i, std::uint32_t j, std::uint64_t ri,
-                                std::uint64_t rj, const Particles<D>& p, const ContactContext& context) {
+inline PairContact<D> make_pair(const float* x, const float* d, const float* r, std::uint32_t i, std::uint32_t j,
+                                std::uint64_t ri, std::uint64_t rj, const Particles<D>& p, const ContactContext& context) {
   if (ri > rj) {
     std::swap(i, j);
     std::swap(ri, rj);
@@ -82,10 +83,10 @@ inline PairContact<D> make_pair(const float* x, const float* d, std::uint32_t i,
   const Vec<D> delta = row<D>(x, i) - row<D>(x, j);
   const Vec<D> n = pair_normal<D>(delta, delta.norm(), ri, rj);
   c.approach = (row<D>(d, i) - row<D>(d, j)).dot(n);
-  const ContactMaterial& m = context.pair(p.material[ri], p.material[rj]);
+  const ContactMaterial& m = context.pair(p, ri, rj);
   c.friction = m.friction;
   c.restitution = m.restitution;
-  c.reach = p.radius[ri] + p.radius[rj];
+  c.reach = r[i] + r[j];
   return c;
 }
 

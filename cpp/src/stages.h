@@ -35,6 +35,11 @@ struct ContactContext {
   const ContactMaterial& pair(std::uint32_t a, std::uint32_t b) const {
     return table[a * material_count + b];
   }
+  /// Rows ra and rb's (a world of one material reads no row).
+  template <typename Particles>
+  const ContactMaterial& pair(const Particles& p, std::uint64_t ra, std::uint64_t rb) const {
+    return material_count == 1 ? table[0] : pair(p.material[ra], p.material[rb]);
+  }
 };
 
 /// True when rows ra, rb may collide: filter bits, not an excluded pair, at least one dynamic.
