@@ -93,11 +93,14 @@ template <int D> std::uint64_t pile_hash(int threads, int frames, int n = 6000, 
   s.threads = threads;
   s.parallel_min_items = parallel_min_items;  // 1: every parallel path runs, whatever the wait policy
   World<D> world(s);
-  test::add_random<D>(world, n, (D == 2 ? 20.0f : 6.0f) * std::pow(n / 6000.0f, 1.0f / D), 0.2f, 7);
+  const float scale = std::pow(n / 6000.0f, 1.0f / D);  // the same density at any n
+  test::add_random<D>(world, n, (D == 2 ? 20.0f : 6.0f) * scale, 0.2f, 7);
   Collider<D> floor;
   floor.type = ShapeType::HalfPlane;
   floor.center = Vec<D>::Zero();
-  floor.center[1] = -21.0f;
+  // Below the particles at any n (a fixed floor cut through the middle of a large world,
+  // and the half under it, pushed out at once, piled up in a line: 5M contacts, 80 s).
+  floor.center[1] = -21.0f * scale;
   world.add_collider(floor);
   world.step(1.0f / 60.0f, frames);
   return world.state_hash();
@@ -105,8 +108,8 @@ template <int D> std::uint64_t pile_hash(int threads, int frames, int n = 6000, 
 
 TEST(one_and_two_threads_give_the_same_bits_2d) { CHECK(pile_hash<2>(1, 60) == pile_hash<2>(2, 60)); }
 TEST(one_and_three_threads_give_the_same_bits_3d) { CHECK(pile_hash<3>(1, 30) == pile_hash<3>(3, 30)); }
-// With the automatic sizes: large enough that every loop runs in parallel even with
-// passive waits (the largest automatic size is 262144 items).
+// With the automatic sizes: large enough that every loop runs in parallel (the largest
+// automatic size is 8192 items, parallel.h), with room for it to grow.
 TEST(one_and_two_threads_give_the_same_bits_with_automatic_sizes) {
   CHECK(pile_hash<2>(1, 2, 270000, 0) == pile_hash<2>(2, 2, 270000, 0));
 }
