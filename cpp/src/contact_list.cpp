@@ -428,7 +428,8 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
     const float by_skins = c.reach + skin[c.a] + skin[c.b];
     return (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < by_skins * by_skins;
   };
-  // Each pair's reach first: 0 in reach, 1 out of the skins' reach, 2 out of the paths' only.
+  // Each pair's reach first: 0 in reach, 1 out of the skins' reach, 2 out of the paths' only
+  // (kept by position through the partition below, for the parked pairs' index).
   enum : std::uint8_t { kInReach, kOutOfSkins, kOutOfPaths };
   std::vector<std::uint8_t> kind(list.group_begin[groups]);
   std::vector<std::uint32_t> path_parked(groups, 0), skin_parked(groups, 0);
@@ -461,7 +462,9 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   }
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     thread_local std::vector<PairContact<D>> parked;
+    thread_local std::vector<std::uint8_t> parked_kind;
     parked.clear();
+    parked_kind.clear();
     const std::uint32_t batched_for = list.batched_for(g);
     bool dropped = false;
     std::uint32_t end = list.group_begin[g];
@@ -474,18 +477,20 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
         ++end;
       } else {
         parked.push_back(c);
+        parked_kind.push_back(kind[e]);
       }
     }
     std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
+    std::copy(parked_kind.begin(), parked_kind.end(), kind.begin() + end);
     list.group_awake_end[g] = end;
     if (dropped) list.unbatch(g);
   }, /*min_items=*/2);
   // The parked pairs that the skins alone would visit: their slots' paths are checked, and
   // each slot's such pairs are indexed for when it strays (none: no path is checked).
-  const bool paths = list.parks_by_paths;
-  park_none_by_paths(list, sorted);
-  if (!paths) return;
-  list.parks_by_paths = true;
+  if (!list.parks_by_paths) {
+    park_none_by_paths(list, sorted);
+    return;
+  }
   sorted.path_margin.assign(n, std::numeric_limits<float>::infinity());
   float* margin = sorted.path_margin.data();
   const float* r = sorted.radius.data();
@@ -495,7 +500,7 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   auto for_each_path_parked = [&](auto&& visit) {
     for_each_group_by_parity(list, nt, parked_range, [&](std::pair<std::uint32_t, std::uint32_t> range) {
       for (std::uint32_t e = range.first; e < range.second; ++e)
-        if (by_skins_only(list.pairs[e])) visit(e, list.pairs[e]);
+        if (kind[e] == kOutOfPaths) visit(e, list.pairs[e]);
     });
   };
   for_each_path_parked([&](std::uint32_t, const PairContact<D>& c) {

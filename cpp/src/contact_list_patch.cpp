@@ -55,7 +55,7 @@ bool prepare_outrun_check(ContactList<D>& list, const SortedParticles<D>& sorted
     check.path_parked_begin = list.path_parked_begin.data();
     const float steps = static_cast<float>(list.offsets + 1);  // integrations since the frame origins
     check.steps = steps;
-    check.half_fall = (0.25f * steps * (steps + 1.0f)) * gravity_h2;
+    check.half_fall = (0.5f * paths_fall(steps, 1.0f)) * gravity_h2;
     check.half_fall_norm = check.half_fall.norm();
   }
   // The common motion: any will do (a pair closes by at most its two particles' motions
