@@ -59,12 +59,14 @@ template <int D> struct CarriedImpulses {
   std::uint32_t slot(std::uint32_t row) const { return slot_of_row.empty() ? row : slot_of_row[row]; }
 
   /// `new_rows`: the new list's row of each slot (null: the new list's slots are its rows).
-  void collect(const ContactList<D>& old, std::size_t row_count, bool same_frame,
+  void collect(const ContactList<D>& old, std::size_t row_count, bool same_frame, int threads,
                const std::vector<std::uint32_t>* new_rows = nullptr) {
     slot_of_row.clear();
     if (new_rows != nullptr) {
       slot_of_row.resize(row_count);
-      for (std::size_t k = 0; k < new_rows->size(); ++k) slot_of_row[(*new_rows)[k]] = static_cast<std::uint32_t>(k);
+      parallel_for(static_cast<std::int64_t>(new_rows->size()), threads, [&](std::int64_t k) {
+        slot_of_row[(*new_rows)[k]] = static_cast<std::uint32_t>(k);
+      }, Work::Trivial);
     }
     begin.assign(row_count + 1, 0);
     entries.clear();
@@ -77,14 +79,26 @@ template <int D> struct CarriedImpulses {
                        [](const auto& a, const auto& b) { return a.first < b.first; });
     }
     if (old.pairs.empty() || old.rows.empty()) return;
-    auto carries = [](const PairContact<D>& c) { return c.normal_impulse > 0.0f; };
-    for (const PairContact<D>& c : old.pairs)
-      if (carries(c)) ++begin[slot(old.rows[c.a]) + 1];
+    // The pairs that carry an impulse (a pile's contacts, a tenth of its list), found in
+    // fixed blocks of the old list on the threads, each block's in list order; then counted
+    // and filled in by slot in that order, on one thread.
+    constexpr std::int64_t kBlock = 4096;
+    const std::int64_t pair_count = static_cast<std::int64_t>(old.pairs.size());
+    std::vector<std::vector<std::uint32_t>> carrying((pair_count + kBlock - 1) / kBlock);
+    parallel_for(static_cast<std::int64_t>(carrying.size()), threads, [&](std::int64_t b) {
+      for (std::int64_t e = b * kBlock, end = std::min(pair_count, e + kBlock); e < end; ++e)
+        if (old.pairs[e].normal_impulse > 0.0f) carrying[b].push_back(static_cast<std::uint32_t>(e));
+    }, /*min_items=*/2);
+    for (const std::vector<std::uint32_t>& block : carrying)
+      for (const std::uint32_t e : block) ++begin[slot(old.rows[old.pairs[e].a]) + 1];
     for (std::size_t r = 0; r < row_count; ++r) begin[r + 1] += begin[r];
     entries.resize(begin[row_count]);
     std::vector<std::uint32_t> fill(begin.begin(), begin.end() - 1);
-    for (const PairContact<D>& c : old.pairs)
-      if (carries(c)) entries[fill[slot(old.rows[c.a])]++] = {old.rows[c.b], c};
+    for (const std::vector<std::uint32_t>& block : carrying)
+      for (const std::uint32_t e : block) {
+        const PairContact<D>& c = old.pairs[e];
+        entries[fill[slot(old.rows[c.a])]++] = {old.rows[c.b], c};
+      }
   }
 
   /// Copies the impulses of the pair of rows (ra, rb) into c when the old list had it;
@@ -186,18 +200,29 @@ template <int D> struct Skins {
 };
 
 /// The mean of vector_of(k) over k in [0, n) where row_of(k) is a dynamic particle, summed
-/// in double in that order (serially, so the bits do not depend on threads).
+/// in double: in fixed blocks (on the threads), then the blocks' sums in block order, so the
+/// bits do not depend on threads.
 template <int D, typename RowOf, typename VectorOf>
-Vec<D> mean_over_dynamic(const Particles<D>& p, std::size_t n, RowOf&& row_of, VectorOf&& vector_of) {
-  Eigen::Matrix<double, D, 1> sum = Eigen::Matrix<double, D, 1>::Zero();
+Vec<D> mean_over_dynamic(const Particles<D>& p, std::size_t n, int threads, RowOf&& row_of, VectorOf&& vector_of) {
+  using Sum = Eigen::Matrix<double, D, 1>;
+  constexpr std::int64_t kBlock = 4096;
+  const std::int64_t blocks = (static_cast<std::int64_t>(n) + kBlock - 1) / kBlock;
+  std::vector<std::pair<Sum, std::size_t>> part(blocks, {Sum::Zero(), 0});
+  parallel_for(blocks, threads, [&](std::int64_t b) {
+    Sum sum = Sum::Zero();
+    std::size_t dynamic = 0;
+    for (std::size_t k = b * kBlock, end = std::min<std::size_t>(n, (b + 1) * kBlock); k < end; ++k)
+      if (p.inverse_mass[row_of(k)] > 0.0f) sum += Vec<D>(vector_of(k)).template cast<double>(), ++dynamic;
+    part[b] = {sum, dynamic};
+  }, /*min_items=*/2);
+  Sum sum = Sum::Zero();
   std::size_t dynamic = 0;
-  for (std::size_t k = 0; k < n; ++k)
-    if (p.inverse_mass[row_of(k)] > 0.0f) sum += Vec<D>(vector_of(k)).template cast<double>(), ++dynamic;
+  for (const auto& [block_sum, block_dynamic] : part) sum += block_sum, dynamic += block_dynamic;
   return dynamic ? Vec<D>((sum / double(dynamic)).template cast<float>()) : Vec<D>::Zero();
 }
 
-template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::size_t n) {
-  return mean_over_dynamic<D>(p, n, [](std::size_t i) { return i; },
+template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::size_t n, int threads) {
+  return mean_over_dynamic<D>(p, n, threads, [](std::size_t i) { return i; },
                               [&](std::size_t i) { return row<D>(p.displacement.data(), i); });
 }
 
@@ -210,7 +235,7 @@ template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::si
 template <int D>
 int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, bool keep,
                   Skins<D>& skins, int threads) {
-  skins.mean = mean_dynamic_displacement(p, n);
+  skins.mean = mean_dynamic_displacement(p, n, n < min_parallel_items(Work::Light) ? 1 : threads);
   skins.cap = cap;
   const float all = static_cast<float>(substeps);
   // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
@@ -708,7 +733,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
   CarriedImpulses<D> carried;
-  carried.collect(list, n, reach.same_frame, &grid.sorted);
+  carried.collect(list, n, reach.same_frame, threads, &grid.sorted);
 
   list.rows = grid.sorted;
   list.identity_order = false;
@@ -783,12 +808,13 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   const float* origin = sorted.origin.data();
   // The common drift of the dynamic particles since the build: a pile that slides as one
   // keeps its pairs.
-  const Vec<D> common = mean_over_dynamic<D>(p, n, [&](std::size_t k) { return rows[k]; }, [&](std::size_t k) {
+  const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
+  const Vec<D> common = mean_over_dynamic<D>(p, n, nt, [&](std::size_t k) { return rows[k]; }, [&](std::size_t k) {
     return Vec<D>(row<D>(p.position.data(), rows[k]) - row<D>(origin, k));
   });
   // What this frame needs, as the build would predict it, without the room to drift.
   Skins<D> need;
-  need.mean = mean_dynamic_displacement(p, n);
+  need.mean = mean_dynamic_displacement(p, n, nt);
   need.substeps = static_cast<float>(reach.substeps);
   need.fall = 0.5f * need.substeps * need.substeps * reach.gravity_h2;
   need.cap = std::numeric_limits<float>::infinity();
@@ -880,7 +906,7 @@ void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& so
                                     const ListReach& reach) {
   const std::size_t n = p.size();
   CarriedImpulses<D> carried;
-  carried.collect(list, n, reach.same_frame);
+  carried.collect(list, n, reach.same_frame, 1);
   Skins<D> skins;
   list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, false, skins, 1);
   std::vector<float> skin(n), collider_skin(n);  // the reference: by row, kept simple
