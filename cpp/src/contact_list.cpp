@@ -728,8 +728,9 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   // their collider contacts: it is kept only while they sleep (a wake searches again). A
   // rebuild inside a frame gets no room to drift: something moved too fast for the last
   // list to last the frame, and the few substeps left would make it look still.
-  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius, !reach.same_frame,
-                                   skins, threads);
+  list.lifetime = compute_skins<D>(p, n, reach.substeps, reach.gravity_h2, reach.max_radius,
+                                   list.room_for_next_build(reach.same_frame), skins, threads);
+  list.roomed = skins.keep;
   build_grid<D>(grid, p.position.data(), n, 2.0f * (reach.max_radius + skins.largest), requested_cell, threads);
   gather_frame_arrays<D>(p, skins, grid.sorted, sorted, threads);
   CarriedImpulses<D> carried;
@@ -893,6 +894,7 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   // The impulses carry over where they are; restitution's notes start as a new frame's.
   for (ColliderContact<D>& c : list.collider_contacts) c.approach = c.max_normal_impulse = 0.0f;
   list.lifetime = reach.substeps;
+  list.kept_since_build = true;
   park_out_of_reach(list, sorted, reach.gravity_h2, /*new_frame=*/true, threads);
   list.mean_motion = need.mean;
   list.kept_drift = common;

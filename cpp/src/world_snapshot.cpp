@@ -175,6 +175,7 @@ template <int D> std::uint64_t World<D>::layout_fingerprint() const {
 
 template <int D> std::vector<std::uint8_t> World<D>::snapshot(bool state_only) const {
   contacts_.keepable = false;  // the copy's first frame searches, so the original's does too
+  contacts_.forget_room();     // and gives room to drift as the copy's does
   Archive<false> out;
   out.raw(kMagic, sizeof kMagic);
   std::uint32_t version = kVersion, dimension = D;

@@ -135,6 +135,29 @@ template <int D> struct ContactList {
   /// so does a snapshot (mutable for that): a restored copy starts from a new search, and so
   /// must the original for the two to go on with the same bits.
   mutable bool keepable = false;
+  /// Room to drift that does not pay: a list given room (`roomed`) that a later build
+  /// replaces before any frame kept it is a miss, and after each miss in a row the frames'
+  /// builds go without room twice as long (1, 3, 7, then 15 builds); a kept list clears the
+  /// misses. A pour, which no list outlives, then lists only the pairs its frames need.
+  /// Mutable and reset with `keepable`, for the same reason.
+  static constexpr int kRoomMissesMax = 4;
+  mutable int room_misses = 0, room_skips = 0;
+  mutable bool roomed = false, kept_since_build = false;
+  void forget_room() const { room_misses = room_skips = 0, roomed = kept_since_build = false; }
+  /// At each build: counts the list it replaces, and whether a frame's build (not
+  /// `same_frame`) may give room.
+  bool room_for_next_build(bool same_frame) const {
+    if (roomed && kept_since_build) room_misses = 0;
+    if (roomed && !kept_since_build) {
+      room_misses = room_misses < kRoomMissesMax ? room_misses + 1 : kRoomMissesMax;
+      room_skips = (1 << room_misses) - 1;
+    }
+    roomed = kept_since_build = false;
+    if (same_frame) return false;
+    if (room_skips == 0) return true;
+    --room_skips;
+    return false;
+  }
   /// Per-column scratch of the build, kept for its capacity: the slots of each pair found
   /// (8 bytes a pair; the pairs themselves are made once, in place).
   std::vector<std::vector<std::array<std::uint32_t, 2>>> scratch;
@@ -159,6 +182,7 @@ template <int D> struct ContactList {
 
   void clear() {
     keepable = false;
+    forget_room();
     pairs.clear();
     group_begin.assign(1, 0);
     group_awake_end.clear();
