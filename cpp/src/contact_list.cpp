@@ -43,6 +43,9 @@ constexpr std::int64_t kMostlyStill = 10;
 /// The paths park pairs (parked_reach) only where they park at least one pair for every
 /// kPathsPay slots (park_out_of_reach).
 constexpr std::size_t kPathsPay = 2;
+/// At most one particle in kFewFast may outlive its skin's cap during a list's lifetime
+/// (compute_skins).
+constexpr std::int64_t kFewFast = 64;
 
 /// The old list's impulses by lower row: for each row, (higher row, entry) of every pair
 /// that carried an impulse. Rows are stable between frames (removing particles clears the list).
@@ -226,9 +229,9 @@ template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::si
                               [&](std::size_t i) { return row<D>(p.displacement.data(), i); });
 }
 
-/// The skins of a list that lasts as many substeps as keep every pair skin under `cap` (a
-/// fast landing front rebuilds it every few substeps, not every one); skins that still
-/// exceed `cap` over one substep are capped. The room to drift (`keep`, Skins::room) is given
+/// The skins of a list that lasts as many substeps as keep every pair skin under `cap`, but
+/// those of a few fast particles (a fast landing front rebuilds it every few substeps, not
+/// every one); skins that still exceed `cap` are capped. The room to drift (`keep`, Skins::room) is given
 /// only when every particle moves less than kKeepMax of its radius in a frame (relative to
 /// the common motion) and most less than kKeepMin, and takes what the cap leaves, never
 /// substeps. Returns the substeps the list lasts.
@@ -250,8 +253,9 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
     bool kinematic;       // any kinematic particle
     bool still;          // every particle drifts less than kKeepMax of its radius in a frame
     std::int64_t moving;  // particles that drift more than kKeepMin of it
+    std::int64_t tight;   // particles whose skins would pass the cap within twice the substeps
   };
-  std::vector<Limits> limits(blocks, Limits{all, 0.0f, 0.0f, false, true, 0});
+  std::vector<Limits> limits(blocks, Limits{all, 0.0f, 0.0f, false, true, 0, 0});
   auto block_range = [&](std::int64_t b) {
     return std::pair<std::size_t, std::size_t>(b * kBlock, std::min<std::size_t>(n, (b + 1) * kBlock));
   };
@@ -260,7 +264,7 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float lifetime = all, most_relative = 0.0f;
     bool still = true, kinematic = false;
-    std::int64_t moving = 0;
+    std::int64_t moving = 0, tight = 0;
     for (auto [i, end] = block_range(b); i < end; ++i) {
       const float relative = skins.relative(p, i);
       kinematic = kinematic || p.inverse_mass[i] <= 0.0f;
@@ -269,12 +273,16 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
       moving += all * relative > kKeepMin * p.radius[i];
       const float room = cap - kSkinMargin * p.radius[i];
       const float fall = p.inverse_mass[i] <= 0.0f ? 0.5f * gravity_h2 : 0.0f;
+      float limit = 2.0f * all;  // or more
       if (fall > 0.0f)
-        lifetime = std::min(lifetime, (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall));
-      else if (relative * all > room)
-        lifetime = std::min(lifetime, room / relative);
+        limit = (std::sqrt(relative * relative + 4.0f * fall * std::max(room, 0.0f)) - relative) / (2.0f * fall);
+      else if (2.0f * relative * all > room)
+        limit = room / relative;
+      lifetime = std::min(lifetime, limit);
+      tight += !(limit >= 2.0f * all);  // a NaN too
     }
     limits[b].lifetime = lifetime;
+    limits[b].tight = tight;
     limits[b].relative = most_relative;
     limits[b].kinematic = kinematic;
     limits[b].still = still;
@@ -282,11 +290,20 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   }, /*min_items=*/2);
   float lifetime = all, most_relative = 0.0f;
   bool still = true, kinematic = false;
-  std::int64_t moving = 0;
+  std::int64_t moving = 0, tight = 0;
   for (const Limits& block : limits) {
     lifetime = std::min(lifetime, block.lifetime), still = still && block.still, moving += block.moving;
     most_relative = std::max(most_relative, block.relative), kinematic = kinematic || block.kinematic;
+    tight += block.tight;
   }
+  // A few fast particles (a shot, a straggler falling past a resting level) do not cut the
+  // list's life short for all the others, if those could last twice the substeps under
+  // the cap (longer skins would list many more pairs): the few are capped, and the patch's
+  // check marks and searches each once it outruns its skin, where a search inside the frame
+  // would cost the whole world's build. A small world's build costs little (under the size
+  // that its search runs on threads): none are let through there.
+  const std::int64_t few = n < min_parallel_items(Work::Heavy) ? 0 : static_cast<std::int64_t>(n) / kFewFast;
+  if (tight <= few) lifetime = all;
   const int k = std::clamp(static_cast<int>(std::max(lifetime, 1.0f)), 1, substeps);
   // Room to drift pays only where the next frame can keep the list: not while much moves. A
   // few moving particles (a chain swinging beside a pile at rest) get room of their own; a
