@@ -139,7 +139,7 @@ template <int D> struct ContactList {
   /// replaces before any frame kept it is a miss, and after each miss in a row the frames'
   /// builds go without room twice as long (1, 3, 7, then 15 builds); a kept list clears the
   /// misses. A pour, which no list outlives, then lists only the pairs its frames need.
-  /// Mutable and reset with `keepable`, for the same reason.
+  /// Mutable: a snapshot forgets them as it retires `keepable`, for the same reason.
   static constexpr int kRoomMissesMax = 4;
   mutable int room_misses = 0, room_skips = 0;
   mutable bool roomed = false, kept_since_build = false;
