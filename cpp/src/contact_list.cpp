@@ -43,9 +43,10 @@ constexpr std::int64_t kMostlyStill = 10;
 /// The paths park pairs (parked_reach) only where they park at least one pair for every
 /// kPathsPay slots (park_out_of_reach).
 constexpr std::size_t kPathsPay = 2;
-/// At most one particle in kFewFast may outlive its skin's cap during a list's lifetime
-/// (compute_skins).
+/// At most one particle in kFewFast may outlive its skin's cap during a list's lifetime, in
+/// a world of at least kFewFastFrom particles (compute_skins).
 constexpr std::int64_t kFewFast = 64;
+constexpr std::size_t kFewFastFrom = 1024;
 
 /// The old list's impulses by lower row: for each row, (higher row, entry) of every pair
 /// that carried an impulse. Rows are stable between frames (removing particles clears the list).
@@ -300,9 +301,9 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   // list's life short for all the others, if those could last twice the substeps under
   // the cap (longer skins would list many more pairs): the few are capped, and the patch's
   // check marks and searches each once it outruns its skin, where a search inside the frame
-  // would cost the whole world's build. A small world's build costs little (under the size
-  // that its search runs on threads): none are let through there.
-  const std::int64_t few = n < min_parallel_items(Work::Heavy) ? 0 : static_cast<std::int64_t>(n) / kFewFast;
+  // would cost the whole world's build. A small world's build costs little: none are let
+  // through there (a constant, not the threads' threshold, which must not change results).
+  const std::int64_t few = n < kFewFastFrom ? 0 : static_cast<std::int64_t>(n) / kFewFast;
   if (tight <= few) lifetime = all;
   const int k = std::clamp(static_cast<int>(std::max(lifetime, 1.0f)), 1, substeps);
   // Room to drift pays only where the next frame can keep the list: not while much moves. A
