@@ -204,8 +204,8 @@ template <int D> struct Skins {
 };
 
 /// The mean of vector_of(k) over k in [0, n) where row_of(k) is a dynamic particle, summed
-/// in double: in fixed blocks (on the threads), then the blocks' sums in block order, so the
-/// bits do not depend on threads.
+/// in double: in fixed blocks (on the threads; one block, under kBlock, runs inline), then the
+/// blocks' sums in block order, so the bits do not depend on threads.
 template <int D, typename RowOf, typename VectorOf>
 Vec<D> mean_over_dynamic(const Particles<D>& p, std::size_t n, int threads, RowOf&& row_of, VectorOf&& vector_of) {
   using Sum = Eigen::Matrix<double, D, 1>;
@@ -239,7 +239,7 @@ template <int D> Vec<D> mean_dynamic_displacement(const Particles<D>& p, std::si
 template <int D>
 int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float gravity_h2, float cap, bool keep,
                   Skins<D>& skins, int threads) {
-  skins.mean = mean_dynamic_displacement(p, n, n < min_parallel_items(Work::Light) ? 1 : threads);
+  skins.mean = mean_dynamic_displacement(p, n, threads);
   skins.cap = cap;
   const float all = static_cast<float>(substeps);
   // The lifetime: each particle's skin after k substeps, k * motion (+ k^2 * fall for
@@ -827,13 +827,12 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
   const float* origin = sorted.origin.data();
   // The common drift of the dynamic particles since the build: a pile that slides as one
   // keeps its pairs.
-  const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
-  const Vec<D> common = mean_over_dynamic<D>(p, n, nt, [&](std::size_t k) { return rows[k]; }, [&](std::size_t k) {
+  const Vec<D> common = mean_over_dynamic<D>(p, n, threads, [&](std::size_t k) { return rows[k]; }, [&](std::size_t k) {
     return Vec<D>(row<D>(p.position.data(), rows[k]) - row<D>(origin, k));
   });
   // What this frame needs, as the build would predict it, without the room to drift.
   Skins<D> need;
-  need.mean = mean_dynamic_displacement(p, n, nt);
+  need.mean = mean_dynamic_displacement(p, n, threads);
   need.substeps = static_cast<float>(reach.substeps);
   need.fall = 0.5f * need.substeps * need.substeps * reach.gravity_h2;
   need.cap = std::numeric_limits<float>::infinity();

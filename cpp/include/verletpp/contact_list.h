@@ -146,7 +146,7 @@ template <int D> struct ContactList {
   void forget_room() const { room_misses = room_skips = 0, roomed = kept_since_build = false; }
   /// At each build: counts the list it replaces, and whether a frame's build (not
   /// `same_frame`) may give room.
-  bool room_for_next_build(bool same_frame) const {
+  bool room_for_next_build(bool same_frame) {
     if (roomed && kept_since_build) room_misses = 0;
     if (roomed && !kept_since_build) {
       room_misses = room_misses < kRoomMissesMax ? room_misses + 1 : kRoomMissesMax;
