@@ -425,6 +425,51 @@ VERLETPP_ALWAYS_INLINE int solve_batch(const SlotArrays& s, PairContact<D>* c, c
   return count_bits((separation < zero).bits() & lanes);
 }
 
+/// Whether four pairs are idle for pass P as solve_pair finds them: apart and carrying
+/// nothing (solve), or apart and closing slower than their gaps (relax). Each lane tests
+/// what the one-pair code tests, with its bits.
+template <int D, Pass P>
+VERLETPP_ALWAYS_INLINE bool idle_four(const SlotArrays& s, const PairContact<D>* c, const Vec<D>* normal) {
+  const Lanes zero = Lanes::all(0.0f);
+  if ((lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].normal_impulse; }) == zero).bits() != 0xF)
+    return false;
+  const std::uint32_t a[4] = {c[0].a, c[1].a, c[2].a, c[3].a}, b[4] = {c[0].b, c[1].b, c[2].b, c[3].b};
+  Lanes xa[D], xb[D], n[D], gap[D];
+  load_rows<D>(s.x, a, xa);
+  load_rows<D>(s.x, b, xb);
+  load_next_rows<D>(normal->data(), n);
+  for (int k = 0; k < D; ++k) gap[k] = xa[k] - xb[k];
+  const Lanes separation =
+      dot<D>(gap, n) - lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].reach; });
+  if constexpr (P == Pass::Solve) {
+    return (separation >= zero).bits() == 0xF;
+  } else {
+    Lanes da[D], db[D], relative[D];
+    load_rows<D>(s.d, a, da);
+    load_rows<D>(s.d, b, db);
+    for (int k = 0; k < D; ++k) relative[k] = da[k] - db[k];
+    return (dot<D>(relative, n) + max(separation, zero) >= zero).bits() == 0xF;
+  }
+}
+
+/// Pairs [begin, end) one at a time, in order. Most pairs outside the batches are apart and
+/// carry nothing (in a pour, 9 in 10 of their visits: pile(10000, 2), frames 20-60), so four
+/// at a time are first looked at in lanes and skipped when all four are idle. An idle pair
+/// writes nothing, so the four found idle before the first is visited stay idle after it:
+/// the same bits as visiting each.
+template <int D, Pass P>
+std::int64_t solve_pairs_in_order(const SlotArrays& s, PairContact<D>* c, const Vec<D>* normal, std::uint32_t begin,
+                                  std::uint32_t end, const SoftContact& soft) {
+  std::int64_t found = 0;
+  std::uint32_t p = begin;
+  if constexpr (P != Pass::Restitution)
+    for (; p + 4 <= end; p += 4)
+      if (!idle_four<D, P>(s, c + p, normal + p))
+        for (std::uint32_t q = p; q < p + 4; ++q) found += solve_pair<D, P>(s, c[q], normal[q], soft);
+  for (; p < end; ++p) found += solve_pair<D, P>(s, c[p], normal[p], soft);
+  return found;
+}
+
 /// Pass P over every pair, column groups of one parity at a time.
 template <int D, Pass P>
 std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftContact& soft, int threads) {
@@ -437,14 +482,12 @@ std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftCont
       std::uint32_t p = list.group_begin[g];
       if constexpr (P != Pass::Restitution)
         for (; p < list.batched_end(g); p += 4) found += solve_batch<D, P>(s, &list.pairs[p], &list.normals[p], soft);
-      for (; p < list.awake_end(g); ++p) found += solve_pair<D, P>(s, list.pairs[p], list.normals[p], soft);
-      return found;
+      return found + solve_pairs_in_order<D, P>(s, list.pairs.data(), list.normals.data(), p, list.awake_end(g), soft);
     }, /*min_items=*/2);
   }
   // The patch (pairs found after the search) last, one at a time: its pairs cross groups.
-  for (std::uint32_t p = list.patch_begin(); p < list.pairs.size(); ++p)
-    contacts += solve_pair<D, P>(s, list.pairs[p], list.normals[p], soft);
-  return contacts;
+  return contacts + solve_pairs_in_order<D, P>(s, list.pairs.data(), list.normals.data(), list.patch_begin(),
+                                               static_cast<std::uint32_t>(list.pairs.size()), soft);
 }
 
 template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s, int threads) {
