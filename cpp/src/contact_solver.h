@@ -191,11 +191,11 @@ struct ContactCounts {
 
 /// Copies the frame's motion (positions and displacements) into the list's slot order, or
 /// back to rows, for a list in grid order: the awake slots only, since a sleeper's motion
-/// does not change during a frame (solve_contacts.cpp).
+/// does not change during a frame, or only `slots` (ascending) where given (solve_contacts.cpp).
 enum class MotionCopy { ToSlots, ToRows };
 template <int D>
 void copy_motion(const ContactList<D>& list, Particles<D>& particles, SortedParticles<D>& sorted,
-                 MotionCopy direction, int threads);
+                 MotionCopy direction, int threads, const std::vector<std::uint32_t>* slots = nullptr);
 
 /// Returns the overlapping pairs and particle-collider contacts the solve pass met, and the
 /// time since `clock`'s last lap split between the pair passes and the collider passes. The

@@ -599,14 +599,14 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
 
 template <int D>
 void copy_motion(const ContactList<D>& list, Particles<D>& p, SortedParticles<D>& sorted, MotionCopy direction,
-                 int threads) {
+                 int threads, const std::vector<std::uint32_t>* slots) {
   float* by_row[2] = {p.position.data(), p.displacement.data()};
   float* by_slot[2] = {sorted.position.data(), sorted.displacement.data()};
-  const bool all = list.awake_slots.empty();
-  const std::int64_t copied = static_cast<std::int64_t>(all ? list.rows.size() : list.awake_slots.size());
+  if (!slots && !list.awake_slots.empty()) slots = &list.awake_slots;
+  const std::int64_t copied = static_cast<std::int64_t>(slots ? slots->size() : list.rows.size());
   const int nt = contact_threads(list, p.size(), threads);
   parallel_for(copied, nt, [&](std::int64_t j) {
-    const std::size_t k = all ? j : list.awake_slots[j], i = list.rows[k];
+    const std::size_t k = slots ? (*slots)[j] : j, i = list.rows[k];
     for (int field = 0; field < 2; ++field) {
       if (direction == MotionCopy::ToSlots)
         row<D>(by_slot[field], k) = row<D>(by_row[field], i);
@@ -620,7 +620,8 @@ void copy_motion(const ContactList<D>& list, Particles<D>& p, SortedParticles<D>
   template ContactCounts solve_contacts<D>(ContactList<D>&, Particles<D>&, SortedParticles<D>&,             \
                                            const std::vector<Collider<D>>&, const SoftContact&, ContactPhase, \
                                            bool, int, StageClock&);                                                 \
-  template void copy_motion<D>(const ContactList<D>&, Particles<D>&, SortedParticles<D>&, MotionCopy, int);
+  template void copy_motion<D>(const ContactList<D>&, Particles<D>&, SortedParticles<D>&, MotionCopy, int,            \
+                               const std::vector<std::uint32_t>*);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)
 #undef VERLETPP_INSTANTIATE

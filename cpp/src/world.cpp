@@ -82,8 +82,23 @@ template <int D> int World<D>::search_contacts(float h, int s) {
   hold_sleepers();
   StageClock batching;
   form_batches<D>(contacts_, thread_count());
+  find_constrained_slots();
   stats_.time.broadphase_ms += batching.lap();
   return s + contacts_.lifetime;
+}
+
+template <int D> void World<D>::find_constrained_slots() {
+  constrained_slots_.clear();
+  if (constraints_.size() == 0 || contacts_.identity_order) return;
+  std::vector<std::uint8_t> constrained(particles_.size(), 0);
+  constraints_.for_each_row([&](std::size_t row) { constrained[row] = 1; });
+  auto add = [&](std::uint32_t k) {
+    if (constrained[contacts_.rows[k]]) constrained_slots_.push_back(k);
+  };
+  if (contacts_.awake_slots.empty())
+    for (std::uint32_t k = 0; k < contacts_.rows.size(); ++k) add(k);
+  else
+    for (std::uint32_t k : contacts_.awake_slots) add(k);
 }
 
 template <int D> ListReach World<D>::list_reach(float h, int substeps, bool same_frame) const {
@@ -200,11 +215,20 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   stats_.time.collide_particles_ms += counts.pair_ms;
 
   if (constrained) {
-    motion_to_rows();
+    // With the motion in slots, only the constrained particles' goes to rows and back: the
+    // constraints read and write no other (a chain in a pile of spheres copies its links).
+    const bool in_slots = motion_at_ != MotionAt::Rows && !contacts_.identity_order;
+    if (in_slots && motion_at_ == MotionAt::Slots)
+      copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToRows, threads, &constrained_slots_);
     solve_constraints<D>(particles_, constraints_, colliders_, context, h, settings_.iterations, threads);
     remove_broken_constraints();
     stats_.time.solve_constraints_ms += clock.lap();
-    motion_to_slots();
+    if (in_slots) {
+      copy_motion<D>(contacts_, particles_, sorted_, MotionCopy::ToSlots, threads, &constrained_slots_);
+      motion_at_ = MotionAt::Slots;  // the relax writes there
+    } else {
+      motion_to_slots();
+    }
     const ContactCounts relaxed =
         solve_contacts<D>(contacts_, particles_, sorted_, colliders_, soft, ContactPhase::Relax, last, threads, clock);
     stats_.time.collide_colliders_ms += relaxed.collider_ms;
@@ -243,6 +267,8 @@ template void World<2>::motion_to_rows();
 template void World<3>::motion_to_rows();
 template void World<2>::motion_to_slots();
 template void World<3>::motion_to_slots();
+template void World<2>::find_constrained_slots();
+template void World<3>::find_constrained_slots();
 template void World<2>::substep(float, int, int&);
 template void World<3>::substep(float, int, int&);
 template void World<2>::build_contact_list(float, int, bool, bool);

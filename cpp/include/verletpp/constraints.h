@@ -28,6 +28,13 @@ template <int D> struct Constraints {
   std::size_t size() const {
     return distance.size() + long_range.size() + angles.size() + shapes.size() + volumes.size() + pins.size();
   }
+  /// visit(row) for every particle row that some constraint acts on (once per use).
+  template <typename Visit> void for_each_row(Visit&& visit) const {
+    for (const std::vector<std::int32_t>* rows : {&distance.a, &distance.b, &long_range.anchor, &long_range.particle,
+                                                  &angles.a, &angles.b, &angles.c, &shapes.members, &volumes.members,
+                                                  &pins.particle})
+      for (std::int32_t row : *rows) visit(static_cast<std::size_t>(row));
+  }
   /// Removes distance rows (cut, broken) and the long-range attachments whose path they were on.
   void remove_distance_rows(const std::vector<bool>& keep) {
     distance.remove_rows(keep);

@@ -261,6 +261,8 @@ template <int D> class World {
   enum class MotionAt : std::uint8_t { Rows, Slots, Both };
   void motion_to_rows();
   void motion_to_slots();
+  /// constrained_slots_ for the list just searched.
+  void find_constrained_slots();
   // Sleeping (sleeping.cpp): checks at the frame's start, sleepers held still during it,
   // timers and islands after it.
   void begin_sleep_frame();
@@ -322,6 +324,9 @@ template <int D> class World {
   SortedParticles<D> sorted_;
   ContactList<D> contacts_;
   MotionAt motion_at_ = MotionAt::Rows;  // Both only after the list's build (it copies)
+  // The list's awake slots whose particles some constraint acts on, ascending: the only
+  // motion the constraints need in rows, and change (derived at each search).
+  std::vector<std::uint32_t> constrained_slots_;
   FrameStats stats_;
   std::vector<BrokenConstraint> broken_;
   ContactEvents<D> events_;
