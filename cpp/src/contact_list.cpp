@@ -754,7 +754,9 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   CarriedImpulses<D> carried;
   carried.collect(list, n, reach.same_frame, threads, &grid.sorted);
 
-  list.rows = grid.sorted;
+  // The grid's slot order becomes the list's; the grid keeps only its cells (the patch
+  // searches them), and its next build refills `sorted`.
+  list.rows.swap(grid.sorted);
   list.identity_order = false;
   list.keepable = skins.keep;
   list.mean_motion = skins.mean;
@@ -770,7 +772,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const float* r = sorted.radius.data();
   const float* s = sorted.skin.data();
   const float* w = sorted.inverse_mass.data();
-  const std::uint32_t* rows = grid.sorted.data();
+  const std::uint32_t* rows = list.rows.data();
   // A candidate's rows are scattered in memory: a world where no particle sleeps, none is
   // in an excluded pair and no filter tells pairs apart needs only the inverse masses,
   // which are in slot order.

@@ -20,7 +20,7 @@ template <int D> struct Grid {
   std::int64_t cell_count = 1;
 
   std::vector<std::uint32_t> cell_begin;   // cell -> first slot in `sorted` (cell_count + 1)
-  std::vector<std::uint32_t> sorted;       // slot -> particle row, by cell then row
+  std::vector<std::uint32_t> sorted;       // slot -> particle row, by cell then row (a contact list's build takes it)
   std::vector<std::uint32_t> thread_counts;
 
   /// Particles per column of cells along x (the colouring unit of the collision stage).
