@@ -1,5 +1,6 @@
 // Adding, removing and editing particles.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -126,13 +127,26 @@ template <int D> void World<D>::refresh_previous_positions() {
 }
 
 // A non-finite position (written through a view, say) has no grid cell: refuse it before
-// anything moves, naming the particle. O(N D) compares, once per call, not per substep.
+// anything moves, naming the particle. O(N D) compares, once per call, not per substep:
+// first a branch-free scan (vectorised, in blocks on the threads: at 100k particles a loop
+// that tests and branches took 0.3 ms a frame on one thread), then, only where it failed,
+// the first bad value found again for the message.
 template <int D> void World<D>::require_finite_motion() const {
   const float* x = particles_.position.data();
   const float* d = particles_.displacement.data();
   const float max_displacement = kMaxSpeed * substep_dt_;
-  for (std::size_t i = 0; i < particles_.size() * D; ++i) {
-    // Negated comparisons: NaN fails them too.
+  const std::int64_t values = static_cast<std::int64_t>(particles_.size()) * D;
+  constexpr std::int64_t kBlock = 8192;
+  std::atomic<bool> any_bad{false};
+  parallel_for((values + kBlock - 1) / kBlock, thread_count(), [&](std::int64_t b) {
+    int bad = 0;
+    for (std::int64_t i = b * kBlock, end = std::min(values, i + kBlock); i < end; ++i)
+      // Negated comparisons: NaN fails them too.
+      bad |= !(std::abs(x[i]) <= kMaxCoordinate) | !(std::abs(d[i]) <= max_displacement);
+    if (bad) any_bad.store(true, std::memory_order_relaxed);
+  }, /*min_items=*/4);
+  if (!any_bad.load(std::memory_order_relaxed)) return;
+  for (std::int64_t i = 0; i < values; ++i) {
     const bool position_ok = std::abs(x[i]) <= kMaxCoordinate, velocity_ok = std::abs(d[i]) <= max_displacement;
     if (!position_ok || !velocity_ok)
       throw std::invalid_argument(std::string(position_ok ? "velocity" : "position") + " of particle " +
