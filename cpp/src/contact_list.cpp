@@ -84,25 +84,34 @@ template <int D> struct CarriedImpulses {
     }
     if (old.pairs.empty() || old.rows.empty()) return;
     // The pairs that carry an impulse (a pile's contacts, a tenth of its list), found in
-    // fixed blocks of the old list on the threads, each block's in list order; then counted
-    // and filled in by slot in that order, on one thread.
+    // fixed blocks of the old list on the threads, each block's in list order with the new
+    // slot of its lower row; then counted by slot and given their entries in that order on
+    // one thread (integers only), and copied there on the threads.
     constexpr std::int64_t kBlock = 4096;
     const std::int64_t pair_count = static_cast<std::int64_t>(old.pairs.size());
-    std::vector<std::vector<std::uint32_t>> carrying((pair_count + kBlock - 1) / kBlock);
+    struct Carrying {
+      std::uint32_t pair;
+      std::uint32_t place;  // the new slot of its lower row, then its entry
+    };
+    std::vector<std::vector<Carrying>> carrying((pair_count + kBlock - 1) / kBlock);
     parallel_for(static_cast<std::int64_t>(carrying.size()), threads, [&](std::int64_t b) {
       for (std::int64_t e = b * kBlock, end = std::min(pair_count, e + kBlock); e < end; ++e)
-        if (old.pairs[e].normal_impulse > 0.0f) carrying[b].push_back(static_cast<std::uint32_t>(e));
+        if (old.pairs[e].normal_impulse > 0.0f)
+          carrying[b].push_back({static_cast<std::uint32_t>(e), slot(old.rows[old.pairs[e].a])});
     }, /*min_items=*/2);
-    for (const std::vector<std::uint32_t>& block : carrying)
-      for (const std::uint32_t e : block) ++begin[slot(old.rows[old.pairs[e].a]) + 1];
+    for (const std::vector<Carrying>& block : carrying)
+      for (const Carrying& c : block) ++begin[c.place + 1];
     for (std::size_t r = 0; r < row_count; ++r) begin[r + 1] += begin[r];
     entries.resize(begin[row_count]);
     std::vector<std::uint32_t> fill(begin.begin(), begin.end() - 1);
-    for (const std::vector<std::uint32_t>& block : carrying)
-      for (const std::uint32_t e : block) {
-        const PairContact<D>& c = old.pairs[e];
-        entries[fill[slot(old.rows[c.a])]++] = {old.rows[c.b], c};
+    for (std::vector<Carrying>& block : carrying)
+      for (Carrying& c : block) c.place = fill[c.place]++;
+    parallel_for(static_cast<std::int64_t>(carrying.size()), threads, [&](std::int64_t b) {
+      for (const Carrying& e : carrying[b]) {
+        const PairContact<D>& c = old.pairs[e.pair];
+        entries[e.place] = {old.rows[c.b], c};
       }
+    }, /*min_items=*/2);
   }
 
   /// Copies the impulses of the pair of rows (ra, rb) into c when the old list had it;
