@@ -20,7 +20,8 @@ child drops it. Cases:
                    it from 1-4 m above its top, frames 20-80 after (they land over frames
                    27-54, waking the islands they hit)
   pile_N_2d/_3d    scene_library.pile(N, dim, radius_spread=0.4, friction=0.5), sleep off,
-                   frames 20-27 (the pour landing)
+                   frames 20-27 (the pour landing); pile_N_2d_sleep with sleep on, as
+                   verletpp.bench.scaling builds it (the sleep bookkeeping runs every frame)
   scene_NAME       the packaged scene NAME (cloth, bridge, blobs, ...) at its defaults,
                    frames 60-180
 Prints the median wall and CPU ms a frame of each side, and every wall time.
@@ -70,9 +71,9 @@ def make_world(case: str, threads: int, package: str = "verletpp"):
         warnings.filterwarnings("ignore", message=".*overlap by more than half")
         warm, frames = 20, 60
     elif case.startswith("pile_"):
-        _, n, dim = case.split("_")
+        _, n, dim, *sleep = case.split("_")
         scene = pile(int(n), int(dim.rstrip("d")), radius_spread=0.4, friction=0.5)
-        world, warm, frames = scene.build(threads=threads, sleep=False), 20, 8
+        world, warm, frames = scene.build(threads=threads, sleep=sleep == ["sleep"]), 20, 8
     elif case.startswith("scene_"):
         world, warm, frames = read_scene(case[len("scene_"):]).build(threads=threads), 60, 120
     else:

@@ -212,10 +212,20 @@ template <int D> void World<D>::end_sleep_frame(float dt) {
   if (!settings_.sleep) return;
   const std::size_t n = p.size();
   const float limit = settings_.sleep_speed * substep_dt_;
+  // An island falls asleep once its every particle has been slow for sleep_time: while no
+  // particle has (a pour, anything moving) and none sleeps, no island can, and the islands
+  // are not needed (they cost a union-find over the list, on one thread).
+  bool rested_any = sleepers_ > 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (p.asleep[i] || p.inverse_mass[i] <= 0.0f) continue;
     const bool slow = row<D>(p.displacement.data(), i).squaredNorm() < limit * limit;
     p.slow_time[i] = slow ? p.slow_time[i] + dt : 0.0f;
+    rested_any = rested_any || p.slow_time[i] >= settings_.sleep_time;
+  }
+  if (!rested_any) {
+    island_.clear();  // wake_islands_touched_by reads them only with sleepers
+    sleepers_checksum_ = sleepers_checksum();
+    return;
   }
   compute_islands();
   std::vector<float> rested(n, INFINITY);
