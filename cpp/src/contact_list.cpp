@@ -465,7 +465,7 @@ void for_each_group_by_parity(const ContactList<D>& list, int threads, Range&& r
 /// otherwise. Stable: the pairs in reach keep their order (a pair that comes back into reach
 /// in a kept list goes behind them). Sets the path margins of the slots in pairs that only
 /// the paths park. `new_frame`: also give every pair restitution's notes as a new frame's
-/// (no push yet, no approach: prepare_pairs notes it before the pair's first push).
+/// (no push yet, no approach: the pair notes it at its first push, note_approach).
 template <int D>
 void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float gravity_h2, bool new_frame,
                        int threads) {
@@ -813,7 +813,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   if (may_wake && wake(list)) put_back_woken_pairs(list, p, context, columns, threads);
   concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
-    PairContact<D> c = make_pair<D>(x, d, r, i, j, rows[i], rows[j], p, context);
+    PairContact<D> c = make_pair<D>(r, i, j, rows[i], rows[j], p, context);
     carried.apply(c.a, rows[c.b], c, reach.same_frame);
     return c;
   });
@@ -967,7 +967,7 @@ void build_contact_list_brute_force(ContactList<D>& list, SortedParticles<D>& so
       out.push_back({i, j});
     }
   concatenate(list, 1, 1, [&](std::uint32_t i, std::uint32_t j) {
-    PairContact<D> c = make_pair<D>(x, d, p.radius.data(), i, j, i, j, p, context);
+    PairContact<D> c = make_pair<D>(p.radius.data(), i, j, i, j, p, context);
     carried.apply(i, j, c, reach.same_frame);
     return c;
   });

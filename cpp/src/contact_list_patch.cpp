@@ -89,9 +89,9 @@ std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& ch
 
 template <int D>
 std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Grid<D>* grid,
-                                const Particles<D>& p, const ContactContext& context, const float* x, const float* d,
-                                const float* w, const float* r, float max_radius, const OutrunCheck<D>& check,
-                                bool checked, int threads) {
+                                const Particles<D>& p, const ContactContext& context, const float* x, const float* w,
+                                const float* r, float max_radius, const OutrunCheck<D>& check, bool checked,
+                                int threads) {
   const std::size_t n = list.rows.size();
   const std::int64_t blocks = outrun_blocks_for(check, static_cast<std::int64_t>(n));
   if (!checked) {
@@ -166,7 +166,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
           reindex(moved.b, first, e);
           list.pairs[e] = moved;
         }
-        list.pairs[first] = make_pair<D>(x, d, r, i, j, rows[i], rows[j], p, context);
+        list.pairs[first] = make_pair<D>(r, i, j, rows[i], rows[j], p, context);
         ++unparked;
       }
     }
@@ -225,7 +225,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
     const std::uint64_t key = pair_key(i, j);
     auto known = std::lower_bound(list.patched_pairs.begin(), list.patched_pairs.end(), key);
     if (known != list.patched_pairs.end() && *known == key) return;
-    const PairContact<D> c = make_pair<D>(x, d, r, i, j, ri, rj, p, context);
+    const PairContact<D> c = make_pair<D>(r, i, j, ri, rj, p, context);
     if (visited(std::min(i, j), std::max(i, j), c.a, c.b, c.reach)) return;
     list.patched_pairs.insert(known, key);
     list.pairs.push_back(c);
@@ -307,7 +307,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
                                                 const float*, int);                                              \
   template std::int64_t patch_contact_list<D>(ContactList<D>&, SortedParticles<D>&, const Grid<D>*,              \
                                               const Particles<D>&, const ContactContext&, const float*,           \
-                                              const float*, const float*, const float*, float,                     \
+                                              const float*, const float*, float,                                   \
                                               const OutrunCheck<D>&, bool, int);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

@@ -65,11 +65,12 @@ inline float parked_reach(const ContactList<D>& list, const SortedParticles<D>& 
   return reach + std::min(by_skins, by_paths);
 }
 
-/// A new list entry for slots i, j (rows ri, rj), oriented lower row first. x, d and r are
-/// by slot (the build's and the patch's reads stay near each other; rows are scattered).
+/// A new list entry for slots i, j (rows ri, rj), oriented lower row first; r is by slot.
+/// It has pushed nothing yet, so it has no approach (a pair notes its approach at its first
+/// push of a frame, solve_contacts.cpp).
 template <int D>
-inline PairContact<D> make_pair(const float* x, const float* d, const float* r, std::uint32_t i, std::uint32_t j,
-                                std::uint64_t ri, std::uint64_t rj, const Particles<D>& p, const ContactContext& context) {
+inline PairContact<D> make_pair(const float* r, std::uint32_t i, std::uint32_t j, std::uint64_t ri, std::uint64_t rj,
+                                const Particles<D>& p, const ContactContext& context) {
   if (ri > rj) {
     std::swap(i, j);
     std::swap(ri, rj);
@@ -80,9 +81,7 @@ inline PairContact<D> make_pair(const float* x, const float* d, const float* r, 
   c.normal_impulse = 0.0f;
   c.max_normal_impulse = 0.0f;
   c.tangent_impulse.setZero();
-  const Vec<D> delta = row<D>(x, i) - row<D>(x, j);
-  const Vec<D> n = pair_normal<D>(delta, delta.norm(), ri, rj);
-  c.approach = (row<D>(d, i) - row<D>(d, j)).dot(n);
+  c.approach = 0.0f;
   const ContactMaterial& m = context.pair(p, ri, rj);
   c.friction = m.friction;
   c.restitution = m.restitution;
@@ -153,14 +152,14 @@ std::int64_t check_outrun_by_rows(ContactList<D>& list, const OutrunCheck<D>& ch
 
 /// Makes the list cover the substep just integrated where speeds changed since it was built
 /// or kept, without a new search (contact_list_patch.cpp): the pairs it lacks go behind its
-/// groups. `checked`: integration ran `check` on these positions; else this runs it. x, d, w
-/// and r are by slot; `grid` is the list's (null for brute force's, which scans every slot).
+/// groups. `checked`: integration ran `check` on these positions; else this runs it. x, w and
+/// r are by slot; `grid` is the list's (null for brute force's, which scans every slot).
 /// Returns the pairs added, or -1 when so much outran the skins that a new search is the
 /// cheaper way.
 template <int D>
 std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const Grid<D>* grid,
                                 const Particles<D>& particles, const ContactContext& context, const float* x,
-                                const float* d, const float* w, const float* r, float max_radius,
+                                const float* w, const float* r, float max_radius,
                                 const OutrunCheck<D>& check, bool checked, int threads);
 
 template <int D>

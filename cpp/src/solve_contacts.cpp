@@ -5,9 +5,9 @@
 // makes every position change a velocity), so a deep pile, whose bottom is squeezed every
 // substep, boils; and a contact that forgets its impulse every substep cannot carry a
 // stack 100 layers deep. Per substep, after integration:
-//  - prepare: each pair's normal for the substep, from the positions after integration;
-//    contacts that have not pushed yet this frame note their approach (restitution's),
-//    before any impulse of the substep acts. Every pass of the substep pushes along that
+//  - prepare: each pair's normal for the substep, from the positions after integration,
+//    and the displacements then, before any impulse of the substep acts: a pair notes its
+//    approach (restitution's) from them at its first push of the frame. Every pass of the substep pushes along that
 //    normal and measures the gap along it (Box2D's fixed normal, but fresh each substep);
 //    within one substep a pair turns too little for that to matter;
 //  - warm start: apply each pair's accumulated impulse (the weight it carried last substep);
@@ -48,6 +48,9 @@ struct SlotArrays {
   const float* radius;
   const float* w;
   const std::uint32_t* rows;
+  /// The displacements when the substep's contacts began (prepare_pairs), of the dynamic
+  /// slots: a particle of zero inverse mass keeps its own all substep.
+  float* start_d;
 };
 
 /// The change of a contact's accumulated impulses for pass P, as one vector to add to side
@@ -110,6 +113,15 @@ template <typename Contact> inline bool bounces(const Contact& c, const SoftCont
   return c.approach <= -soft.restitution_threshold && c.max_normal_impulse != 0.0f && c.restitution != 0.0f;
 }
 
+/// Restitution's note, at a pair's first push of the frame: its approach along n with the
+/// displacements the substep began with (a warm start pushes a pile's bottom layer at the
+/// floor as fast as the pile's weight would; that is no approach).
+template <int D> inline void note_approach(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n) {
+  if (c.restitution == 0.0f) return;
+  auto start = [&](std::uint32_t k) { return Vec<D>(row<D>(s.w[k] > 0.0f ? s.start_d : s.d, k)); };
+  c.approach = (start(c.a) - start(c.b)).dot(n);
+}
+
 /// `n` is the pair's normal this substep (prepare_pairs).
 template <int D, Pass P>
 inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n, const SoftContact& soft) {
@@ -132,7 +144,10 @@ inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n, 
     if constexpr (P == Pass::Relax)
       if (relative.dot(n) + std::max(separation, 0.0f) >= 0.0f) return false;
   }
+  const bool pushed_before = c.max_normal_impulse != 0.0f;
   const Vec<D> change = impulse_change<D, P, false>(c, separation, n, relative, 1.0f / (wa + wb), soft);
+  if constexpr (P != Pass::Restitution)
+    if (!pushed_before && c.max_normal_impulse != 0.0f) note_approach<D>(s, c, n);
   da += wa * change;
   db -= wb * change;
   if constexpr (moves_position<P>) {
@@ -142,32 +157,15 @@ inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n, 
   return separation < 0.0f;
 }
 
-/// Every visited pair's normal for this substep (ContactList::normals), and restitution's
-/// note: it needs the approach before any impulse of the substep acts (a warm start pushes a
-/// pile's bottom layer at the floor as fast as the pile's weight would), so contacts that
-/// have not pushed yet this frame note it here. Read-only on the particles; a pair's
-/// normal depends on its own two particles only, so the pairs go in any order.
+/// Every visited pair's normal for this substep (ContactList::normals), and the dynamic
+/// slots' displacements before any impulse of the substep acts (ContactList::start_motion),
+/// which a pair's first push reads for restitution (note_approach). Read-only on the
+/// particles; a pair's normal depends on its own two particles only, so the pairs go in any
+/// order.
 template <int D>
-void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
-                   const SoftContact& soft, int threads) {
+void prepare_pairs(ContactList<D>& list, const SlotArrays& s, std::size_t slot_count,
+                   const std::vector<Collider<D>>& colliders, int threads) {
   list.normals.resize(list.pairs.size());
-  // An approach noted only matters once it reaches the threshold (bounces()), and
-  // |relative . n| <= |relative|_1: a slower pair notes zero. (The factor leaves room for
-  // the rounding of n, so no pair that could bounce is missed.)
-  const float slowest_bounce = 0.999f * soft.restitution_threshold;
-  // Pairs of two sleepers need neither: no pass visits them, and both keep zero
-  // displacements all frame, so their approach is the zero the list gave them.
-  auto note_approach = [&](PairContact<D>& c, const Vec<D>& delta, const Vec<D>& n) {
-    const Vec<D> relative = row<D>(s.d, c.a) - row<D>(s.d, c.b);
-    const float speed = relative.cwiseAbs().sum();
-    if (speed < slowest_bounce) {
-      c.approach = 0.0f;  // an earlier substep's note must not outlive this one
-      return;
-    }
-    // A pair that cannot touch this substep notes its approach in a later one.
-    const float reach = c.reach + speed;
-    if (delta.squaredNorm() < reach * reach) c.approach = relative.dot(n);
-  };
   auto prepare = [&](const std::uint32_t begin, const std::uint32_t end) {
     std::uint32_t p = begin;
     // Four at a time (read-only on the particles: any four pairs will do), then one at a time.
@@ -178,44 +176,26 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, const std::vector<
       load_rows<D>(s.x, a, xa);
       load_rows<D>(s.x, b, xb);
       for (int k = 0; k < D; ++k) delta[k] = xa[k] - xb[k];
-      const Lanes squared = dot<D>(delta, delta);
-      const Lanes distance = sqrt(squared);
+      const Lanes distance = sqrt(dot<D>(delta, delta));
       const Lanes inverse = Lanes::all(1.0f) / distance;
       for (int k = 0; k < D; ++k) n[k] = delta[k] * inverse;
       store_next_rows<D>(list.normals[p].data(), n);
       const int coincident = (distance > Lanes::all(0.0f)).bits() ^ 0xF;
       for (int l = 0; l < 4; ++l)
         if (coincident >> l & 1) list.normals[p + l] = coincident_direction<D>(s.rows[a[l]], s.rows[b[l]]);
-      // Restitution's note, for pairs that have not pushed yet and may bounce.
-      const Lanes zero = Lanes::all(0.0f);
-      const Mask unpushed = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].max_normal_impulse; }) == zero;
-      const int noted = and_not(unpushed, lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].restitution; }) == zero).bits();
-      if (noted == 0) continue;
-      if (coincident) load_next_rows<D>(list.normals[p].data(), n);
-      Lanes da[D], db[D], relative[D], magnitude[D];
-      load_rows<D>(s.d, a, da);
-      load_rows<D>(s.d, b, db);
-      for (int k = 0; k < D; ++k) relative[k] = da[k] - db[k], magnitude[k] = abs(relative[k]);
-      const Lanes speed = sum<D>(magnitude);
-      const Lanes reach = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].reach; }) + speed;
-      const int slow = (speed < Lanes::all(slowest_bounce)).bits(), touches = (squared < reach * reach).bits();
-      float approach[4];
-      dot<D>(relative, n).store(approach);
-      for (int l = 0; l < 4; ++l) {
-        if (!(noted >> l & 1)) continue;
-        if (slow >> l & 1)
-          c[l].approach = 0.0f;
-        else if (touches >> l & 1)
-          c[l].approach = approach[l];
-      }
     }
     for (; p < end; ++p) {
       PairContact<D>& c = list.pairs[p];
       const Vec<D> delta = row<D>(s.x, c.a) - row<D>(s.x, c.b);
       list.normals[p] = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
-      if (c.max_normal_impulse == 0.0f && c.restitution != 0.0f) note_approach(c, delta, list.normals[p]);
     }
   };
+  // The awake slots hold every dynamic particle (a sleeper's displacement is held at zero).
+  const bool every_slot = list.awake_slots.empty();
+  parallel_for(static_cast<std::int64_t>(every_slot ? slot_count : list.awake_slots.size()), threads, [&](std::int64_t j) {
+    const std::size_t k = every_slot ? j : list.awake_slots[j];
+    row<D>(s.start_d, k) = row<D>(s.d, k);
+  }, Work::Trivial);
   parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
     prepare(list.group_begin[g], list.awake_end(g));
   }, /*min_items=*/2);  // a group is a column of cells: big items
@@ -418,6 +398,11 @@ VERLETPP_ALWAYS_INLINE int solve_batch(const SlotArrays& s, PairContact<D>* c, c
     }
   }
   q.apply(s, change, solved, moves_position<P>);
+  // Restitution's note at a pair's first push of the frame (note_approach): few pairs a pass.
+  const int first_pushes = (solved & (q.words[q.kMostImpulse] == zero) & (total > zero)).bits();
+  if (first_pushes != 0)
+    for (int l = 0; l < 4; ++l)
+      if (first_pushes >> l & 1) note_approach<D>(s, c[l], normal[l]);
   // The lanes solved take their new impulses, the others write back the bits they had.
   q.words[q.kMostImpulse] = select(solved, max(q.words[q.kMostImpulse], total), q.words[q.kMostImpulse]);
   q.words[q.kNormalImpulse] = select(solved, total, old);
@@ -555,10 +540,12 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     return counts;
   }
   const int nt = contact_threads(list, p.size(), threads);
+  list.start_motion.resize(p.size() * D);
   const SlotArrays s = list.identity_order
-      ? SlotArrays{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data()}
+      ? SlotArrays{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data(),
+                   list.start_motion.data()}
       : SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
-                   sorted.inverse_mass.data(), list.rows.data()};
+                   sorted.inverse_mass.data(), list.rows.data(), list.start_motion.data()};
   // A lap at each change between pair and collider passes; a list without collider contacts
   // has empty collider passes, which take no lap of their own.
   const bool colliding = !list.collider_slots.empty();
@@ -567,7 +554,7 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     if (colliding) counts.collider_ms += clock.lap();
   };
   if (phase != ContactPhase::Relax) {
-    prepare_pairs<D>(list, s, colliders, soft, nt);
+    prepare_pairs<D>(list, s, p.size(), colliders, nt);
     warm_start_pairs<D>(list, s, nt);
     if (colliding) pairs_done();
     counts.colliders = collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous);

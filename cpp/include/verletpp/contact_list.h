@@ -68,6 +68,10 @@ template <int D> struct ContactList {
   /// the gap along it, so a pair's square root is taken once a substep, not once a pass.
   /// Derived each substep (not state); only the pairs the passes visit are set.
   std::vector<Vec<D>> normals;
+  /// Each dynamic slot's displacement when the substep's contacts began, before any impulse:
+  /// what a pair's approach is measured with at its first push of a frame (restitution's).
+  /// Derived each substep, like the normals.
+  std::vector<float> start_motion;
   std::uint32_t awake_end(std::size_t g) const {
     return group_awake_end.empty() ? group_begin[g + 1] : group_awake_end[g];
   }
