@@ -98,6 +98,7 @@ struct SoftContact {
   float push_limit = 0.0f;             // max_push_speed * h
   float restitution_threshold = 0.0f;  // restitution_threshold * h
   bool continuous = false;             // WorldSettings::continuous
+  bool bounces = true;                 // some pair of materials has restitution
 
   static SoftContact make(float hertz, float damping_ratio, float h) {
     SoftContact soft;

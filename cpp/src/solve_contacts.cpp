@@ -49,7 +49,8 @@ struct SlotArrays {
   const float* w;
   const std::uint32_t* rows;
   /// The displacements when the substep's contacts began (prepare_pairs), of the dynamic
-  /// slots: a particle of zero inverse mass keeps its own all substep.
+  /// slots: a particle of zero inverse mass keeps its own all substep. Null where no
+  /// material bounces (SoftContact::bounces).
   float* start_d;
 };
 
@@ -117,7 +118,7 @@ template <typename Contact> inline bool bounces(const Contact& c, const SoftCont
 /// displacements the substep began with (a warm start pushes a pile's bottom layer at the
 /// floor as fast as the pile's weight would; that is no approach).
 template <int D> inline void note_approach(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n) {
-  if (c.restitution == 0.0f) return;
+  if (c.restitution == 0.0f || s.start_d == nullptr) return;
   auto start = [&](std::uint32_t k) { return Vec<D>(row<D>(s.w[k] > 0.0f ? s.start_d : s.d, k)); };
   c.approach = (start(c.a) - start(c.b)).dot(n);
 }
@@ -192,7 +193,9 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, std::size_t slot_c
   };
   // The awake slots hold every dynamic particle (a sleeper's displacement is held at zero).
   const bool every_slot = list.awake_slots.empty();
-  parallel_for(static_cast<std::int64_t>(every_slot ? slot_count : list.awake_slots.size()), threads, [&](std::int64_t j) {
+  const std::int64_t started =
+      s.start_d == nullptr ? 0 : static_cast<std::int64_t>(every_slot ? slot_count : list.awake_slots.size());
+  parallel_for(started, threads, [&](std::int64_t j) {
     const std::size_t k = every_slot ? j : list.awake_slots[j];
     row<D>(s.start_d, k) = row<D>(s.d, k);
   }, Work::Trivial);
@@ -540,12 +543,13 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     return counts;
   }
   const int nt = contact_threads(list, p.size(), threads);
-  list.start_motion.resize(p.size() * D);
+  if (soft.bounces) list.start_motion.resize(p.size() * D);
+  float* start_d = soft.bounces ? list.start_motion.data() : nullptr;
   const SlotArrays s = list.identity_order
       ? SlotArrays{p.position.data(), p.displacement.data(), p.radius.data(), p.inverse_mass.data(), list.rows.data(),
-                   list.start_motion.data()}
+                   start_d}
       : SlotArrays{sorted.position.data(), sorted.displacement.data(), sorted.radius.data(),
-                   sorted.inverse_mass.data(), list.rows.data(), list.start_motion.data()};
+                   sorted.inverse_mass.data(), list.rows.data(), start_d};
   // A lap at each change between pair and collider passes; a list without collider contacts
   // has empty collider passes, which take no lap of their own.
   const bool colliding = !list.collider_slots.empty();

@@ -201,6 +201,8 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   soft.push_limit = context.push_limit;
   soft.restitution_threshold = context.restitution_threshold;
   soft.continuous = settings_.continuous;
+  soft.bounces = std::any_of(contact_materials_.begin(), contact_materials_.end(),
+                             [](const ContactMaterial& m) { return m.restitution != 0.0f; });
   // Relax after the constraints, so that it sees the positions the substep ends with.
   const bool constrained = constraints_.size() > 0;
   motion_to_slots();
