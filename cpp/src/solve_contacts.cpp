@@ -7,9 +7,9 @@
 // stack 100 layers deep. Per substep, after integration:
 //  - prepare: each pair's normal for the substep, from the positions after integration,
 //    and the displacements then, before any impulse of the substep acts: a pair notes its
-//    approach (restitution's) from them at its first push of the frame. Every pass of the substep pushes along that
-//    normal and measures the gap along it (Box2D's fixed normal, but fresh each substep);
-//    within one substep a pair turns too little for that to matter;
+//    approach (restitution's) from them at its first push of the frame. Every pass of the
+//    substep pushes along that normal and measures the gap along it (Box2D's fixed normal,
+//    but fresh each substep); within one substep a pair turns too little for that to matter;
 //  - warm start: apply each pair's accumulated impulse (the weight it carried last substep);
 //  - solve: colliders, then pairs. A pair's soft constraint on the relative normal
 //    displacement pushes an overlap out at `bias_rate` of its depth (speculatively, a gap
