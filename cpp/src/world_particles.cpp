@@ -131,23 +131,27 @@ template <int D> void World<D>::refresh_previous_positions() {
 // first a branch-free scan (vectorised, in blocks on the threads: at 100k particles a loop
 // that tests and branches took 0.3 ms a frame on one thread), then, only where it failed,
 // the first bad value found again for the message.
-template <int D> void World<D>::require_finite_motion() const {
+template <int D> void World<D>::require_finite_motion(bool velocities) const {
   const float* x = particles_.position.data();
   const float* d = particles_.displacement.data();
   const float max_displacement = kMaxSpeed * substep_dt_;
+  const int check_velocities = velocities;  // a query reads none
   const std::int64_t values = static_cast<std::int64_t>(particles_.size()) * D;
   constexpr std::int64_t kBlock = 8192;
   std::atomic<bool> any_bad{false};
   parallel_for((values + kBlock - 1) / kBlock, thread_count(), [&](std::int64_t b) {
     int bad = 0;
-    for (std::int64_t i = b * kBlock, end = std::min(values, i + kBlock); i < end; ++i)
+    for (std::int64_t i = b * kBlock, end = std::min(values, i + kBlock); i < end; ++i) {
       // Negated comparisons: NaN fails them too.
-      bad |= !(std::abs(x[i]) <= kMaxCoordinate) | !(std::abs(d[i]) <= max_displacement);
+      const int position_bad = !(std::abs(x[i]) <= kMaxCoordinate), velocity_bad = !(std::abs(d[i]) <= max_displacement);
+      bad |= position_bad | (velocity_bad & check_velocities);
+    }
     if (bad) any_bad.store(true, std::memory_order_relaxed);
   }, /*min_items=*/4);
   if (!any_bad.load(std::memory_order_relaxed)) return;
   for (std::int64_t i = 0; i < values; ++i) {
-    const bool position_ok = std::abs(x[i]) <= kMaxCoordinate, velocity_ok = std::abs(d[i]) <= max_displacement;
+    const bool position_ok = std::abs(x[i]) <= kMaxCoordinate;
+    const bool velocity_ok = !velocities || std::abs(d[i]) <= max_displacement;
     if (!position_ok || !velocity_ok)
       throw std::invalid_argument(std::string(position_ok ? "velocity" : "position") + " of particle " +
                                   std::to_string(particles_.ids.id_of(i / D)) + " is not finite or out of range (" +
@@ -181,7 +185,7 @@ std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broad
                                                const std::uint32_t*);                                           \
   template void World<D>::set_bullets(const std::int64_t*, std::size_t, const std::uint8_t*);                   \
   template void World<D>::refresh_previous_positions();                                                         \
-  template void World<D>::require_finite_motion() const;                                                        \
+  template void World<D>::require_finite_motion(bool) const;                                                        \
   template std::vector<std::pair<std::int64_t, std::int64_t>> World<D>::find_contacts(Broadphase);
 VERLETPP_INSTANTIATE(2)
 VERLETPP_INSTANTIATE(3)

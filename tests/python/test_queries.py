@@ -181,6 +181,36 @@ def test_bad_queries_raise_naming_the_argument(call, field):
         call(world)
 
 
+QUERIES = {
+    "query_point": lambda w: w.query_point([[0.0, 0.0]]),
+    "query_radius": lambda w: w.query_radius([[0.0, 0.0]], 1.0),
+    "query_box": lambda w: w.query_box([[0.0, 0.0]], [[1.0, 1.0]]),
+    "nearest": lambda w: w.nearest([[0.0, 0.0]], 2),
+    "raycast": lambda w: w.raycast([[0.0, 0.0]], [[1.0, 0.0]]),
+    "raycast_all": lambda w: w.raycast_all([[0.0, 0.0]], [[1.0, 0.0]]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(QUERIES))
+def test_a_query_refuses_a_non_finite_position_naming_the_particle(name):
+    """Found by the fuzzer: a position of inf written through the view made a query's grid
+    raise RuntimeError ("stepping stopped there"). Each query now refuses it as a step does,
+    naming the particle, and leaves the world as it was."""
+    world, _ = scene(2, n=50)
+    expected = QUERIES[name](world)
+    world.positions[7] = [np.inf, 0.0]
+    before = world.state_hash()
+    with pytest.raises(ValueError, match=f"position of particle {int(world.ids[7])} is not finite"):
+        QUERIES[name](world)
+    assert world.state_hash() == before
+    world.positions[7] = [-2.5, 2.5]  # where no query above looks
+    got = QUERIES[name](world)
+    arrays = (lambda r: [r[k] for k in sorted(r)] if isinstance(r, dict) else list(r))
+    assert len(arrays(got)) == len(arrays(expected))
+    for old, new in zip(arrays(expected), arrays(got)):
+        np.testing.assert_array_equal(old, new)
+
+
 def test_the_recorder_logs_rays_and_their_hits(tmp_path):
     world, rng = scene(2, n=60)
     world.add_box([0.0, -4.0], [5.0, 0.5])

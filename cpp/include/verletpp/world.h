@@ -297,8 +297,10 @@ template <int D> class World {
   ListReach list_reach(float h, int substeps, bool same_frame) const;
   void rebuild_contact_materials();
   void remove_broken_constraints();
-  /// Throws std::invalid_argument naming the first particle whose position or velocity is not finite.
-  void require_finite_motion() const;
+  /// Throws std::invalid_argument naming the first particle whose position or (with
+  /// `velocities`) velocity is not finite or out of range: before a step, and before a
+  /// query builds its grid from the positions.
+  void require_finite_motion(bool velocities = true) const;
   /// excluded_ = the user's exclusions and every shape group's, after either changed.
   void rebuild_excluded();
   int thread_count() const;
