@@ -89,10 +89,15 @@ template <int D> void require_rays(const float* origins, const float* directions
 
 }  // namespace
 
+// A query reads no velocity; a grid needs finite positions.
+template <int D> ParticleIndex<D> World<D>::query_index(QueryFilter filter) const {
+  require_finite_motion(/*velocities=*/false);
+  return ParticleIndex<D>(particles_, max_radius_, filter, thread_count());
+}
+
 template <int D> QueryHits World<D>::query_point(const float* points, std::size_t count, QueryFilter filter) const {
   for (std::size_t q = 0; q < count; ++q) point_at<D>(points, q, "points");
-  require_finite_motion(/*velocities=*/false);  // a grid needs finite positions
-  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  const ParticleIndex<D> index = query_index(filter);
   return collect<D>(particles_, count, thread_count(), [&](std::int64_t q, auto&& visit) {
     const Vec<D> x = row<D>(points, q);
     index.each_in_box(x.array() - index.reach(), x.array() + index.reach(), [&](std::uint32_t r) {
@@ -107,8 +112,7 @@ QueryHits World<D>::query_radius(const float* centres, std::size_t count, float 
   require(std::isfinite(radius) && radius >= 0.0f && radius <= kMaxCoordinate,
           "radius must be finite and in [0, " + number(kMaxCoordinate) + "], got " + number(radius));
   for (std::size_t q = 0; q < count; ++q) point_at<D>(centres, q, "centres");
-  require_finite_motion(/*velocities=*/false);  // a grid needs finite positions
-  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  const ParticleIndex<D> index = query_index(filter);
   return collect<D>(particles_, count, thread_count(), [&](std::int64_t q, auto&& visit) {
     const Vec<D> c = row<D>(centres, q);
     const float reach = radius + index.reach();
@@ -125,8 +129,7 @@ QueryHits World<D>::query_box(const float* lo, const float* hi, std::size_t coun
     const Vec<D> a = point_at<D>(lo, q, "lo"), b = point_at<D>(hi, q, "hi");
     require((a.array() <= b.array()).all(), element("lo", q) + " must not exceed hi on any axis");
   }
-  require_finite_motion(/*velocities=*/false);  // a grid needs finite positions
-  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  const ParticleIndex<D> index = query_index(filter);
   return collect<D>(particles_, count, thread_count(), [&](std::int64_t q, auto&& visit) {
     const Vec<D> a = row<D>(lo, q), b = row<D>(hi, q);
     index.each_in_box(a.array() - index.reach(), b.array() + index.reach(), [&](std::uint32_t r) {
@@ -142,8 +145,7 @@ void World<D>::nearest(const float* points, std::size_t count, int k, std::int64
                        QueryFilter filter) const {
   require(k >= 1 && k <= 4096, "k must be in [1, 4096], got " + std::to_string(k));
   for (std::size_t q = 0; q < count; ++q) point_at<D>(points, q, "points");
-  require_finite_motion(/*velocities=*/false);  // a grid needs finite positions
-  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  const ParticleIndex<D> index = query_index(filter);
   const Grid<D>& grid = index.grid();
   std::int64_t widest = 0;
   for (int a = 0; a < D; ++a) widest = std::max<std::int64_t>(widest, grid.dims[a]);
@@ -191,8 +193,7 @@ template <int D>
 std::vector<RayHit<D>> World<D>::raycast(const float* origins, const float* directions, std::size_t count,
                                          float max_distance, QueryFilter filter) const {
   require_rays<D>(origins, directions, count, max_distance);
-  require_finite_motion(/*velocities=*/false);  // a grid needs finite positions
-  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  const ParticleIndex<D> index = query_index(filter);
   std::vector<RayHit<D>> hits(count);
   parallel_for(static_cast<std::int64_t>(count), thread_count(), [&](std::int64_t q) {
     const Vec<D> o = row<D>(origins, q);
@@ -222,8 +223,7 @@ template <int D>
 RayHitList<D> World<D>::raycast_all(const float* origins, const float* directions, std::size_t count,
                                     float max_distance, QueryFilter filter) const {
   require_rays<D>(origins, directions, count, max_distance);
-  require_finite_motion(/*velocities=*/false);  // a grid needs finite positions
-  const ParticleIndex<D> index(particles_, max_radius_, filter, thread_count());
+  const ParticleIndex<D> index = query_index(filter);
   std::vector<std::vector<RayHit<D>>> per_ray(count);
   parallel_for(static_cast<std::int64_t>(count), thread_count(), [&](std::int64_t q) {
     const Vec<D> o = row<D>(origins, q);

@@ -133,7 +133,8 @@ template <int D> bool World<D>::patch_contact_list(float h, const OutrunCheck<D>
   }
   const std::int64_t added = verletpp::patch_contact_list<D>(
       contacts_, sorted_, slots ? &grid_ : nullptr, p, contact_context(h),
-      slots ? sorted_.position.data() : p.position.data(), slots ? sorted_.inverse_mass.data() : p.inverse_mass.data(), slots ? sorted_.radius.data() : p.radius.data(),
+      slots ? sorted_.position.data() : p.position.data(), slots ? sorted_.inverse_mass.data() : p.inverse_mass.data(),
+      slots ? sorted_.radius.data() : p.radius.data(),
       max_radius_, check, checked, thread_count());
   if (added < 0) return false;
   stats_.patched_pairs += added;

@@ -20,6 +20,7 @@
 namespace verletpp {
 
 struct ContactContext;  // the contact loops' view of materials and exclusions (cpp/src/stages.h)
+template <int D> class ParticleIndex;  // the queries' grid over the particles (cpp/src/particle_index.h)
 struct ListReach;       // how far a contact list reaches (cpp/src/contact_solver.h)
 
 /// A distance constraint that broke during the last frame.
@@ -301,6 +302,8 @@ template <int D> class World {
   /// `velocities`) velocity is not finite or out of range: before a step, and before a
   /// query builds its grid from the positions.
   void require_finite_motion(bool velocities = true) const;
+  /// The grid a query searches, over the positions as they are (refused if not finite).
+  ParticleIndex<D> query_index(QueryFilter filter) const;
   /// excluded_ = the user's exclusions and every shape group's, after either changed.
   void rebuild_excluded();
   int thread_count() const;
