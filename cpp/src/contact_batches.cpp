@@ -7,6 +7,7 @@
 // the other or at once, so a batch keeps Gauss-Seidel while its arithmetic runs in SIMD
 // lanes, and no pair of a batch waits on another's result.
 #include <algorithm>
+#include <cstdint>
 #include <vector>
 
 #include "contact_solver.h"
@@ -20,11 +21,17 @@ constexpr int kLanes = 4;
 /// none has room, the oldest gives up and its pairs go to the tail.
 constexpr int kOpen = 8;
 
+/// A set of slots' bit in a 64-bit word (slot mod 64): a slot whose bit is clear is not in
+/// the set, which most tests find without scanning it.
+inline std::uint64_t slot_bit(std::uint32_t s) { return std::uint64_t{1} << (s & 63); }
+
 struct OpenBatch {
   std::uint32_t pair[kLanes];  // indices into the group's original order
   std::uint32_t slot[2 * kLanes];
+  std::uint64_t slot_bits = 0;  // slot_bit of each slot in `slot`
   int count = 0;
   bool holds(std::uint32_t s) const {
+    if (!(slot_bits & slot_bit(s))) return false;
     for (int k = 0; k < 2 * count; ++k)
       if (slot[k] == s) return true;
     return false;
@@ -43,11 +50,15 @@ void interleave_batches(const std::vector<Pair>& original, std::vector<std::uint
   ordered.clear();
   std::uint32_t recent[kWindow][2 * kLanes];
   std::fill(&recent[0][0], &recent[0][0] + kWindow * 2 * kLanes, UINT32_MAX);
+  std::uint64_t recent_bits[kWindow] = {};  // slot_bit of each batch's slots in `recent`
   int oldest = 0;
   std::uint32_t pending[kLookahead];
   int waiting = 0;
   std::size_t next = 0;
   auto is_recent = [&](std::uint32_t slot) {
+    std::uint64_t any = 0;
+    for (std::uint64_t bits : recent_bits) any |= bits;
+    if (!(any & slot_bit(slot))) return false;
     for (int w = 0; w < kWindow; ++w)
       for (int k = 0; k < 2 * kLanes; ++k)
         if (recent[w][k] == slot) return true;
@@ -66,11 +77,13 @@ void interleave_batches(const std::vector<Pair>& original, std::vector<std::uint
     while (pick < waiting && !independent(pending[pick])) ++pick;
     if (pick == waiting) pick = 0;
     const std::uint32_t batch = pending[pick];
+    recent_bits[oldest] = 0;
     for (int k = 0; k < kLanes; ++k) {
       const std::uint32_t e = full[kLanes * batch + k];
       ordered.push_back(e);
       recent[oldest][2 * k] = original[e].a;
       recent[oldest][2 * k + 1] = original[e].b;
+      recent_bits[oldest] |= slot_bit(original[e].a) | slot_bit(original[e].b);
     }
     oldest = (oldest + 1) % kWindow;
     std::copy(pending + pick + 1, pending + waiting, pending + pick);
@@ -111,12 +124,14 @@ std::uint32_t batch_group(std::vector<Pair>& pairs, std::uint32_t begin, std::ui
         --i;
       }
       open[i].count = 0;
+      open[i].slot_bits = 0;
       ++open_count;
     }
     OpenBatch& batch = open[i];
     batch.pair[batch.count] = e;
     batch.slot[2 * batch.count] = a;
     batch.slot[2 * batch.count + 1] = b;
+    batch.slot_bits |= slot_bit(a) | slot_bit(b);
     if (++batch.count == kLanes) {
       full.insert(full.end(), batch.pair, batch.pair + kLanes);
       close(i);
