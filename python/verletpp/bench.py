@@ -46,6 +46,12 @@ def scaling(sizes: list[int], dims: list[int], threads: list[int], warmup: int, 
             busy_core: bool = False) -> list[dict]:
     """ms per frame and ns per particle-substep on pile(n) with mixed radii and friction on.
 
+    The thread counts of one size step side by side: one world each, built alike, and each
+    frame is timed on every world in turn (the order reversed every frame). The bits do not
+    depend on the thread count, so every world does the same work in the same frame, and
+    each row's ``speedup_vs_1_thread`` is the median over frames of the 1-thread world's time
+    over this one's: a machine whose speed drifts (a shared VM) tilts no thread count.
+
     ``busy_core``: another process spins on one core all the while, as a browser or a build
     does on a user's laptop (the rows say so)."""
     rows = []
@@ -54,20 +60,34 @@ def scaling(sizes: list[int], dims: list[int], threads: list[int], warmup: int, 
         for dim in dims:
             for n in sizes:
                 scene = pile(n, dim, radius=0.1, radius_spread=0.4, friction=0.5, restitution=0.1)
+                worlds = {t: scene.build(threads=t) for t in threads}
+                for world in worlds.values():
+                    world.step(scene.frame_dt, warmup)
+                times = {t: [] for t in threads}
+                stages = {t: {} for t in threads}
+                for frame in range(frames):
+                    for t in (threads if frame % 2 == 0 else threads[::-1]):
+                        start = time.perf_counter()
+                        worlds[t].step(scene.frame_dt)
+                        times[t].append((time.perf_counter() - start) * 1e3)
+                        for stage, ms in worlds[t].stats["time_ms"].items():
+                            stages[t][stage] = stages[t].get(stage, 0.0) + ms / frames
                 for t in threads:
-                    world = scene.build(threads=t)
-                    times, stages = _time_frames(world, scene.frame_dt, warmup, frames)
-                    median = float(np.median(times))
+                    world = worlds[t]
+                    median = float(np.median(times[t]))
                     substeps = world.settings["substeps"]
+                    speedup = float(np.median(np.divide(times[1], times[t]))) if 1 in times else None
                     rows.append({"engine": "verletpp", "dim": dim, "n": n, "threads": t, "busy_core": int(busy_core),
-                                 "median_ms": median, "p95_ms": float(np.percentile(times, 95)),
+                                 "median_ms": median, "p95_ms": float(np.percentile(times[t], 95)),
                                  "ns_per_particle_substep": median * 1e6 / (n * substeps),
                                  "m_particle_substeps_per_s": n * substeps / (median * 1e3),
-                                 "contacts": world.stats["contacts"],
-                                 **{f"stage_{k}_ms": v for k, v in stages.items()}})
+                                 "speedup_vs_1_thread": speedup, "contacts": world.stats["contacts"],
+                                 **{f"stage_{k}_ms": v for k, v in stages[t].items()}})
+                    up = f", {speedup:.2f}x of 1 thread" if speedup is not None and t != 1 else ""
                     print(f"  verletpp {dim}D n={n:>8} threads={t}{' (a core busy)' if busy_core else ''}: "
-                          f"{median:9.3f} ms/frame {rows[-1]['ns_per_particle_substep']:6.2f} ns/particle-substep",
+                          f"{median:9.3f} ms/frame {rows[-1]['ns_per_particle_substep']:6.2f} ns/particle-substep{up}",
                           flush=True)
+                del worlds
     finally:
         if busy is not None:
             busy.kill()
@@ -665,14 +685,14 @@ def write_report(out: Path, runs: dict, rows: list[dict], memory: dict, stages: 
               "| stage | ms |", "|---|---|"]
     lines += [f"| {k} | {v:.4f} |" for k, v in stages.items()]
     lines += ["", "## Scaling: pile(n), mixed radii (±20%), friction 0.5, restitution 0.1", "",
-              f"Median of {settings['scale_frames']} frames after {settings['scale_warmup']} warm-up frames.", "",
+              f"Median of {settings['scale_frames']} frames after {settings['scale_warmup']} warm-up frames. The thread "
+              "counts of a size step side by side, a frame on each in turn; the speed-up is the median over frames "
+              "of the 1-thread world's time over this one's, the same frame's work.", "",
               "\"a core busy\": another process spins on one core all the while (`scaling(..., busy_core=True)`).", "",
               "| engine | dim | n | threads | median ms/frame | ns per particle-substep | M particle-substeps/s | speed-up vs 1 thread |",
               "|---|---|---|---|---|---|---|---|"]
-    one = {(r["engine"], r["dim"], r["n"], r.get("busy_core")): r["median_ms"] for r in rows if r["threads"] == 1}
     for r in rows:
-        base = one.get((r["engine"], r["dim"], r["n"], r.get("busy_core")))
-        up = f"{base / r['median_ms']:.2f}x" if base and r["engine"] == "verletpp" else ""
+        up = f"{r['speedup_vs_1_thread']:.2f}x" if r.get("speedup_vs_1_thread") is not None else ""
         threads = f"{r['threads']}, a core busy" if r.get("busy_core") else r["threads"]
         lines.append(f"| {r['engine']} | {r['dim']} | {r['n']} | {threads} | {r['median_ms']:.3f} | "
                      f"{r['ns_per_particle_substep']:.2f} | {r['m_particle_substeps_per_s']:.1f} | {up} |")

@@ -177,6 +177,14 @@ def test_bench_quick_writes_its_report(tmp_path):
     assert [r["run"] for r in ensemble] == ["0", "1"] and float(ensemble[0]["jitter_m"]) == 0.0
     assert all(float(r["median_ratio"]) > 0 and float(r["verletpp_peak_penetration_pct"]) >= 0 for r in ensemble)
     assert "Ensemble at pymunk's defaults: the scene as filed and 1 copy with" in report
+    # The thread counts of a size step side by side on one trajectory (bench.scaling): the
+    # same contacts in their last frame, a speed-up of exactly 1 for the 1-thread world.
+    scaling = [r for r in tables["scaling.csv"] if r["engine"] == "verletpp"]
+    for key in {(r["dim"], r["n"], r["busy_core"]) for r in scaling}:
+        same = {r["threads"]: r for r in scaling if (r["dim"], r["n"], r["busy_core"]) == key}
+        assert set(same) == {"1", "2"} and same["1"]["contacts"] == same["2"]["contacts"], key
+        assert float(same["1"]["speedup_vs_1_thread"]) == 1.0 and float(same["2"]["speedup_vs_1_thread"]) > 0, key
+    assert all(r["speedup_vs_1_thread"] == "" for r in tables["scaling.csv"] if r["engine"] == "pymunk")
     assert "## Structure scenes" in report and all(f"| {name} |" in report for name in ("bridge", "cloth", "blobs", "tanks"))
     assert "| tanks | 194 | 6 |" in report and "n/a" in report
     assert "## Bridge scene side by side" in report and "| bridge, pymunk defaults | verletpp |" in report
