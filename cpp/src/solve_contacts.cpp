@@ -158,6 +158,17 @@ inline bool solve_pair(const SlotArrays& s, PairContact<D>& c, const Vec<D>& n, 
   return separation < 0.0f;
 }
 
+/// body(k) for each slot whose motion a substep changes, on the threads: `slots` where given
+/// (ascending), else the awake slots, else all `count` (none sleeps).
+template <int D, typename Body>
+void for_each_moving_slot(const ContactList<D>& list, std::size_t count, int threads, Work work, Body&& body,
+                          const std::vector<std::uint32_t>* slots = nullptr) {
+  if (!slots && !list.awake_slots.empty()) slots = &list.awake_slots;
+  parallel_for(static_cast<std::int64_t>(slots ? slots->size() : count), threads, [&](std::int64_t j) {
+    body(slots ? (*slots)[j] : static_cast<std::size_t>(j));
+  }, work);
+}
+
 /// Every visited pair's normal for this substep (ContactList::normals), and the dynamic
 /// slots' displacements before any impulse of the substep acts (ContactList::start_motion),
 /// which a pair's first push reads for restitution (note_approach). Read-only on the
@@ -191,14 +202,11 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, std::size_t slot_c
       list.normals[p] = pair_normal<D>(delta, delta.norm(), s.rows[c.a], s.rows[c.b]);
     }
   };
-  // The awake slots hold every dynamic particle (a sleeper's displacement is held at zero).
-  const bool every_slot = list.awake_slots.empty();
-  const std::int64_t started =
-      s.start_d == nullptr ? 0 : static_cast<std::int64_t>(every_slot ? slot_count : list.awake_slots.size());
-  parallel_for(started, threads, [&](std::int64_t j) {
-    const std::size_t k = every_slot ? j : list.awake_slots[j];
-    row<D>(s.start_d, k) = row<D>(s.d, k);
-  }, Work::Trivial);
+  // The moving slots hold every dynamic particle (a sleeper's displacement is held at zero).
+  if (s.start_d != nullptr)
+    for_each_moving_slot(list, slot_count, threads, Work::Trivial, [&](std::size_t k) {
+      row<D>(s.start_d, k) = row<D>(s.d, k);
+    });
   parallel_for(static_cast<std::int64_t>(list.group_begin.size()) - 1, threads, [&](std::int64_t g) {
     prepare(list.group_begin[g], list.awake_end(g));
   }, /*min_items=*/2);  // a group is a column of cells: big items
@@ -593,18 +601,16 @@ void copy_motion(const ContactList<D>& list, Particles<D>& p, SortedParticles<D>
                  int threads, const std::vector<std::uint32_t>* slots) {
   float* by_row[2] = {p.position.data(), p.displacement.data()};
   float* by_slot[2] = {sorted.position.data(), sorted.displacement.data()};
-  if (!slots && !list.awake_slots.empty()) slots = &list.awake_slots;
-  const std::int64_t copied = static_cast<std::int64_t>(slots ? slots->size() : list.rows.size());
   const int nt = contact_threads(list, p.size(), threads);
-  parallel_for(copied, nt, [&](std::int64_t j) {
-    const std::size_t k = slots ? (*slots)[j] : j, i = list.rows[k];
+  for_each_moving_slot(list, list.rows.size(), nt, Work::Light, [&](std::size_t k) {
+    const std::size_t i = list.rows[k];
     for (int field = 0; field < 2; ++field) {
       if (direction == MotionCopy::ToSlots)
         row<D>(by_slot[field], k) = row<D>(by_row[field], i);
       else
         row<D>(by_row[field], i) = row<D>(by_slot[field], k);
     }
-  });
+  }, slots);
 }
 
 #define VERLETPP_INSTANTIATE(D)                                                                              \
