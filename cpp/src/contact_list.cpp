@@ -337,11 +337,13 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
 
 /// Calls add(i, j) for every slot j in [begin, end), ascending, whose gap to slot i is
 /// within the two skins. The distance tests run first, over blocks of slots, four at a time
-/// in lanes, and only the near ones go on.
+/// in lanes, and only the near ones go on. A range's last one to three slots go as a four
+/// too, the lanes past its end masked off, where the arrays (`count` slots) reach that far:
+/// a grid cell's run is a few slots, so the tail is most of the tests.
 /// Each lane tests as the one-slot loop does, so the pairs found are the same.
 template <int D, typename Add>
-inline void for_each_within(const float* x, const float* r, const float* s, std::uint32_t i, std::uint32_t begin,
-                            std::uint32_t end, Add&& add) {
+inline void for_each_within(const float* x, const float* r, const float* s, std::uint32_t count, std::uint32_t i,
+                            std::uint32_t begin, std::uint32_t end, Add&& add) {
   constexpr std::uint32_t kBlock = 32;
   const Vec<D> at = row<D>(x, i);
   Lanes at_lanes[D];
@@ -350,25 +352,26 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
   std::uint32_t near[kBlock];
   for (std::uint32_t first = begin; first < end; first += kBlock) {
     const std::uint32_t last = std::min(end, first + kBlock);
-    std::uint32_t count = 0, j = first;
-    for (; j + 4 <= last; j += 4) {
+    std::uint32_t found = 0, j = first;
+    for (; j < last && j + 4 <= count; j += 4) {
       Lanes delta[D];
       load_next_rows<D>(x + D * static_cast<std::size_t>(j), delta);
       for (int k = 0; k < D; ++k) delta[k] = at_lanes[k] - delta[k];
       const Lanes within = r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
-      const int close = (dot<D>(delta, delta) < within * within).bits();
+      int close = (dot<D>(delta, delta) < within * within).bits();
+      if (last - j < 4) close &= (1 << (last - j)) - 1;
       if (close == 0) continue;  // most fours: the compaction below is four dependent adds
       for (int l = 0; l < 4; ++l) {
-        near[count] = j + l;
-        count += close >> l & 1;
+        near[found] = j + l;
+        found += close >> l & 1;
       }
     }
     for (; j < last; ++j) {
       const float within = r[i] + r[j] + s[i] + s[j];
-      near[count] = j;
-      count += (at - row<D>(x, j)).squaredNorm() < within * within;
+      near[found] = j;
+      found += (at - row<D>(x, j)).squaredNorm() < within * within;
     }
-    for (std::uint32_t k = 0; k < count; ++k) add(i, near[k]);
+    for (std::uint32_t k = 0; k < found; ++k) add(i, near[k]);
   }
 }
 
@@ -782,6 +785,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const float* s = sorted.skin.data();
   const float* w = sorted.inverse_mass.data();
   const std::uint32_t* rows = list.rows.data();
+  const std::uint32_t slots = static_cast<std::uint32_t>(n);
   // A candidate's rows are scattered in memory: a world where no particle sleeps, none is
   // in an excluded pair and no filter tells pairs apart needs only the inverse masses,
   // which are in slot order.
@@ -805,9 +809,9 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     };
     for_each_cell_in_column<D>(grid, column, [&](std::int64_t cell, const ForwardNeighbours<D>& ranges) {
       for (std::uint32_t i = grid.cell_begin[cell], end = grid.cell_begin[cell + 1]; i < end; ++i) {
-        for_each_within<D>(x, r, s, i, i + 1, ranges.range[0].end, add);
+        for_each_within<D>(x, r, s, slots, i, i + 1, ranges.range[0].end, add);
         for (int k = 1; k < ranges.count; ++k)
-          for_each_within<D>(x, r, s, i, ranges.range[k].begin, ranges.range[k].end, add);
+          for_each_within<D>(x, r, s, slots, i, ranges.range[k].begin, ranges.range[k].end, add);
       }
     });
   }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads

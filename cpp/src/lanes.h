@@ -267,7 +267,8 @@ VERLETPP_ALWAYS_INLINE void store_words(void* first, std::size_t stride, const L
 #endif
 }
 
-/// How many of a mask's four bits are set.
-VERLETPP_ALWAYS_INLINE int count_bits(int bits) { return (bits & 1) + (bits >> 1 & 1) + (bits >> 2 & 1) + (bits >> 3 & 1); }
+/// How many of a mask's four bits are set: nibble b of the constant is b's count (the
+/// baseline x86-64 has no popcnt; four shifts and adds were the integration's hottest lines).
+VERLETPP_ALWAYS_INLINE int count_bits(int bits) { return static_cast<int>(0x4332322132212110ull >> (4 * bits) & 0xF); }
 
 }  // namespace verletpp

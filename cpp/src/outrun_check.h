@@ -69,6 +69,7 @@ template <int D> struct OutrunLanes {
       const Lanes allowed = Lanes::load(check.path_margin + k) + select(dynamic, Lanes::all(check.half_fall_norm), zero);
       strays = ((allowed * allowed >= dot<D>(strayed, strayed)).bits() ^ 0xF) & ~out;
     }
+    if ((out | strays) == 0) return;  // most fours: one branch, not eight
     for (int l = 0; l < 4; ++l) {
       if (out >> l & 1) block.marked.push_back(static_cast<std::uint32_t>(k + l));
       if (strays >> l & 1) block.strayed.push_back(static_cast<std::uint32_t>(k + l));

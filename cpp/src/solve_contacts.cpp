@@ -193,8 +193,9 @@ void prepare_pairs(ContactList<D>& list, const SlotArrays& s, std::size_t slot_c
       for (int k = 0; k < D; ++k) n[k] = delta[k] * inverse;
       store_next_rows<D>(list.normals[p].data(), n);
       const int coincident = (distance > Lanes::all(0.0f)).bits() ^ 0xF;
-      for (int l = 0; l < 4; ++l)
-        if (coincident >> l & 1) list.normals[p + l] = coincident_direction<D>(s.rows[a[l]], s.rows[b[l]]);
+      if (coincident != 0)
+        for (int l = 0; l < 4; ++l)
+          if (coincident >> l & 1) list.normals[p + l] = coincident_direction<D>(s.rows[a[l]], s.rows[b[l]]);
     }
     for (; p < end; ++p) {
       PairContact<D>& c = list.pairs[p];
