@@ -33,6 +33,9 @@ namespace {
 /// but at least kFewestMarked.
 constexpr std::size_t kMostMarked = 32, kFewestMarked = 32;
 
+/// Searched slots a chunk of the patch's search (a few microseconds of work).
+constexpr std::size_t kSearchedAChunk = 8;
+
 std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
   return i < j ? (std::uint64_t(i) << 32 | j) : (std::uint64_t(j) << 32 | i);
 }
@@ -217,40 +220,63 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
     return false;
   };
 
-  auto consider = [&](std::uint32_t i, const Vec<D>& at, std::uint32_t j) {
+  // Whether searched slot i, at `at`, and slot j make a pair the list lacks: close enough
+  // for the substep's pushes, not two sleepers', allowed to collide, neither patched nor
+  // visited already. It only reads the list, so the searched slots can go to the threads.
+  auto lacks = [&](std::uint32_t i, const Vec<D>& at, std::uint32_t j) {
     const float reach = (r[i] + r[j]) * (1.0f + kSkinMargin);  // the substep's pushes
-    if ((at - at_slot(j)).squaredNorm() >= reach * reach) return;
+    if ((at - at_slot(j)).squaredNorm() >= reach * reach) return false;
     const std::uint32_t ri = rows[i], rj = rows[j];
-    if ((p.asleep[ri] && p.asleep[rj]) || !may_collide<D>(p, ri, rj, context)) return;
+    if ((p.asleep[ri] && p.asleep[rj]) || !may_collide<D>(p, ri, rj, context)) return false;
+    if (std::binary_search(list.patched_pairs.begin(), list.patched_pairs.end(), pair_key(i, j))) return false;
+    const std::uint32_t a = ri < rj ? i : j, b = ri < rj ? j : i;  // as make_pair orients it
+    return !visited(std::min(i, j), std::max(i, j), a, b, r[i] + r[j]);
+  };
+  auto add = [&](std::uint32_t i, std::uint32_t j) {
     const std::uint64_t key = pair_key(i, j);
-    auto known = std::lower_bound(list.patched_pairs.begin(), list.patched_pairs.end(), key);
-    if (known != list.patched_pairs.end() && *known == key) return;
-    const PairContact<D> c = make_pair<D>(r, i, j, ri, rj, p, context);
-    if (visited(std::min(i, j), std::max(i, j), c.a, c.b, c.reach)) return;
-    list.patched_pairs.insert(known, key);
-    list.pairs.push_back(c);
+    list.patched_pairs.insert(std::lower_bound(list.patched_pairs.begin(), list.patched_pairs.end(), key), key);
+    list.pairs.push_back(make_pair<D>(r, i, j, rows[i], rows[j], p, context));
     ++added;
+  };
+  // Each pair is met once a substep, from one end: a pair of searched slots from the one
+  // behind along x, a pair of a searched and an unsearched slot from its searched end. So
+  // the searched slots go to the threads in fixed chunks, each chunk notes the pairs it
+  // finds lacking, and they join the list chunk by chunk, in the order one thread would
+  // have met them.
+  const std::int64_t chunks = (static_cast<std::int64_t>(searched.size()) + kSearchedAChunk - 1) / kSearchedAChunk;
+  std::vector<std::vector<std::array<std::uint32_t, 2>>>& found = list.patch_found;
+  if (found.size() < static_cast<std::size_t>(chunks)) found.resize(chunks);
+  auto in_chunks = [&](auto&& search) {
+    parallel_for(chunks, threads, [&](std::int64_t c) {
+      found[c].clear();
+      for (std::size_t m = c * kSearchedAChunk, end = std::min(searched.size(), std::size_t(c + 1) * kSearchedAChunk);
+           m < end; ++m)
+        search(m, found[c]);
+    }, /*min_items=*/4);  // a job costs a microsecond or two: a few searched slots stay inline
+    for (std::int64_t c = 0; c < chunks; ++c)
+      for (const std::array<std::uint32_t, 2>& pair : found[c]) add(pair[0], pair[1]);
   };
   // Searched slots with each other, by where they are going: sorted along x, each meets
   // those ahead of it within reach.
   std::vector<std::pair<float, std::uint32_t>> along(searched.size());
   for (std::size_t m = 0; m < searched.size(); ++m) along[m] = {at_slot(searched[m])[0], searched[m]};
   std::sort(along.begin(), along.end());
-  for (std::size_t m = 0; m < along.size(); ++m) {
+  in_chunks([&](std::size_t m, std::vector<std::array<std::uint32_t, 2>>& out) {
     const std::uint32_t i = along[m].second;
     const Vec<D> at = at_slot(i);
     const float ahead = along[m].first + (r[i] + max_radius) * (1.0f + kSkinMargin);
-    for (std::size_t o = m + 1; o < along.size() && along[o].first < ahead; ++o) consider(i, at, along[o].second);
-  }
+    for (std::size_t o = m + 1; o < along.size() && along[o].first < ahead; ++o)
+      if (lacks(i, at, along[o].second)) out.push_back({i, along[o].second});
+  });
   // The others by where the list's cells hold them: an unmarked slot stays within its skin
   // of there (and of its frame origin, with the drift to the keep).
-  const Lanes push_margin = Lanes::all(1.0f + kSkinMargin);  // consider()'s, for the substep's pushes
-  for (const std::uint32_t i : searched) {
+  const Lanes push_margin = Lanes::all(1.0f + kSkinMargin);  // lacks()'s, for the substep's pushes
+  auto search_around = [&](std::uint32_t i, std::vector<std::array<std::uint32_t, 2>>& found) {
     const Vec<D> at = at_slot(i);
     if (!grid) {
       for (std::uint32_t j = 0; j < n; ++j)
-        if (!searching[j]) consider(i, at, j);
-      continue;
+        if (!searching[j] && lacks(i, at, j)) found.push_back({i, j});
+      return;
     }
     const Vec<D> centre = at - common - list.kept_drift;
     const float within = (r[i] + max_radius) * (1.0f + kSkinMargin) + list.largest_skin;
@@ -262,9 +288,9 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
       low[c] = static_cast<std::int64_t>(std::clamp(std::floor((from - reach) * grid->inverse_cell), 0.0, last));
       high[c] = static_cast<std::int64_t>(std::clamp(std::floor((from + reach) * grid->inverse_cell), 0.0, last));
     }
-    // Visits the slots of cells first..last (one run along the last axis): consider()'s
+    // Visits the slots of cells first..last (one run along the last axis): lacks()'s
     // distance test four slots at a time, as its complement so that a NaN goes on as there,
-    // then consider() for those that pass (most are out of reach).
+    // then lacks() for those that pass (most are out of reach).
     Lanes at_lanes[D];
     for (int c = 0; c < D; ++c) at_lanes[c] = Lanes::all(at[c]);
     const Lanes r_i = Lanes::all(r[i]);
@@ -279,10 +305,10 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
         const int near = (dot<D>(delta, delta) >= touch * touch).bits() ^ 0xF;
         if (near == 0) continue;
         for (int l = 0; l < 4; ++l)
-          if ((near >> l & 1) && !searching[j + l]) consider(i, at, j + l);
+          if ((near >> l & 1) && !searching[j + l] && lacks(i, at, j + l)) found.push_back({i, j + l});
       }
       for (; j < end; ++j)
-        if (!searching[j]) consider(i, at, j);
+        if (!searching[j] && lacks(i, at, j)) found.push_back({i, j});
     };
     // Cells are x-major: cell = (x * dims[1] + y) * dims[2] + z.
     for (std::int64_t cx = low[0]; cx <= high[0]; ++cx) {
@@ -295,7 +321,8 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
         }
       }
     }
-  }
+  };
+  in_chunks([&](std::size_t m, std::vector<std::array<std::uint32_t, 2>>& out) { search_around(searched[m], out); });
   for (std::uint32_t k : searched) searching[k] = 0;
   return added + unparked;
 }

@@ -131,9 +131,11 @@ template <int D> struct ContactList {
   std::vector<std::uint64_t> patched_pairs;
   std::uint32_t patch_begin() const { return group_begin.back(); }
   /// Scratch of the patch, kept for its capacity: the check's marks and offset sums by
-  /// block, and a flag per slot (zero between patches).
+  /// block, a flag per slot (zero between patches), and the pairs each chunk of the
+  /// searched slots found lacking.
   std::vector<OutrunBlock<D>> patch_blocks;
   std::vector<std::uint8_t> patch_flags;
+  std::vector<std::vector<std::array<std::uint32_t, 2>>> patch_found;
   /// A grid-built list of a world with no sleepers: a later frame may keep it while every
   /// particle stays within its skin (keep_contact_list). An edit of the world retires it, and
   /// so does a snapshot (mutable for that): a restored copy starts from a new search, and so
