@@ -427,6 +427,7 @@ void concatenate(ContactList<D>& list, std::size_t groups, int threads, Make&& m
   list.group_batched_end.clear();  // and form_batches these
   list.group_batched_for.clear();
   list.awake_slots.clear();
+  list.awake_fours.clear();
   for (std::size_t g = 0; g < groups; ++g)
     list.group_begin[g + 1] = list.group_begin[g] + static_cast<std::uint32_t>(list.scratch[g].size());
   list.pairs.resize(list.group_begin[groups]);
@@ -1008,8 +1009,9 @@ void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, cons
     list.group_awake_end[g] = end;
   }
   list.awake_slots.clear();
+  list.awake_fours.assign((list.rows.size() + 3) / 4, 0);
   for (std::uint32_t k = 0; k < list.rows.size(); ++k)
-    if (!asleep[list.rows[k]]) list.awake_slots.push_back(k);
+    if (!asleep[list.rows[k]]) list.awake_slots.push_back(k), list.awake_fours[k / 4] = 1;
 }
 
 template <int D>

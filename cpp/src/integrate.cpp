@@ -14,7 +14,7 @@ namespace verletpp {
 // the bits do not depend on where a particle falls in a block of four.
 template <int D>
 std::int64_t integrate(float* x, float* d, const float* w, const float* r, std::int64_t count, const Vec<D>& gravity_h2,
-                       float damping_factor, int threads, const OutrunCheck<D>* check) {
+                       float damping_factor, int threads, const OutrunCheck<D>* check, const std::uint8_t* moving_fours) {
   auto one = [&](std::int64_t i) -> std::int64_t {
     auto displacement = row<D>(d, i);
     const bool dynamic = w[i] > 0.0f;
@@ -42,26 +42,41 @@ std::int64_t integrate(float* x, float* d, const float* w, const float* r, std::
   };
   if (check) {
     // With the patch's check, by its blocks (each block's marks come out in slot order).
+    // A four of sleepers is held still at its origins (inverse mass and displacement zero),
+    // so the check would find each one's offset from the common motion to be -common,
+    // count none dynamic and add zeros to the sums: it is passed over unless a skin is
+    // shorter than the common motion (then it would be marked).
+    Lanes held_offset[D];
+    for (int k = 0; k < D; ++k) held_offset[k] = Lanes::all(0.0f) - Lanes::all(check->common[k]);
+    const Lanes held_distance = dot<D>(held_offset, held_offset);
+    auto held = [&](std::int64_t k) VERLETPP_ALWAYS_INLINE_LAMBDA {
+      if (moving_fours[k / 4]) return false;
+      const Lanes s = Lanes::load(check->skin + k);
+      return (s * s >= held_distance).bits() == 0xF;
+    };
     const std::int64_t blocks = outrun_blocks_for(*check, count);
     return parallel_count(blocks, threads, [&](std::int64_t b) -> std::int64_t {
       std::int64_t fast = 0;
-      check_block<D>(
-          *check, b, count,
-          [&](std::int64_t k, Lanes (&at)[D]) VERLETPP_ALWAYS_INLINE_LAMBDA {
-            Mask dynamic;
-            fast += four(k, at, dynamic);
-            return dynamic;
-          },
-          [&](std::int64_t k, Vec<D>& at) {
-            fast += one(k);
-            at = row<D>(x, k);
-            return w[k] > 0.0f;
-          });
+      auto four_here = [&](std::int64_t k, Lanes (&at)[D]) VERLETPP_ALWAYS_INLINE_LAMBDA {
+        Mask dynamic;
+        fast += four(k, at, dynamic);
+        return dynamic;
+      };
+      auto one_here = [&](std::int64_t k, Vec<D>& at) {
+        fast += one(k);
+        at = row<D>(x, k);
+        return w[k] > 0.0f;
+      };
+      if (moving_fours)
+        check_block<D>(*check, b, count, four_here, one_here, held);
+      else
+        check_block<D>(*check, b, count, four_here, one_here);
       return fast;
     }, std::max<std::size_t>(1, min_parallel_items(Work::Trivial) / OutrunBlock<D>::kSlots));
   }
   const std::int64_t quads = count / 4;
   std::int64_t fast = parallel_count(quads, threads, [&](std::int64_t q) -> std::int64_t {
+    if (moving_fours && !moving_fours[q]) return 0;  // sleepers, held still
     Lanes position[D];
     Mask dynamic;
     return four(4 * q, position, dynamic);
@@ -71,8 +86,8 @@ std::int64_t integrate(float* x, float* d, const float* w, const float* r, std::
 }
 
 template std::int64_t integrate<2>(float*, float*, const float*, const float*, std::int64_t, const Vec<2>&, float, int,
-                                   const OutrunCheck<2>*);
+                                   const OutrunCheck<2>*, const std::uint8_t*);
 template std::int64_t integrate<3>(float*, float*, const float*, const float*, std::int64_t, const Vec<3>&, float, int,
-                                   const OutrunCheck<3>*);
+                                   const OutrunCheck<3>*, const std::uint8_t*);
 
 }  // namespace verletpp

@@ -109,10 +109,11 @@ template <int D> std::int64_t outrun_blocks_for(const OutrunCheck<D>& check, std
 
 /// Block b of the check over `count` slots: `four(k, at)` puts slots k..k + 3's positions in
 /// `at` and says which are dynamic, `one(k, at)` does so for slot k alone. With `four` null,
-/// every slot goes one at a time.
-template <int D, class Four, class One>
+/// every slot goes one at a time. `skip(k)` (optional) passes over slots k..k + 3 when they
+/// would add nothing: held still, at their origins, none marked.
+template <int D, class Four, class One, class Skip = std::nullptr_t>
 VERLETPP_ALWAYS_INLINE void check_block(const OutrunCheck<D>& check, std::int64_t b, std::int64_t count, Four&& four,
-                                        One&& one) {
+                                        One&& one, Skip&& skip = nullptr) {
   OutrunBlock<D>& block = (*check.blocks)[b];
   block.marked.clear();
   block.strayed.clear();
@@ -124,6 +125,8 @@ VERLETPP_ALWAYS_INLINE void check_block(const OutrunCheck<D>& check, std::int64_
   if constexpr (!std::is_null_pointer_v<std::decay_t<Four>>) {
     OutrunLanes<D> lanes(check.common);
     for (; k + 4 <= end; k += 4) {
+      if constexpr (!std::is_null_pointer_v<std::decay_t<Skip>>)
+        if (skip(k)) continue;
       Lanes at[D];
       const Mask dynamic = four(k, at);
       lanes.check_four(check, k, at, dynamic, block, paths);

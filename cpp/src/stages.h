@@ -57,11 +57,13 @@ template <int D> struct OutrunCheck;
 /// over `count` particles in either order (rows, or the contact list's slots). Returns how
 /// many dynamic particles now move further than their radius in a substep (the particle
 /// sweep's candidates), counted on the way. With `check` (slot order), it also runs the
-/// contact-list patch's check on the new positions (outrun_check.h).
+/// contact-list patch's check on the new positions (outrun_check.h). `moving_fours`
+/// (optional, ContactList::awake_fours) flags the fours of particles k..k + 3 with one
+/// awake: the others are sleepers held still, which it passes over.
 template <int D>
 std::int64_t integrate(float* x, float* d, const float* inverse_mass, const float* radius, std::int64_t count,
                        const Vec<D>& gravity_h2, float damping_factor, int threads,
-                       const OutrunCheck<D>* check = nullptr);
+                       const OutrunCheck<D>* check = nullptr, const std::uint8_t* moving_fours = nullptr);
 
 /// Stage 1b: continuous collision between particles (sweep_particles.cpp). Each dynamic
 /// particle that moved further than its radius this substep (every one when `all`, else

@@ -178,8 +178,12 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity_h2,
                                                  static_cast<std::int64_t>(stashed_inverse_mass_.size()), check);
   const bool checks = can_check && (in_slots || contacts_.identity_order);
+  // The sleepers' fours are flagged by slot: passed over where the motion is in slot order.
+  const bool by_slots = in_slots || contacts_.identity_order;
+  const std::uint8_t* moving_fours = by_slots && !contacts_.awake_fours.empty() ? contacts_.awake_fours.data() : nullptr;
   const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity_h2,
-                                         std::exp(-settings_.damping * h), threads, checks ? &check : nullptr);
+                                         std::exp(-settings_.damping * h), threads, checks ? &check : nullptr,
+                                         moving_fours);
   motion_at_ = in_slots ? MotionAt::Slots : MotionAt::Rows;
   stats_.time.integrate_ms += clock.lap();
 

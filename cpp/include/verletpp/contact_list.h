@@ -61,8 +61,10 @@ template <int D> struct ContactList {
   /// before the list's lifetime ends, which carry nothing (empty: every pair is solved).
   std::vector<std::uint32_t> group_awake_end;
   /// The slots the substeps copy in and out of slot order, ascending: a sleeper's motion
-  /// does not change during a frame (empty: every slot).
+  /// does not change during a frame (empty: every slot). And a flag for each four of slots
+  /// 4f..4f + 3 with an awake one: the integration passes over the others (empty: every four).
   std::vector<std::uint32_t> awake_slots;
+  std::vector<std::uint8_t> awake_fours;
   /// Each pair's unit normal (b to a) this substep, taken from the positions after
   /// integration, before any impulse: every pass of the substep pushes along it and reads
   /// the gap along it, so a pair's square root is taken once a substep, not once a pass.
@@ -195,6 +197,7 @@ template <int D> struct ContactList {
     group_batched_end.clear();
     group_batched_for.clear();
     awake_slots.clear();
+    awake_fours.clear();
     collider_contacts.clear();
     collider_begin.clear();
     collider_slots.clear();
