@@ -341,7 +341,9 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
 /// too, the lanes past its end masked off, where the arrays (`count` slots) reach that far:
 /// a grid cell's run is a few slots, so the tail is most of the tests.
 /// Each lane tests as the one-slot loop does, so the pairs found are the same.
-template <int D, typename Add>
+/// `kBelow`: the slots j are below slot i, so the skins are summed as j's own search sums
+/// them (its radius, i's, its skin, i's), and the pairs found are the same as from there.
+template <int D, bool kBelow = false, typename Add>
 inline void for_each_within(const float* x, const float* r, const float* s, std::uint32_t count, std::uint32_t i,
                             std::uint32_t begin, std::uint32_t end, Add&& add) {
   constexpr std::uint32_t kBlock = 32;
@@ -357,7 +359,8 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
       Lanes delta[D];
       load_next_rows<D>(x + D * static_cast<std::size_t>(j), delta);
       for (int k = 0; k < D; ++k) delta[k] = at_lanes[k] - delta[k];
-      const Lanes within = r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
+      const Lanes within = kBelow ? r_i + Lanes::load(r + j) + Lanes::load(s + j) + s_i
+                                  : r_i + Lanes::load(r + j) + s_i + Lanes::load(s + j);
       int close = (dot<D>(delta, delta) < within * within).bits();
       if (last - j < 4) close &= (1 << (last - j)) - 1;
       if (close == 0) continue;  // most fours: the compaction below is four dependent adds
@@ -367,12 +370,59 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
       }
     }
     for (; j < last; ++j) {
-      const float within = r[i] + r[j] + s[i] + s[j];
+      const float within = kBelow ? r[i] + r[j] + s[j] + s[i] : r[i] + r[j] + s[i] + s[j];
       near[found] = j;
       found += (at - row<D>(x, j)).squaredNorm() < within * within;
     }
     for (std::uint32_t k = 0; k < found; ++k) add(i, near[k]);
   }
+}
+
+/// The search of a world that mostly sleeps (a pile at rest, a chain swinging beside it):
+/// the forward search meets a pair from its lower slot, and passes over pairs of two
+/// sleepers, so every pair it keeps has an awake slot. Here only the awake slots search,
+/// all their neighbours: a pair goes to the column of its lower slot, is tested as from
+/// there, and is taken from its lower end where both are awake. Each column's pairs, sorted,
+/// are then in the forward search's order (its slot, then its partners, ascending), so the
+/// list is the same. `keeps(lower, higher)` is the forward search's test of a pair after
+/// the skins'.
+template <int D, typename Keeps>
+void search_from_awake_slots(ContactList<D>& list, const Grid<D>& grid, const std::vector<std::uint32_t>& awake,
+                             const std::uint8_t* asleep_slot, const float* x, const float* r, const float* s,
+                             std::uint32_t count, Keeps&& keeps) {
+  const std::int64_t columns = grid.dims[0];
+  for (std::int64_t column = 0; column < columns; ++column) list.scratch[column].clear();
+  const std::uint32_t* cell_begin = grid.cell_begin.data();
+  const std::int64_t last_axis = grid.dims[D - 1], per_column = grid.cells_per_column();
+  for (const std::uint32_t a : awake) {
+    const std::int64_t cell =
+        std::upper_bound(grid.cell_begin.begin(), grid.cell_begin.end(), a) - grid.cell_begin.begin() - 1;
+    const std::int64_t cx = cell / per_column, along = cell % last_axis;
+    const std::int64_t first = std::max<std::int64_t>(along - 1, 0), last = std::min<std::int64_t>(along + 1, last_axis - 1);
+    // Each run of cells along the last axis in the neighbourhood: its slots below a, then above.
+    auto run = [&](std::int64_t column, std::int64_t line) {
+      const std::uint32_t begin = cell_begin[line + first], end = cell_begin[line + last + 1];
+      std::vector<std::array<std::uint32_t, 2>>& below = list.scratch[column];
+      for_each_within<D, true>(x, r, s, count, a, begin, std::min(end, a), [&](std::uint32_t, std::uint32_t j) {
+        if (asleep_slot[j] && keeps(j, a)) below.push_back({j, a});  // an awake j meets a itself
+      });
+      std::vector<std::array<std::uint32_t, 2>>& above = list.scratch[cx];
+      for_each_within<D>(x, r, s, count, a, std::max(begin, a + 1), end, [&](std::uint32_t, std::uint32_t j) {
+        if (keeps(a, j)) above.push_back({a, j});
+      });
+    };
+    for (std::int64_t column = std::max<std::int64_t>(cx - 1, 0); column <= std::min(cx + 1, columns - 1); ++column) {
+      if constexpr (D == 2) {
+        run(column, column * last_axis);
+      } else {
+        const std::int64_t y = (cell / last_axis) % grid.dims[1];
+        for (std::int64_t line_y = std::max<std::int64_t>(y - 1, 0); line_y <= std::min<std::int64_t>(y + 1, grid.dims[1] - 1);
+             ++line_y)
+          run(column, (column * grid.dims[1] + line_y) * last_axis);
+      }
+    }
+  }
+  for (std::int64_t column = 0; column < columns; ++column) std::sort(list.scratch[column].begin(), list.scratch[column].end());
 }
 
 /// Copies motion, radius and inverse mass into slot order and computes the skins there.
@@ -792,31 +842,57 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   // which are in slot order.
   const bool plain = !reach.any_asleep && context.excluded_count == 0 && filters_pass_all(p);
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
-  parallel_for(columns, nt, [&](std::int64_t column) {
-    std::vector<std::array<std::uint32_t, 2>>& out = list.scratch[column];
-    out.clear();
-    if (may_wake) list.asleep_scratch[column].clear();
-    auto add = [&](std::uint32_t i, std::uint32_t j) {
-      if (plain) {
-        if (!(w[i] + w[j] > 0.0f)) return;  // what may_collide tests of such a world
-      } else {
-        if (p.asleep[rows[i]] && p.asleep[rows[j]]) {  // carried below, or put back if woken
-          if (may_wake) list.asleep_scratch[column].push_back({i, j, static_cast<std::uint32_t>(out.size())});
-          return;
+  // Where few slots are awake, they alone search (on one thread: it pays while they search
+  // fewer neighbourhoods than the threads' share of all).
+  std::vector<std::uint32_t> awake;
+  std::vector<std::uint8_t> asleep_slot;
+  if (reach.any_asleep) {
+    asleep_slot.resize(n);
+    for (std::uint32_t k = 0; k < n; ++k)
+      if (!(asleep_slot[k] = p.asleep[rows[k]])) awake.push_back(k);
+  }
+  const bool from_awake = reach.any_asleep && awake.size() * 4 * static_cast<std::size_t>(nt) <= n;
+  auto keeps = [&](std::uint32_t i, std::uint32_t j) { return may_collide<D>(p, rows[i], rows[j], context); };
+  // The forward search: each slot with the slots after it in its neighbourhood, the columns
+  // on the threads. `passed_over` notes the pairs of two sleepers for a wake to put back.
+  auto search_forward = [&](bool passed_over) {
+    parallel_for(columns, nt, [&](std::int64_t column) {
+      std::vector<std::array<std::uint32_t, 2>>& out = list.scratch[column];
+      out.clear();
+      if (passed_over) list.asleep_scratch[column].clear();
+      auto add = [&](std::uint32_t i, std::uint32_t j) {
+        if (plain) {
+          if (!(w[i] + w[j] > 0.0f)) return;  // what may_collide tests of such a world
+        } else {
+          if (p.asleep[rows[i]] && p.asleep[rows[j]]) {  // carried below, or put back if woken
+            if (passed_over) list.asleep_scratch[column].push_back({i, j, static_cast<std::uint32_t>(out.size())});
+            return;
+          }
+          if (!keeps(i, j)) return;
         }
-        if (!may_collide<D>(p, rows[i], rows[j], context)) return;
-      }
-      out.push_back({i, j});
-    };
-    for_each_cell_in_column<D>(grid, column, [&](std::int64_t cell, const ForwardNeighbours<D>& ranges) {
-      for (std::uint32_t i = grid.cell_begin[cell], end = grid.cell_begin[cell + 1]; i < end; ++i) {
-        for_each_within<D>(x, r, s, slots, i, i + 1, ranges.range[0].end, add);
-        for (int k = 1; k < ranges.count; ++k)
-          for_each_within<D>(x, r, s, slots, i, ranges.range[k].begin, ranges.range[k].end, add);
-      }
-    });
-  }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
-  if (may_wake && wake(list)) put_back_woken_pairs(list, p, context, columns, threads);
+        out.push_back({i, j});
+      };
+      for_each_cell_in_column<D>(grid, column, [&](std::int64_t cell, const ForwardNeighbours<D>& ranges) {
+        for (std::uint32_t i = grid.cell_begin[cell], end = grid.cell_begin[cell + 1]; i < end; ++i) {
+          for_each_within<D>(x, r, s, slots, i, i + 1, ranges.range[0].end, add);
+          for (int k = 1; k < ranges.count; ++k)
+            for_each_within<D>(x, r, s, slots, i, ranges.range[k].begin, ranges.range[k].end, add);
+        }
+      });
+    }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
+  };
+  if (from_awake)
+    search_from_awake_slots<D>(list, grid, awake, asleep_slot.data(), x, r, s, slots, keeps);
+  else
+    search_forward(may_wake);
+  // A wake after the search from the awake slots searches forward again (it met no pair of
+  // two sleepers to put back): the list a search after the wake makes, either way.
+  if (may_wake && wake(list)) {
+    if (from_awake)
+      search_forward(false);
+    else
+      put_back_woken_pairs(list, p, context, columns, threads);
+  }
   concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
     PairContact<D> c = make_pair<D>(r, i, j, rows[i], rows[j], p, context);
     carried.apply(c.a, rows[c.b], c, reach.same_frame);

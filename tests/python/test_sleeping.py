@@ -73,6 +73,31 @@ def test_sleeping_keeps_thread_counts_bit_identical():
     assert len({n for _, n in hashes[0]}) > 1        # the pile woke and slept again in the trace
 
 
+def test_the_search_from_the_awake_slots_lists_what_the_forward_search_lists():
+    # Where at most a quarter of the slots per thread are awake, only they search (all their
+    # neighbours), and the list must be the forward search's, pair for pair and in order. One
+    # thread takes that path where the awake are 1/8 to 1/4 of the slots and two threads do
+    # not: 100 drops on 600 sleepers start there, wake islands as they land (a wake then
+    # searches forward again) and come back to it as they fall asleep.
+    traces = []
+    for threads in (1, 2):
+        world = settled_pile(threads=threads, parallel_min_items=1)
+        top = float(world.positions[:, 1].max())
+        rng = np.random.default_rng(1)
+        drops = np.column_stack([rng.uniform(-1.0, 1.0, 100), top + 0.5 + rng.uniform(0.0, 1.0, 100)])
+        world.add_particles(drops, radius=0.05)
+        trace = []
+        for _ in range(240):
+            world.step(1 / 60)
+            trace.append((world.state_hash(), int((~world.asleep).sum())))
+        traces.append(trace)
+    assert traces[0] == traces[1]
+    awake = [a for _, a in traces[0]]
+    n = 700
+    assert sum(n / 8 < a <= n / 4 for a in awake) >= 10   # frames where the two paths differ
+    assert max(awake) > n / 4                             # and frames where the drops woke the pile
+
+
 def test_writing_a_sleeping_particle_wakes_the_world():
     world = settled_pile()
     k = int(np.argmax(world.positions[:, 1]))
