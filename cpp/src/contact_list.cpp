@@ -384,12 +384,12 @@ inline void for_each_within(const float* x, const float* r, const float* s, std:
 /// all their neighbours: a pair goes to the column of its lower slot, is tested as from
 /// there, and is taken from its lower end where both are awake. Each column's pairs, sorted,
 /// are then in the forward search's order (its slot, then its partners, ascending), so the
-/// list is the same. `keeps(lower, higher)` is the forward search's test of a pair after
-/// the skins'.
-template <int D, typename Keeps>
+/// list is the same. `asleep(slot)` says whether a slot sleeps, and `keeps(lower, higher)`
+/// is the forward search's test of a pair after the skins'.
+template <int D, typename Asleep, typename Keeps>
 void search_from_awake_slots(ContactList<D>& list, const Grid<D>& grid, const std::vector<std::uint32_t>& awake,
-                             const std::uint8_t* asleep_slot, const float* x, const float* r, const float* s,
-                             std::uint32_t count, Keeps&& keeps) {
+                             Asleep&& asleep, const float* x, const float* r, const float* s, std::uint32_t count,
+                             Keeps&& keeps) {
   const std::int64_t columns = grid.dims[0];
   for (std::int64_t column = 0; column < columns; ++column) list.scratch[column].clear();
   const std::uint32_t* cell_begin = grid.cell_begin.data();
@@ -404,7 +404,7 @@ void search_from_awake_slots(ContactList<D>& list, const Grid<D>& grid, const st
       const std::uint32_t begin = cell_begin[line + first], end = cell_begin[line + last + 1];
       std::vector<std::array<std::uint32_t, 2>>& below = list.scratch[column];
       for_each_within<D, true>(x, r, s, count, a, begin, std::min(end, a), [&](std::uint32_t, std::uint32_t j) {
-        if (asleep_slot[j] && keeps(j, a)) below.push_back({j, a});  // an awake j meets a itself
+        if (asleep(j) && keeps(j, a)) below.push_back({j, a});  // an awake j meets a itself
       });
       std::vector<std::array<std::uint32_t, 2>>& above = list.scratch[cx];
       for_each_within<D>(x, r, s, count, a, std::max(begin, a + 1), end, [&](std::uint32_t, std::uint32_t j) {
@@ -844,13 +844,11 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   const int nt = n < min_parallel_items(Work::Heavy) ? 1 : threads;
   // Where few slots are awake, they alone search (on one thread: it pays while they search
   // fewer neighbourhoods than the threads' share of all).
+  auto slot_asleep = [&](std::uint32_t k) { return p.asleep[rows[k]] != 0; };
   std::vector<std::uint32_t> awake;
-  std::vector<std::uint8_t> asleep_slot;
-  if (reach.any_asleep) {
-    asleep_slot.resize(n);
+  if (reach.any_asleep)
     for (std::uint32_t k = 0; k < n; ++k)
-      if (!(asleep_slot[k] = p.asleep[rows[k]])) awake.push_back(k);
-  }
+      if (!slot_asleep(k)) awake.push_back(k);
   const bool from_awake = reach.any_asleep && awake.size() * 4 * static_cast<std::size_t>(nt) <= n;
   auto keeps = [&](std::uint32_t i, std::uint32_t j) { return may_collide<D>(p, rows[i], rows[j], context); };
   // The forward search: each slot with the slots after it in its neighbourhood, the columns
@@ -864,7 +862,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
         if (plain) {
           if (!(w[i] + w[j] > 0.0f)) return;  // what may_collide tests of such a world
         } else {
-          if (p.asleep[rows[i]] && p.asleep[rows[j]]) {  // carried below, or put back if woken
+          if (slot_asleep(i) && slot_asleep(j)) {  // carried below, or put back if woken
             if (passed_over) list.asleep_scratch[column].push_back({i, j, static_cast<std::uint32_t>(out.size())});
             return;
           }
@@ -882,7 +880,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     }, /*min_items=*/2);  // a column is a big item: the particle count decided the threads
   };
   if (from_awake)
-    search_from_awake_slots<D>(list, grid, awake, asleep_slot.data(), x, r, s, slots, keeps);
+    search_from_awake_slots<D>(list, grid, awake, slot_asleep, x, r, s, slots, keeps);
   else
     search_forward(may_wake);
   // A wake after the search from the awake slots searches forward again (it met no pair of

@@ -271,11 +271,11 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
   // The others by where the list's cells hold them: an unmarked slot stays within its skin
   // of there (and of its frame origin, with the drift to the keep).
   const Lanes push_margin = Lanes::all(1.0f + kSkinMargin);  // lacks()'s, for the substep's pushes
-  auto search_around = [&](std::uint32_t i, std::vector<std::array<std::uint32_t, 2>>& found) {
+  auto search_around = [&](std::uint32_t i, std::vector<std::array<std::uint32_t, 2>>& out) {
     const Vec<D> at = at_slot(i);
     if (!grid) {
       for (std::uint32_t j = 0; j < n; ++j)
-        if (!searching[j] && lacks(i, at, j)) found.push_back({i, j});
+        if (!searching[j] && lacks(i, at, j)) out.push_back({i, j});
       return;
     }
     const Vec<D> centre = at - common - list.kept_drift;
@@ -305,10 +305,10 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
         const int near = (dot<D>(delta, delta) >= touch * touch).bits() ^ 0xF;
         if (near == 0) continue;
         for (int l = 0; l < 4; ++l)
-          if ((near >> l & 1) && !searching[j + l] && lacks(i, at, j + l)) found.push_back({i, j + l});
+          if ((near >> l & 1) && !searching[j + l] && lacks(i, at, j + l)) out.push_back({i, j + l});
       }
       for (; j < end; ++j)
-        if (!searching[j] && lacks(i, at, j)) found.push_back({i, j});
+        if (!searching[j] && lacks(i, at, j)) out.push_back({i, j});
     };
     // Cells are x-major: cell = (x * dims[1] + y) * dims[2] + z.
     for (std::int64_t cx = low[0]; cx <= high[0]; ++cx) {

@@ -177,9 +177,9 @@ template <int D> void World<D>::substep(float h, int s, int& search_at) {
   OutrunCheck<D> check;
   const bool can_check = prepare_outrun_check<D>(contacts_, sorted_, p.size(), gravity_h2,
                                                  static_cast<std::int64_t>(stashed_inverse_mass_.size()), check);
-  const bool checks = can_check && (in_slots || contacts_.identity_order);
+  const bool by_slots = in_slots || contacts_.identity_order;  // x, d, w and r are by slot
+  const bool checks = can_check && by_slots;
   // The sleepers' fours are flagged by slot: passed over where the motion is in slot order.
-  const bool by_slots = in_slots || contacts_.identity_order;
   const std::uint8_t* moving_fours = by_slots && !contacts_.awake_fours.empty() ? contacts_.awake_fours.data() : nullptr;
   const std::int64_t fast = integrate<D>(x, d, w, r, static_cast<std::int64_t>(p.size()), gravity_h2,
                                          std::exp(-settings_.damping * h), threads, checks ? &check : nullptr,
