@@ -540,18 +540,64 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   std::vector<std::uint8_t> kind(list.group_begin[groups]);
   std::vector<std::uint32_t> path_parked(groups, 0), skin_parked(groups, 0);
   list.parks_by_paths = true;
+  auto kind_of = [&](const PairContact<D>& c) {
+    const float reach = parked_reach<D>(list, sorted, c.a, c.b, c.reach);
+    if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach) return kInReach;
+    return by_skins_only(c) ? kOutOfPaths : kOutOfSkins;
+  };
+  // kind_of for pairs e..e + 3 in lanes, each lane computing as kind_of does (parked_reach's
+  // two cases both computed and one selected): the scalar loop's branches follow no pattern.
+  const float* w = sorted.inverse_mass.data();
+  const float* radius = sorted.radius.data();
+  const float* motion = sorted.frame_motion.data();
+  const Lanes zero = Lanes::all(0.0f), fall = Lanes::all(list.path_fall), path_margin = Lanes::all(kPathMargin);
+  auto kinds_of_four = [&](std::uint32_t e, std::uint8_t* out) VERLETPP_ALWAYS_INLINE_LAMBDA {
+    const PairContact<D>* c = list.pairs.data() + e;
+    const std::uint32_t a[4] = {c[0].a, c[1].a, c[2].a, c[3].a}, b[4] = {c[0].b, c[1].b, c[2].b, c[3].b};
+    auto by_a = [&](const float* v) VERLETPP_ALWAYS_INLINE_LAMBDA { return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return v[a[l]]; }); };
+    auto by_b = [&](const float* v) VERLETPP_ALWAYS_INLINE_LAMBDA { return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return v[b[l]]; }); };
+    const int carrying = (lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].normal_impulse; }) > zero).bits();
+    if (carrying == 0xF) {  // a pile at rest: its contacts are in reach whatever their paths
+      for (int l = 0; l < 4; ++l) out[l] = kInReach;
+      return;
+    }
+    const Lanes reach = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return c[l].reach; });
+    const Lanes skin_a = by_a(skin), skin_b = by_b(skin);
+    const Lanes by_skins = skin_a + skin_b;
+    const Lanes least = select((by_a(w) > zero) | (by_b(w) > zero), fall, zero) + path_margin * (by_a(radius) + by_b(radius));
+    Lanes at_a[D], at_b[D], delta[D], closing[D];
+    load_rows<D>(motion, a, at_a);
+    load_rows<D>(motion, b, at_b);
+    for (int k = 0; k < D; ++k) closing[k] = at_a[k] - at_b[k];
+    const Lanes by_paths = Lanes::all(life) * sqrt(dot<D>(closing, closing)) + least;
+    const Lanes in_reach = reach + select(least >= by_skins, by_skins, min(by_skins, by_paths));
+    load_rows<D>(x, a, at_a);
+    load_rows<D>(x, b, at_b);
+    for (int k = 0; k < D; ++k) delta[k] = at_a[k] - at_b[k];
+    const Lanes apart = dot<D>(delta, delta);
+    const Lanes skins_reach = (reach + skin_a) + skin_b;
+    const int in = carrying | (apart < in_reach * in_reach).bits();
+    const int by_skins_in = (apart < skins_reach * skins_reach).bits();
+    for (int l = 0; l < 4; ++l)
+      out[l] = (in >> l & 1) ? kInReach : (by_skins_in >> l & 1) ? kOutOfPaths : kOutOfSkins;
+  };
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
-    for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
-      PairContact<D>& c = list.pairs[e];
-      if (new_frame) c.approach = c.max_normal_impulse = 0.0f;
-      const float reach = parked_reach<D>(list, sorted, c.a, c.b, c.reach);
-      if (c.normal_impulse > 0.0f || (row<D>(x, c.a) - row<D>(x, c.b)).squaredNorm() < reach * reach) {
-        kind[e] = kInReach;
-      } else {
-        kind[e] = by_skins_only(c) ? kOutOfPaths : kOutOfSkins;
-        path_parked[g] += kind[e] == kOutOfPaths;
-        skin_parked[g] += kind[e] == kOutOfSkins;
-      }
+    const std::uint32_t begin = list.group_begin[g], end = list.group_begin[g + 1];
+    auto start_frame = [&](std::uint32_t f) {
+      if (new_frame) list.pairs[f].approach = list.pairs[f].max_normal_impulse = 0.0f;
+    };
+    std::uint32_t e = begin;
+    for (; e + 4 <= end; e += 4) {
+      kinds_of_four(e, kind.data() + e);
+      for (std::uint32_t f = e; f < e + 4; ++f) start_frame(f);
+    }
+    for (; e < end; ++e) {
+      kind[e] = kind_of(list.pairs[e]);
+      start_frame(e);
+    }
+    for (e = begin; e < end; ++e) {
+      path_parked[g] += kind[e] == kOutOfPaths;
+      skin_parked[g] += kind[e] == kOutOfSkins;
     }
   }, /*min_items=*/2);
   // The paths pay where they park more pairs than half the slots: the check then tests
