@@ -612,17 +612,28 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
     park_none_by_paths(list, sorted);
     return;
   }
+  auto visited = [&](std::uint8_t k) { return k == kInReach || (k == kOutOfPaths && !list.parks_by_paths); };
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
+    const std::uint32_t batched_for = list.batched_for(g);
+    // A kept list at rest is mostly parked as it was: its parked pairs already come last.
+    const std::uint8_t* first = kind.data() + list.group_begin[g];
+    const std::uint8_t* last = kind.data() + list.group_begin[g + 1];
+    const std::uint8_t* split = std::find_if_not(first, last, visited);
+    if (std::none_of(split, last, visited)) {
+      const std::uint32_t end = static_cast<std::uint32_t>(split - kind.data());
+      list.group_awake_end[g] = end;
+      if (split != last && end < batched_for) list.unbatch(g);
+      return;
+    }
     thread_local std::vector<PairContact<D>> parked;
     thread_local std::vector<std::uint8_t> parked_kind;
     parked.clear();
     parked_kind.clear();
-    const std::uint32_t batched_for = list.batched_for(g);
     bool dropped = false;
     std::uint32_t end = list.group_begin[g];
     for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
       const PairContact<D>& c = list.pairs[e];
-      const bool in_reach = kind[e] == kInReach || (kind[e] == kOutOfPaths && !list.parks_by_paths);
+      const bool in_reach = visited(kind[e]);
       dropped |= !in_reach && e < batched_for;
       if (in_reach) {
         if (end != e) list.pairs[end] = c;  // until the first parked pair, each stays where it is
