@@ -946,7 +946,7 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
     if (from_awake)
       search_forward(false);
     else
-      put_back_woken_pairs(list, p, context, columns, threads);
+      put_back_woken_pairs(list, p, context, columns, nt);
   }
   concatenate(list, static_cast<std::size_t>(columns), threads, [&](std::uint32_t i, std::uint32_t j) {
     PairContact<D> c = make_pair<D>(r, i, j, rows[i], rows[j], p, context);
