@@ -210,6 +210,20 @@ template <int D> struct Skins {
     return substeps * row<D>(p.displacement.data(), i).norm() + (kinematic ? 0.0f : fall) + kSkinMargin * p.radius[i];
   }
   float collider(const Particles<D>& p, std::size_t i) const { return collider_needed(p, i) + room(p, i); }
+
+  // The same in lanes, each lane computing as the one-particle code does (`moved` being
+  // relative() and `kinematic` w <= 0).
+  Lanes pair_needed(Lanes moved, Lanes r, Mask kinematic) const {
+    const Lanes fall_or_none = select(kinematic, Lanes::all(fall), Lanes::all(0.0f));
+    return min(Lanes::all(substeps) * moved + fall_or_none + Lanes::all(kSkinMargin) * r, Lanes::all(cap));
+  }
+  Lanes room(Lanes moved, Lanes r) const {
+    if (!keep) return Lanes::all(0.0f);
+    const Lanes wanted = Lanes::all(kKeepFrames * frame) * moved;  // std::clamp:
+    const Lanes least = Lanes::all(kKeepMin) * r, most = Lanes::all(kKeepMax) * r;
+    return select(wanted < least, least, select(most < wanted, most, wanted));
+  }
+  Lanes with_room(Lanes needed, Lanes drift_room) const { return min(needed + drift_room, Lanes::all(cap)); }
 };
 
 /// The mean of vector_of(k) over k in [0, n) where row_of(k) is a dynamic particle, summed
@@ -271,11 +285,49 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   };
   const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
   // Each block works in locals and writes its limits once (neighbouring blocks share a cache line).
+  auto relative_of_four = [&](std::size_t i) VERLETPP_ALWAYS_INLINE_LAMBDA {
+    Lanes relative[D];
+    load_next_rows<D>(p.displacement.data() + D * i, relative);
+    for (int c = 0; c < D; ++c) relative[c] = relative[c] - Lanes::all(skins.mean[c]);
+    return sqrt(dot<D>(relative, relative));
+  };
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float lifetime = all, most_relative = 0.0f;
     bool still = true, kinematic = false;
     std::int64_t moving = 0, tight = 0;
-    for (auto [i, end] = block_range(b); i < end; ++i) {
+    auto [i, end] = block_range(b);
+    // Four particles at a time in lanes (a block starts at a multiple of four), each lane as
+    // the one-particle loop below; min, max, "and" and the counts come out the same in any order.
+    const Lanes zero = Lanes::all(0.0f), frames = Lanes::all(all), twice = Lanes::all(2.0f * all);
+    const Lanes lifetime_fall = Lanes::all(0.5f * gravity_h2);
+    Lanes lifetimes = frames, most = zero;
+    int still_lanes = 0xF, kinematic_lanes = 0;
+    for (; i + 4 <= end; i += 4) {
+      const Lanes relative = relative_of_four(i);
+      const Lanes w = Lanes::load(p.inverse_mass.data() + i), r = Lanes::load(p.radius.data() + i);
+      const Mask kinematic_here = zero >= w;
+      kinematic_lanes |= kinematic_here.bits();
+      most = select(w > zero, max(most, relative), most);
+      const Lanes drift = frames * relative;
+      still_lanes &= (Lanes::all(kKeepMax) * r >= drift).bits();
+      moving += true_lanes(drift > Lanes::all(kKeepMin) * r);
+      const Lanes room = Lanes::all(cap) - Lanes::all(kSkinMargin) * r;
+      const Lanes fall = select(kinematic_here, lifetime_fall, zero);
+      const Lanes falling = (sqrt(relative * relative + Lanes::all(4.0f) * fall * max(room, zero)) - relative) /
+                            (Lanes::all(2.0f) * fall);
+      const Lanes limit = select(fall > zero, falling,
+                                 select(Lanes::all(2.0f) * relative * frames > room, room / relative, twice));
+      lifetimes = min(lifetimes, limit);
+      tight += 4 - true_lanes(limit >= twice);  // a NaN too
+    }
+    float lanes[4];
+    lifetimes.store(lanes);
+    for (float l : lanes) lifetime = std::min(lifetime, l);
+    most.store(lanes);
+    for (float l : lanes) most_relative = std::max(most_relative, l);
+    still = still_lanes == 0xF;
+    kinematic = kinematic_lanes != 0;
+    for (; i < end; ++i) {
       const float relative = skins.relative(p, i);
       kinematic = kinematic || p.inverse_mass[i] <= 0.0f;
       if (p.inverse_mass[i] > 0.0f) most_relative = std::max(most_relative, relative);
@@ -327,7 +379,17 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   skins.paths_may_park = kinematic || 2.0f * skins.substeps * most_relative > paths_fall(skins.substeps, gravity_h2);
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float largest = 0.0f;
-    for (auto [i, end] = block_range(b); i < end; ++i) largest = std::max(largest, skins.pair(p, i));
+    auto [i, end] = block_range(b);
+    Lanes most = Lanes::all(0.0f);
+    for (; i + 4 <= end; i += 4) {
+      const Lanes w = Lanes::load(p.inverse_mass.data() + i), r = Lanes::load(p.radius.data() + i);
+      const Lanes moved = relative_of_four(i);
+      most = max(most, skins.with_room(skins.pair_needed(moved, r, Lanes::all(0.0f) >= w), skins.room(moved, r)));
+    }
+    float lanes[4];
+    most.store(lanes);
+    for (float l : lanes) largest = std::max(largest, l);
+    for (; i < end; ++i) largest = std::max(largest, skins.pair(p, i));
     limits[b].largest = largest;
   }, /*min_items=*/2);
   skins.largest = 0.0f;
@@ -425,7 +487,8 @@ void search_from_awake_slots(ContactList<D>& list, const Grid<D>& grid, const st
   for (std::int64_t column = 0; column < columns; ++column) std::sort(list.scratch[column].begin(), list.scratch[column].end());
 }
 
-/// Copies motion, radius and inverse mass into slot order and computes the skins there.
+/// Copies motion, radius and inverse mass into slot order and computes the skins there:
+/// four slots at a time in lanes, each lane computing as the one-slot code does.
 template <int D>
 void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std::vector<std::uint32_t>& rows,
                          SortedParticles<D>& s, int threads) {
@@ -440,7 +503,7 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
   s.frame_skin.resize(n);
   s.frame_origin.resize(n * D);
   s.frame_motion.resize(n * D);
-  parallel_for(n, threads, [&](std::int64_t k) {
+  auto one = [&](std::int64_t k) {
     const std::size_t i = rows[k];
     row<D>(s.position.data(), k) = row<D>(p.position.data(), i);
     row<D>(s.origin.data(), k) = row<D>(p.position.data(), i);
@@ -454,7 +517,37 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     const float drift_room = skins.room(moved, p.radius[i]);  // once, for both skins
     s.skin[k] = skins.with_room(s.frame_skin[k], drift_room);
     s.collider_skin[k] = skins.collider_needed(p, i) + drift_room;
-  });
+  };
+  const Lanes zero = Lanes::all(0.0f), substeps = Lanes::all(skins.substeps), fall = Lanes::all(skins.fall);
+  auto four = [&](std::int64_t k) {
+    const std::uint32_t i[4] = {rows[k], rows[k + 1], rows[k + 2], rows[k + 3]};
+    Lanes at[D], motion[D], relative[D];
+    load_rows<D>(p.position.data(), i, at);
+    load_rows<D>(p.displacement.data(), i, motion);
+    for (float* field : {s.position.data(), s.origin.data(), s.frame_origin.data()}) store_next_rows<D>(field + D * k, at);
+    store_next_rows<D>(s.displacement.data() + D * k, motion);
+    store_next_rows<D>(s.frame_motion.data() + D * k, motion);
+    const Lanes r = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.radius[i[l]]; });
+    const Lanes w = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.inverse_mass[i[l]]; });
+    r.store(s.radius.data() + k);
+    w.store(s.inverse_mass.data() + k);
+    const Mask kinematic = zero >= w;
+    for (int c = 0; c < D; ++c) relative[c] = motion[c] - Lanes::all(skins.mean[c]);
+    const Lanes moved = sqrt(dot<D>(relative, relative));
+    const Lanes frame_skin = skins.pair_needed(moved, r, kinematic);
+    const Lanes drift_room = skins.room(moved, r);
+    frame_skin.store(s.frame_skin.data() + k);
+    skins.with_room(frame_skin, drift_room).store(s.skin.data() + k);
+    // Skins::collider_needed.
+    const Lanes collider_needed = substeps * sqrt(dot<D>(motion, motion)) + select(kinematic, zero, fall) +
+                                  Lanes::all(kSkinMargin) * r;
+    (collider_needed + drift_room).store(s.collider_skin.data() + k);
+  };
+  const std::int64_t fours = n / 4;
+  parallel_for(fours + 1, threads, [&](std::int64_t item) {
+    if (item < fours) return four(4 * item);
+    for (std::int64_t k = 4 * fours; k < n; ++k) one(k);
+  }, min_parallel_items(Work::Light) / 4);
 }
 
 /// True when every pair passes the collision filters: all particles share one group and
