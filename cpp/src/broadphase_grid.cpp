@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "lanes.h"  // VERLETPP_LANES_SSE2
 #include "parallel.h"
 #include "verletpp/broadphase_grid.h"
 
@@ -72,12 +73,30 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   const int nt = threads_for(count, threads, min_parallel_items(Work::Trivial));
   grid.sorted.resize(count);
   grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);
-  // Computed again in the fill rather than kept (4 bytes per particle less).
+  // Computed again in the fill rather than kept (4 bytes per particle less). Each
+  // coordinate lies in the bounding box, so q fits 32 bits before the clamp.
+  auto cell_coordinate = [&](std::int64_t i, int k) {
+    return static_cast<std::int64_t>((double(position[i * D + k]) - double(lo[k])) * inverse);
+  };
+#if VERLETPP_LANES_SSE2
+  // x and y as two doubles at once, with the same operations (and truncation) as above.
+  const __m128d lo_xy = _mm_setr_pd(double(lo[0]), double(lo[1])), inverse_xy = _mm_set1_pd(inverse);
+  const __m128i top_xy = _mm_setr_epi32(grid.dims[0] - 1, grid.dims[1] - 1, 0, 0), none = _mm_setzero_si128();
+#endif
   auto cell_index = [&](std::int64_t i) {
     std::int64_t c = 0;
-    for (int k = 0; k < D; ++k) {
-      std::int64_t q = static_cast<std::int64_t>((double(position[i * D + k]) - double(lo[k])) * inverse);
-      q = std::min<std::int64_t>(std::max<std::int64_t>(q, 0), grid.dims[k] - 1);
+    int k = 0;
+#if VERLETPP_LANES_SSE2
+    const __m128 xy = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(position + i * D)));
+    __m128i q = _mm_cvttpd_epi32(_mm_mul_pd(_mm_sub_pd(_mm_cvtps_pd(xy), lo_xy), inverse_xy));
+    q = _mm_and_si128(q, _mm_cmpgt_epi32(q, none));  // max(q, 0)
+    const __m128i over = _mm_cmpgt_epi32(q, top_xy);
+    q = _mm_or_si128(_mm_and_si128(over, top_xy), _mm_andnot_si128(over, q));  // min(q, dims - 1)
+    c = std::int64_t{_mm_cvtsi128_si32(q)} * grid.dims[1] + _mm_cvtsi128_si32(_mm_srli_si128(q, 4));
+    k = 2;
+#endif
+    for (; k < D; ++k) {
+      const std::int64_t q = std::min<std::int64_t>(std::max<std::int64_t>(cell_coordinate(i, k), 0), grid.dims[k] - 1);
       c = c * grid.dims[k] + q;
     }
     return static_cast<std::uint32_t>(c);
