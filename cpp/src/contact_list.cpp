@@ -284,30 +284,31 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
     return std::pair<std::size_t, std::size_t>(b * kBlock, std::min<std::size_t>(n, (b + 1) * kBlock));
   };
   const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
-  // Each block works in locals and writes its limits once (neighbouring blocks share a cache line).
+  // Skins::relative of particles i..i+3.
   auto relative_of_four = [&](std::size_t i) VERLETPP_ALWAYS_INLINE_LAMBDA {
     Lanes relative[D];
     load_next_rows<D>(p.displacement.data() + D * i, relative);
     for (int c = 0; c < D; ++c) relative[c] = relative[c] - Lanes::all(skins.mean[c]);
     return sqrt(dot<D>(relative, relative));
   };
+  // Each block works in locals and writes its limits once (neighbouring blocks share a cache line).
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float lifetime = all, most_relative = 0.0f;
     bool still = true, kinematic = false;
     std::int64_t moving = 0, tight = 0;
     auto [i, end] = block_range(b);
-    // Four particles at a time in lanes (a block starts at a multiple of four), each lane as
-    // the one-particle loop below; min, max, "and" and the counts come out the same in any order.
+    // Four particles at a time in lanes, each lane as the one-particle loop below does it;
+    // min, max, "and" and the counts come out the same in any order.
     const Lanes zero = Lanes::all(0.0f), frames = Lanes::all(all), twice = Lanes::all(2.0f * all);
     const Lanes lifetime_fall = Lanes::all(0.5f * gravity_h2);
-    Lanes lifetimes = frames, most = zero;
+    Lanes lifetimes = frames, most_relatives = zero;
     int still_lanes = 0xF, kinematic_lanes = 0;
     for (; i + 4 <= end; i += 4) {
       const Lanes relative = relative_of_four(i);
       const Lanes w = Lanes::load(p.inverse_mass.data() + i), r = Lanes::load(p.radius.data() + i);
       const Mask kinematic_here = zero >= w;
       kinematic_lanes |= kinematic_here.bits();
-      most = select(w > zero, max(most, relative), most);
+      most_relatives = select(w > zero, max(most_relatives, relative), most_relatives);
       const Lanes drift = frames * relative;
       still_lanes &= (Lanes::all(kKeepMax) * r >= drift).bits();
       moving += true_lanes(drift > Lanes::all(kKeepMin) * r);
@@ -323,7 +324,7 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
     float lanes[4];
     lifetimes.store(lanes);
     for (float l : lanes) lifetime = std::min(lifetime, l);
-    most.store(lanes);
+    most_relatives.store(lanes);
     for (float l : lanes) most_relative = std::max(most_relative, l);
     still = still_lanes == 0xF;
     kinematic = kinematic_lanes != 0;
@@ -380,14 +381,15 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   parallel_for(blocks, nt, [&](std::int64_t b) {
     float largest = 0.0f;
     auto [i, end] = block_range(b);
-    Lanes most = Lanes::all(0.0f);
+    Lanes largest_lanes = Lanes::all(0.0f);
     for (; i + 4 <= end; i += 4) {
       const Lanes w = Lanes::load(p.inverse_mass.data() + i), r = Lanes::load(p.radius.data() + i);
       const Lanes moved = relative_of_four(i);
-      most = max(most, skins.with_room(skins.pair_needed(moved, r, Lanes::all(0.0f) >= w), skins.room(moved, r)));
+      const Lanes skin = skins.with_room(skins.pair_needed(moved, r, Lanes::all(0.0f) >= w), skins.room(moved, r));
+      largest_lanes = max(largest_lanes, skin);
     }
     float lanes[4];
-    most.store(lanes);
+    largest_lanes.store(lanes);
     for (float l : lanes) largest = std::max(largest, l);
     for (; i < end; ++i) largest = std::max(largest, skins.pair(p, i));
     limits[b].largest = largest;
