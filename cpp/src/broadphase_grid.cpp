@@ -87,7 +87,7 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
     std::int64_t c = 0;
     int k = 0;
 #if VERLETPP_LANES_SSE2
-    const __m128 xy = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(position + i * D)));
+    const __m128 xy = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(position + i * D));  // as load_rows
     __m128i q = _mm_cvttpd_epi32(_mm_mul_pd(_mm_sub_pd(_mm_cvtps_pd(xy), lo_xy), inverse_xy));
     q = _mm_and_si128(q, _mm_cmpgt_epi32(q, none));  // max(q, 0)
     const __m128i over = _mm_cmpgt_epi32(q, top_xy);
