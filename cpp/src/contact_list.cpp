@@ -211,8 +211,13 @@ template <int D> struct Skins {
   }
   float collider(const Particles<D>& p, std::size_t i) const { return collider_needed(p, i) + room(p, i); }
 
-  // The same in lanes, each lane computing as the one-particle code does (`moved` being
-  // relative() and `kinematic` w <= 0).
+  // The same in lanes, each lane computing as the one-particle code does (`motion` being
+  // the displacements, `moved` relative() and `kinematic` w <= 0).
+  Lanes relative(const Lanes (&motion)[D]) const {
+    Lanes off[D];
+    for (int c = 0; c < D; ++c) off[c] = motion[c] - Lanes::all(mean[c]);
+    return sqrt(dot<D>(off, off));
+  }
   Lanes pair_needed(Lanes moved, Lanes r, Mask kinematic) const {
     const Lanes fall_or_none = select(kinematic, Lanes::all(fall), Lanes::all(0.0f));
     return min(Lanes::all(substeps) * moved + fall_or_none + Lanes::all(kSkinMargin) * r, Lanes::all(cap));
@@ -224,6 +229,10 @@ template <int D> struct Skins {
     return select(wanted < least, least, select(most < wanted, most, wanted));
   }
   Lanes with_room(Lanes needed, Lanes drift_room) const { return min(needed + drift_room, Lanes::all(cap)); }
+  Lanes collider_needed(const Lanes (&motion)[D], Lanes r, Mask kinematic) const {
+    const Lanes fall_or_none = select(kinematic, Lanes::all(0.0f), Lanes::all(fall));
+    return Lanes::all(substeps) * sqrt(dot<D>(motion, motion)) + fall_or_none + Lanes::all(kSkinMargin) * r;
+  }
 };
 
 /// The mean of vector_of(k) over k in [0, n) where row_of(k) is a dynamic particle, summed
@@ -286,10 +295,9 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
   const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
   // Skins::relative of particles i..i+3.
   auto relative_of_four = [&](std::size_t i) VERLETPP_ALWAYS_INLINE_LAMBDA {
-    Lanes relative[D];
-    load_next_rows<D>(p.displacement.data() + D * i, relative);
-    for (int c = 0; c < D; ++c) relative[c] = relative[c] - Lanes::all(skins.mean[c]);
-    return sqrt(dot<D>(relative, relative));
+    Lanes motion[D];
+    load_next_rows<D>(p.displacement.data() + D * i, motion);
+    return skins.relative(motion);
   };
   // Each block works in locals and writes its limits once (neighbouring blocks share a cache line).
   parallel_for(blocks, nt, [&](std::int64_t b) {
@@ -520,10 +528,9 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     s.skin[k] = skins.with_room(s.frame_skin[k], drift_room);
     s.collider_skin[k] = skins.collider_needed(p, i) + drift_room;
   };
-  const Lanes zero = Lanes::all(0.0f), substeps = Lanes::all(skins.substeps), fall = Lanes::all(skins.fall);
   auto four = [&](std::int64_t k) {
     const std::uint32_t i[4] = {rows[k], rows[k + 1], rows[k + 2], rows[k + 3]};
-    Lanes at[D], motion[D], relative[D];
+    Lanes at[D], motion[D];
     load_rows<D>(p.position.data(), i, at);
     load_rows<D>(p.displacement.data(), i, motion);
     for (float* field : {s.position.data(), s.origin.data(), s.frame_origin.data()}) store_next_rows<D>(field + D * k, at);
@@ -533,17 +540,13 @@ void gather_frame_arrays(const Particles<D>& p, const Skins<D>& skins, const std
     const Lanes w = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.inverse_mass[i[l]]; });
     r.store(s.radius.data() + k);
     w.store(s.inverse_mass.data() + k);
-    const Mask kinematic = zero >= w;
-    for (int c = 0; c < D; ++c) relative[c] = motion[c] - Lanes::all(skins.mean[c]);
-    const Lanes moved = sqrt(dot<D>(relative, relative));
+    const Mask kinematic = Lanes::all(0.0f) >= w;
+    const Lanes moved = skins.relative(motion);
     const Lanes frame_skin = skins.pair_needed(moved, r, kinematic);
     const Lanes drift_room = skins.room(moved, r);
     frame_skin.store(s.frame_skin.data() + k);
     skins.with_room(frame_skin, drift_room).store(s.skin.data() + k);
-    // Skins::collider_needed.
-    const Lanes collider_needed = substeps * sqrt(dot<D>(motion, motion)) + select(kinematic, zero, fall) +
-                                  Lanes::all(kSkinMargin) * r;
-    (collider_needed + drift_room).store(s.collider_skin.data() + k);
+    (skins.collider_needed(motion, r, kinematic) + drift_room).store(s.collider_skin.data() + k);
   };
   const std::int64_t fours = n / 4;
   parallel_for(fours + 1, threads, [&](std::int64_t item) {
@@ -1113,27 +1116,23 @@ bool keep_contact_list(ContactList<D>& list, SortedParticles<D>& sorted, const P
     store_next_rows<D>(sorted.frame_motion.data() + D * k, motion);
     for (int l = 0; l < 4; ++l)
       if (changed(i[l], k + l)) return true;
-    const Lanes zero = Lanes::all(0.0f), cap = Lanes::all(need.cap), lifetime = Lanes::all(need.substeps);
     const Lanes w = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.inverse_mass[i[l]]; });
-    const Lanes margin = Lanes::all(kSkinMargin) * lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.radius[i[l]]; });
-    const Mask kinematic = zero >= w;
-    Lanes relative[D];
+    const Lanes r = lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return p.radius[i[l]]; });
+    const Mask kinematic = Lanes::all(0.0f) >= w;
     load_next_rows<D>(origin + D * k, drift);
     for (int c = 0; c < D; ++c) {
-      relative[c] = motion[c] - Lanes::all(need.mean[c]);
       drift[c] = at[c] - drift[c];
       off[c] = drift[c] - Lanes::all(common[c]);
     }
-    // Skins::pair with no room: pair_needed, then with_room.
-    const Lanes needed = min(lifetime * sqrt(dot<D>(relative, relative)) + select(kinematic, Lanes::all(need.fall), zero) + margin, cap);
-    const Lanes frame_skin = min(needed + zero, cap);
+    // Skins::pair and Skins::collider, with no room.
+    const Lanes moved = need.relative(motion), no_room = need.room(moved, r);
+    const Lanes frame_skin = need.with_room(need.pair_needed(moved, r, kinematic), no_room);
     frame_skin.store(sorted.frame_skin.data() + k);
     if ((sqrt(dot<D>(off, off)) + frame_skin > Lanes::load(sorted.skin.data() + k)).bits()) return true;
     if (!any_colliders) return false;
-    // Skins::collider with no room.
-    const Lanes collider_needed = lifetime * sqrt(dot<D>(motion, motion)) + select(kinematic, zero, Lanes::all(need.fall)) + margin;
     const Lanes distance = sqrt(dot<D>(drift, drift));
-    return (distance + (collider_needed + zero) > Lanes::load(sorted.collider_skin.data() + k)).bits() != 0;
+    const Lanes collider = need.collider_needed(motion, r, kinematic) + no_room;
+    return (distance + collider > Lanes::load(sorted.collider_skin.data() + k)).bits() != 0;
   };
   // Four slots an item (the last item takes the rest one by one); once a slot falls short
   // the list is built again, so the items left have nothing to check.
