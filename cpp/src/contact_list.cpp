@@ -820,6 +820,7 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
   list.collider_begin.assign(n + 1, 0);
   list.collider_contacts.clear();
   list.collider_slots.clear();
+  list.column_collider_begin.clear();  // a grid build sets it after
   if (colliders.empty()) return;
   auto near = [&](std::size_t k, const Collider<D>& c) VERLETPP_ALWAYS_INLINE_LAMBDA {
     const float reach = r[k] + s[k] + c.sweep;  // a moving collider comes as far as it sweeps
@@ -1061,6 +1062,14 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
                              reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
+  // Each column's first slot is its first cell's: collider_slots ascends, as the slots do.
+  list.column_collider_begin.resize(columns + 1);
+  const std::int64_t per_column = grid.cells_per_column();
+  for (std::int64_t column = 0; column <= columns; ++column) {
+    const std::uint32_t first = column < columns ? grid.cell_begin[column * per_column] : slots;
+    list.column_collider_begin[column] = static_cast<std::uint32_t>(
+        std::lower_bound(list.collider_slots.begin(), list.collider_slots.end(), first) - list.collider_slots.begin());
+  }
 }
 
 template <int D>

@@ -28,6 +28,7 @@
 // group (an x column of grid cells), and groups of one parity at once, as the grid stage
 // always did: no two threads touch a particle and the order does not depend on threads.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstddef>
 
@@ -467,19 +468,96 @@ std::int64_t solve_pairs_in_order(const SlotArrays& s, PairContact<D>* c, const 
   return found;
 }
 
-/// Pass P over every pair, column groups of one parity at a time.
+/// Pass P over slot k's collider contacts (each particle on its own: a collider's motion is
+/// given, whatever touches it). Returns how many overlap.
 template <int D, Pass P>
-std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftContact& soft, int threads) {
+inline std::int64_t collide_slot(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
+                                 const SoftContact& soft, std::uint32_t k, bool sweep) {
+  const std::uint32_t* begin = list.collider_begin.data();
+  std::int64_t found = 0;
+  if (s.w[k] <= 0.0f) return found;  // asleep
+  if (sweep) sweep_slot<D>(k, begin[k], begin[k + 1], list, s, colliders);
+  for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
+    ColliderContact<D>& c = list.collider_contacts[e];
+    if constexpr (P == Pass::Restitution)
+      if (!bounces(c, soft)) continue;
+    auto x = row<D>(s.x, k);
+    auto d = row<D>(s.d, k);
+    const Collider<D>& collider = colliders[c.collider];
+    const Vec<D> at = x;
+    Vec<D> normal;
+    const float separation = sample<D>(collider, at, &normal) - s.radius[k];
+    const float w = s.w[k];
+    // Relative to the surface: a moving collider's friction carries the particle along.
+    const Vec<D> relative = d - surface_motion<D>(collider, at);
+    const Vec<D> change = impulse_change<D, P, true>(c, separation, normal, relative, 1.0f / w, soft);
+    d += w * change;
+    if constexpr (moves_position<P>) x += w * change;
+    found += separation < 0.0f;
+  }
+  return found;
+}
+
+/// Pass P over every particle's collider contacts.
+template <int D, Pass P>
+std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
+                           const SoftContact& soft, int threads, bool sweep = false) {
+  return parallel_count(static_cast<std::int64_t>(list.collider_slots.size()), threads, [&](std::int64_t j) {
+    return collide_slot<D, P>(list, s, colliders, soft, list.collider_slots[j], sweep);
+  });
+}
+
+/// Collider passes that ride on a pair pass's jobs, so that they cost no job and no serial
+/// stretch of their own: the solve before the pairs (`before`, with the sweep where
+/// `sweep`) and pass P after them (`after`). A grid list's group g touches only the slots of
+/// columns g and g + 1, so the even groups' jobs, the first to touch a column, solve its
+/// slots' collider contacts before their pairs, and the odd groups' jobs, the last, after
+/// theirs (group 1's takes column 0 too: no odd group touches it). A collider contact reads
+/// and writes its own slot only, so the bits are those of the passes run apart; the patch's
+/// pairs, solved after every group, keep `after` off.
+template <int D> struct RidingColliders {
+  const std::vector<Collider<D>>& colliders;
+  bool before, sweep, after;
+  std::atomic<std::int64_t> found{0};  // the overlaps the solve before the pairs met
+
+  /// Whether the list's groups are the grid's columns, which a rider needs.
+  static bool fit(const ContactList<D>& list) {
+    return !list.collider_slots.empty() && list.group_begin.size() > 2 &&
+           list.column_collider_begin.size() == list.group_begin.size();
+  }
+  /// Pass Q over the collider contacts of the slots in columns [first, last).
+  template <Pass Q>
+  std::int64_t ride(ContactList<D>& list, const SlotArrays& s, const SoftContact& soft, std::int64_t first,
+                    std::int64_t last, bool with_sweep) const {
+    const std::int64_t columns = static_cast<std::int64_t>(list.column_collider_begin.size()) - 1;
+    std::int64_t overlaps = 0;
+    for (std::uint32_t j = list.column_collider_begin[first], end = list.column_collider_begin[std::min(last, columns)];
+         j < end; ++j)
+      overlaps += collide_slot<D, Q>(list, s, colliders, soft, list.collider_slots[j], with_sweep);
+    return overlaps;
+  }
+};
+
+/// Pass P over every pair, column groups of one parity at a time, and the collider passes
+/// that ride on it (none where null).
+template <int D, Pass P>
+std::int64_t pair_pass(ContactList<D>& list, const SlotArrays& s, const SoftContact& soft, int threads,
+                       RidingColliders<D>* riding = nullptr) {
   const std::int64_t groups = static_cast<std::int64_t>(list.group_begin.size()) - 1;
   std::int64_t contacts = 0;
   for (int parity = 0; parity < 2; ++parity) {
     contacts += parallel_count((groups - parity + 1) / 2, threads, [&](std::int64_t k) {
       const std::int64_t g = parity + 2 * k;
+      if (riding && riding->before && parity == 0)
+        riding->found.fetch_add(riding->template ride<Pass::Solve>(list, s, soft, g, g + 2, riding->sweep),
+                                std::memory_order_relaxed);
       std::int64_t found = 0;
       std::uint32_t p = list.group_begin[g];
       if constexpr (P != Pass::Restitution)
         for (; p < list.batched_end(g); p += 4) found += solve_batch<D, P>(s, &list.pairs[p], &list.normals[p], soft);
-      return found + solve_pairs_in_order<D, P>(s, list.pairs.data(), list.normals.data(), p, list.awake_end(g), soft);
+      found += solve_pairs_in_order<D, P>(s, list.pairs.data(), list.normals.data(), p, list.awake_end(g), soft);
+      if (riding && riding->after && parity == 1) riding->template ride<P>(list, s, soft, g == 1 ? 0 : g, g + 2, false);
+      return found;
     }, /*min_items=*/2);
   }
   // The patch (pairs found after the search) last, one at a time: its pairs cross groups.
@@ -497,40 +575,6 @@ template <int D> void warm_start_pairs(ContactList<D>& list, const SlotArrays& s
       for (; p < list.awake_end(g); ++p) warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
     }, /*min_items=*/2);
   for (std::uint32_t p = list.patch_begin(); p < list.pairs.size(); ++p) warm_start_pair<D>(s, list.pairs[p], list.normals[p]);
-}
-
-/// Pass P over every particle's collider contacts (each particle on its own: a collider's
-/// motion is given, whatever touches it).
-template <int D, Pass P>
-std::int64_t collider_pass(ContactList<D>& list, const SlotArrays& s, const std::vector<Collider<D>>& colliders,
-                           const SoftContact& soft, int threads, bool sweep = false) {
-  const std::uint32_t* begin = list.collider_begin.data();
-  const std::uint32_t* slots = list.collider_slots.data();
-  return parallel_count(static_cast<std::int64_t>(list.collider_slots.size()), threads, [&](std::int64_t j) {
-    const std::uint32_t k = slots[j];
-    std::int64_t found = 0;
-    if (s.w[k] <= 0.0f) return found;  // asleep
-    if (sweep) sweep_slot<D>(k, begin[k], begin[k + 1], list, s, colliders);
-    for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
-      ColliderContact<D>& c = list.collider_contacts[e];
-      if constexpr (P == Pass::Restitution)
-        if (!bounces(c, soft)) continue;
-      auto x = row<D>(s.x, k);
-      auto d = row<D>(s.d, k);
-      const Collider<D>& collider = colliders[c.collider];
-      const Vec<D> at = x;
-      Vec<D> normal;
-      const float separation = sample<D>(collider, at, &normal) - s.radius[k];
-      const float w = s.w[k];
-      // Relative to the surface: a moving collider's friction carries the particle along.
-      const Vec<D> relative = d - surface_motion<D>(collider, at);
-      const Vec<D> change = impulse_change<D, P, true>(c, separation, normal, relative, 1.0f / w, soft);
-      d += w * change;
-      if constexpr (moves_position<P>) x += w * change;
-      found += separation < 0.0f;
-    }
-    return found;
-  });
 }
 
 }  // namespace
@@ -566,13 +610,23 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
   auto colliders_done = [&] {
     if (colliding) counts.collider_ms += clock.lap();
   };
+  // On threads the collider passes ride on the pair passes' jobs (RidingColliders); their
+  // time then counts to the pairs'.
+  const bool rides = nt > 1 && RidingColliders<D>::fit(list);
+  const bool rides_after = rides && list.patch_begin() == list.pairs.size();
   if (phase != ContactPhase::Relax) {
     prepare_pairs<D>(list, s, p.size(), colliders, nt);
     warm_start_pairs<D>(list, s, nt);
     if (colliding) pairs_done();
-    counts.colliders = collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous);
-    colliders_done();
-    counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
+    if (rides) {
+      RidingColliders<D> riding{colliders, /*before=*/true, soft.continuous, /*after=*/false};
+      counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt, &riding);
+      counts.colliders = riding.found.load(std::memory_order_relaxed);
+    } else {
+      counts.colliders = collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt, soft.continuous);
+      colliders_done();
+      counts.pairs = pair_pass<D, Pass::Solve>(list, s, soft, nt);
+    }
     pairs_done();
   }
   if (phase != ContactPhase::Solve) {
@@ -581,17 +635,26 @@ ContactCounts solve_contacts(ContactList<D>& list, Particles<D>& p, SortedPartic
     // and the pairs' solve may have taken back some of a warm start that the collider had
     // absorbed, lifting a bottom particle off the floor (a leaning stack of two on a slope
     // hopped at 0.02 m/s forever that way). This pass lowers the collider's impulse instead.
-    collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt);
-    colliders_done();
-    pair_pass<D, Pass::Relax>(list, s, soft, nt);
-    pairs_done();
-    collider_pass<D, Pass::Relax>(list, s, colliders, soft, nt);
-    colliders_done();
-    if (restitute) {
-      pair_pass<D, Pass::Restitution>(list, s, soft, nt);
-      pairs_done();
-      collider_pass<D, Pass::Restitution>(list, s, colliders, soft, nt);
+    // Then the colliders relax last.
+    RidingColliders<D> riding{colliders, /*before=*/true, /*sweep=*/false, rides_after};
+    if (!rides) {
+      collider_pass<D, Pass::Solve>(list, s, colliders, soft, nt);
       colliders_done();
+    }
+    pair_pass<D, Pass::Relax>(list, s, soft, nt, rides ? &riding : nullptr);
+    pairs_done();
+    if (!rides_after) {
+      collider_pass<D, Pass::Relax>(list, s, colliders, soft, nt);
+      colliders_done();
+    }
+    if (restitute) {
+      riding.before = false;
+      pair_pass<D, Pass::Restitution>(list, s, soft, nt, rides_after ? &riding : nullptr);
+      pairs_done();
+      if (!rides_after) {
+        collider_pass<D, Pass::Restitution>(list, s, colliders, soft, nt);
+        colliders_done();
+      }
     }
   }
   return counts;

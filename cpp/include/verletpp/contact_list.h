@@ -98,6 +98,10 @@ template <int D> struct ContactList {
   /// The slots that have collider contacts, ascending: the collider passes visit only these
   /// (in a pile most slots touch no collider).
   std::vector<std::uint32_t> collider_slots;
+  /// Where each x column's slots begin in collider_slots (one more entry than columns; the
+  /// last is its size), for the passes whose collider work rides on the column groups' jobs
+  /// (solve_contacts.cpp). Set by a grid build, whose groups are its columns; empty else.
+  std::vector<std::uint32_t> column_collider_begin;
   /// slot -> particle row for this frame (the grid's order; identity for brute force).
   std::vector<std::uint32_t> rows;
   bool identity_order = false;
@@ -201,6 +205,7 @@ template <int D> struct ContactList {
     collider_contacts.clear();
     collider_begin.clear();
     collider_slots.clear();
+    column_collider_begin.clear();
     rows.clear();
     clear_patch();
   }

@@ -9,7 +9,8 @@ struct StageTimes {
   /// Finding the frame's contact list (grid, candidate pairs, collider contacts).
   double broadphase_ms = 0.0;
   /// The contact solve's particle pairs, gathers included; its collider passes are
-  /// collide_colliders_ms.
+  /// collide_colliders_ms, but for those that run on the pair passes' threads, which count
+  /// here (solve_contacts.cpp, RidingColliders).
   double collide_particles_ms = 0.0;
   double solve_constraints_ms = 0.0;
   double collide_colliders_ms = 0.0;
