@@ -870,8 +870,7 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
       begin[k + 1] = found;
     };
     const std::uint32_t every = colliders.size() == 32 ? ~0u : (1u << colliders.size()) - 1;
-    const int nt = n < min_parallel_items(Work::Light) ? 1 : threads;
-    parallel_for(static_cast<std::int64_t>((n + 3) / 4), nt, [&](std::int64_t four) {
+    parallel_for(static_cast<std::int64_t>((n + 3) / 4), threads, [&](std::int64_t four) {
       const std::size_t first = 4 * static_cast<std::size_t>(four), last = std::min(n, first + 4);
       if (last - first < 4) {
         for (std::size_t k = first; k < last; ++k) count_touching(k, every);
@@ -891,7 +890,7 @@ void build_collider_contacts(ContactList<D>& list, const float* x, const float* 
         for (int l = 0; l < 4; ++l) touching[l] |= static_cast<std::uint32_t>(inside >> l & 1) << index;
       }
       for (int l = 0; l < 4; ++l) count_touching(first + l, touching[l]);
-    }, /*min_items=*/2);
+    }, std::max<std::size_t>(8, min_parallel_items(Work::Light) / 4));  // fours of slots: small items
   }
   for (std::size_t k = 0; k < n; ++k) {
     if (begin[k + 1] > 0) list.collider_slots.push_back(static_cast<std::uint32_t>(k));

@@ -101,8 +101,12 @@ template <typename Chunk> inline void for_each_chunk(std::int64_t chunks, int th
 }
 
 /// Chunks for `count` items on `threads` threads: eight a thread, so that a thread that
-/// starts late or is paused leaves little for the others to wait on.
-inline std::int64_t chunks_for(std::int64_t count, int threads) {
+/// starts late or is paused leaves little for the others to wait on; items that are big
+/// themselves (a `min_items` of a few: columns of cells, groups, blocks) go one a chunk, as a
+/// job's last chunk is what the caller waits for (a 100k 3D pour's search waited 0.4 ms a
+/// frame on columns three to a chunk).
+inline std::int64_t chunks_for(std::int64_t count, int threads, std::size_t min_items = 8) {
+  if (min_items <= 4) return std::min(count, kMaxChunks);
   return std::min<std::int64_t>({count, 8 * static_cast<std::int64_t>(threads), kMaxChunks});
 }
 
@@ -117,7 +121,7 @@ inline void parallel_for(std::int64_t count, int threads, Body&& body, std::size
     for (std::int64_t i = 0; i < count; ++i) body(i);
     return;
   }
-  const std::int64_t chunks = chunks_for(count, nt);
+  const std::int64_t chunks = chunks_for(count, nt, min_items);
   for_each_chunk(chunks, nt, [&](std::int64_t c) {
     for (std::int64_t i = count * c / chunks, end = count * (c + 1) / chunks; i < end; ++i) body(i);
   });
@@ -140,7 +144,7 @@ inline std::int64_t parallel_count(std::int64_t count, int threads, Body&& body,
     return total;
   }
   std::atomic<std::int64_t> sum{0};
-  const std::int64_t chunks = chunks_for(count, nt);
+  const std::int64_t chunks = chunks_for(count, nt, min_items);
   for_each_chunk(chunks, nt, [&](std::int64_t c) {
     std::int64_t part = 0;
     for (std::int64_t i = count * c / chunks, end = count * (c + 1) / chunks; i < end; ++i) part += body(i);
