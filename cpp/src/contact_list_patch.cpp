@@ -15,6 +15,7 @@
 // search: the list has all its pairs, and those that only the paths parked (parked_reach)
 // go back among their groups' visited pairs.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <iterator>
@@ -35,6 +36,10 @@ constexpr std::size_t kMostMarked = 32, kFewestMarked = 32;
 
 /// Searched slots a chunk of the patch's search (a few microseconds of work).
 constexpr std::size_t kSearchedAChunk = 8;
+
+/// Strayed slots from which their unparking goes to the threads (a 3D pour of 100k strays a
+/// few thousand a substep, about 0.2 us a pair, bound by memory latency).
+constexpr std::size_t kStrayedOnThreads = 64;
 
 std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
   return i < j ? (std::uint64_t(i) << 32 | j) : (std::uint64_t(j) << 32 | i);
@@ -145,34 +150,66 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
     for (std::uint32_t m = index_begin[slot]; m < index_begin[slot + 1]; ++m)
       if (index[m] == from) index[m] = to;
   };
-  auto group_of_pair = [&](std::uint32_t e) {
-    return static_cast<std::size_t>(std::upper_bound(list.group_begin.begin(), list.group_begin.end(), e) -
-                                    list.group_begin.begin() - 1);
-  };
   constexpr std::uint32_t kUnparked = std::numeric_limits<std::uint32_t>::max();
-  std::int64_t unparked = 0;
-  for (std::int64_t b = 0; b < blocks; ++b)
-    for (const std::uint32_t k : list.patch_blocks[b].strayed) {
-      sorted.path_margin[k] = std::numeric_limits<float>::infinity();
-      std::sort(index.begin() + index_begin[k], index.begin() + index_begin[k + 1]);
-      for (std::uint32_t m = index_begin[k]; m < index_begin[k + 1]; ++m) {
-        const std::uint32_t e = index[m];
-        if (e == kUnparked) continue;
-        const std::uint32_t i = list.pairs[e].a, j = list.pairs[e].b;
-        reindex(i, e, kUnparked);
-        reindex(j, e, kUnparked);
-        const std::size_t g = group_of_pair(e);
-        const std::uint32_t first = list.group_awake_end[g]++;
-        if (first != e) {
-          const PairContact<D>& moved = list.pairs[first];
-          reindex(moved.a, first, e);
-          reindex(moved.b, first, e);
-          list.pairs[e] = moved;
-        }
-        list.pairs[first] = make_pair<D>(r, i, j, rows[i], rows[j], p, context);
-        ++unparked;
+  constexpr std::size_t kAnyGroup = std::numeric_limits<std::size_t>::max();
+  // Strayed slot k's pairs of group `only` (kAnyGroup: of every group); returns how many.
+  auto unpark = [&](std::uint32_t k, std::size_t only) {
+    const std::uint32_t first = only == kAnyGroup ? 0 : list.group_begin[only];
+    const std::uint32_t end = only == kAnyGroup ? kUnparked : list.group_begin[only + 1];
+    std::int64_t count = 0;
+    sorted.path_margin[k] = std::numeric_limits<float>::infinity();
+    std::sort(index.begin() + index_begin[k], index.begin() + index_begin[k + 1]);
+    for (std::uint32_t m = index_begin[k]; m < index_begin[k + 1]; ++m) {
+      const std::uint32_t e = index[m];
+      if (e == kUnparked || e < first || e >= end) continue;
+      const std::uint32_t i = list.pairs[e].a, j = list.pairs[e].b;
+      reindex(i, e, kUnparked);
+      reindex(j, e, kUnparked);
+      const std::size_t g = only != kAnyGroup ? only
+          : static_cast<std::size_t>(std::upper_bound(list.group_begin.begin(), list.group_begin.end(), e) -
+                                     list.group_begin.begin() - 1);
+      const std::uint32_t to = list.group_awake_end[g]++;
+      if (to != e) {
+        const PairContact<D>& moved = list.pairs[to];
+        reindex(moved.a, to, e);
+        reindex(moved.b, to, e);
+        list.pairs[e] = moved;
       }
+      list.pairs[to] = make_pair<D>(r, i, j, rows[i], rows[j], p, context);
+      ++count;
     }
+    return count;
+  };
+  std::vector<std::uint32_t> strayed;
+  for (std::int64_t b = 0; b < blocks; ++b)
+    strayed.insert(strayed.end(), list.patch_blocks[b].strayed.begin(), list.patch_blocks[b].strayed.end());
+  const std::size_t groups = list.group_begin.size() - 1;
+  const bool by_column = grid && groups == static_cast<std::size_t>(grid->dims[0]);
+  std::int64_t unparked = 0;
+  if (by_column && threads > 1 && strayed.size() >= kStrayedOnThreads) {
+    // On the threads, a group at a time, the groups of one parity at once. All that one
+    // pair's unparking touches is its group's: its index and the one it swaps with, and
+    // the index entries naming them, in the lists of its slots (its group's two columns).
+    // A slot's list names pairs of two neighbouring groups, of opposite parities, and each
+    // group's task walks the strayed slots of its columns in order and, at each, the sorted
+    // list's entries of its own range: the order one thread walks them in, restricted to
+    // the group, so the swaps are the same.
+    const std::int64_t per_column = grid->cells_per_column();
+    auto column_start = [&](std::size_t c) { return c < groups ? grid->cell_begin[c * per_column] : std::uint32_t(n); };
+    std::atomic<std::int64_t> total{0};
+    for (std::size_t parity = 0; parity < 2; ++parity)
+      parallel_for(static_cast<std::int64_t>((groups - parity + 1) / 2), threads, [&](std::int64_t k) {
+        const std::size_t g = parity + 2 * static_cast<std::size_t>(k);
+        auto from = std::lower_bound(strayed.begin(), strayed.end(), column_start(g));
+        auto to = std::lower_bound(from, strayed.end(), column_start(std::min(g + 2, groups)));
+        std::int64_t count = 0;
+        for (; from != to; ++from) count += unpark(*from, g);
+        total.fetch_add(count, std::memory_order_relaxed);
+      }, /*min_items=*/2);
+    unparked = total.load(std::memory_order_relaxed);
+  } else {
+    for (const std::uint32_t k : strayed) unparked += unpark(k, kAnyGroup);
+  }
   if (marked.empty() && list.patched_slots.empty()) return unparked;
   std::vector<std::uint32_t> searched;
   std::set_union(list.patched_slots.begin(), list.patched_slots.end(), marked.begin(), marked.end(),
@@ -196,8 +233,6 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
   const float* searched_at = grid ? sorted.origin.data() : sorted.frame_origin.data();
   const float* search_skin = grid ? sorted.skin.data() : sorted.frame_skin.data();
   const float* frame_origin = sorted.frame_origin.data();
-  const std::size_t groups = list.group_begin.size() - 1;
-  const bool by_column = grid && groups == static_cast<std::size_t>(grid->dims[0]);
   auto group_of = [&](std::uint32_t i) -> std::size_t {
     if (!by_column) return 0;
     const std::int64_t per_column = grid->cells_per_column();
