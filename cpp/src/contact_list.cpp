@@ -319,7 +319,7 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
       most_relatives = select(w > zero, max(most_relatives, relative), most_relatives);
       const Lanes drift = frames * relative;
       still_lanes &= (Lanes::all(kKeepMax) * r >= drift).bits();
-      moving += true_lanes(drift > Lanes::all(kKeepMin) * r);
+      moving += count_bits((drift > Lanes::all(kKeepMin) * r).bits());
       const Lanes room = Lanes::all(cap) - Lanes::all(kSkinMargin) * r;
       const Lanes fall = select(kinematic_here, lifetime_fall, zero);
       const Lanes falling = (sqrt(relative * relative + Lanes::all(4.0f) * fall * max(room, zero)) - relative) /
@@ -327,7 +327,7 @@ int compute_skins(const Particles<D>& p, std::size_t n, int substeps, float grav
       const Lanes limit = select(fall > zero, falling,
                                  select(Lanes::all(2.0f) * relative * frames > room, room / relative, twice));
       lifetimes = min(lifetimes, limit);
-      tight += 4 - true_lanes(limit >= twice);  // a NaN too
+      tight += 4 - count_bits((limit >= twice).bits());  // a NaN too
     }
     float lanes[4];
     lifetimes.store(lanes);
@@ -1061,14 +1061,12 @@ void build_contact_list_grid(ContactList<D>& list, Grid<D>& grid, SortedParticle
   if (reach.collider_grid && collider_grid.stale) collider_grid.build(colliders);
   build_collider_contacts<D>(list, x, r, sorted.collider_skin.data(), sorted.inverse_mass.data(), n, colliders,
                              reach.collider_grid ? &collider_grid : nullptr, p, context, carried, threads);
-  // Each column's first slot is its first cell's: collider_slots ascends, as the slots do.
+  // collider_slots ascends, as the slots do.
   list.column_collider_begin.resize(columns + 1);
-  const std::int64_t per_column = grid.cells_per_column();
-  for (std::int64_t column = 0; column <= columns; ++column) {
-    const std::uint32_t first = column < columns ? grid.cell_begin[column * per_column] : slots;
+  for (std::int64_t column = 0; column <= columns; ++column)
     list.column_collider_begin[column] = static_cast<std::uint32_t>(
-        std::lower_bound(list.collider_slots.begin(), list.collider_slots.end(), first) - list.collider_slots.begin());
-  }
+        std::lower_bound(list.collider_slots.begin(), list.collider_slots.end(), grid.column_begin(column)) -
+        list.collider_slots.begin());
 }
 
 template <int D>

@@ -150,6 +150,10 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
     for (std::uint32_t m = index_begin[slot]; m < index_begin[slot + 1]; ++m)
       if (index[m] == from) index[m] = to;
   };
+  auto group_of_pair = [&](std::uint32_t e) {
+    return static_cast<std::size_t>(std::upper_bound(list.group_begin.begin(), list.group_begin.end(), e) -
+                                    list.group_begin.begin() - 1);
+  };
   constexpr std::uint32_t kUnparked = std::numeric_limits<std::uint32_t>::max();
   constexpr std::size_t kAnyGroup = std::numeric_limits<std::size_t>::max();
   // Strayed slot k's pairs of group `only` (kAnyGroup: of every group); returns how many.
@@ -165,9 +169,7 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
       const std::uint32_t i = list.pairs[e].a, j = list.pairs[e].b;
       reindex(i, e, kUnparked);
       reindex(j, e, kUnparked);
-      const std::size_t g = only != kAnyGroup ? only
-          : static_cast<std::size_t>(std::upper_bound(list.group_begin.begin(), list.group_begin.end(), e) -
-                                     list.group_begin.begin() - 1);
+      const std::size_t g = only != kAnyGroup ? only : group_of_pair(e);
       const std::uint32_t to = list.group_awake_end[g]++;
       if (to != e) {
         const PairContact<D>& moved = list.pairs[to];
@@ -194,14 +196,12 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
     // group's task walks the strayed slots of its columns in order and, at each, the sorted
     // list's entries of its own range: the order one thread walks them in, restricted to
     // the group, so the swaps are the same.
-    const std::int64_t per_column = grid->cells_per_column();
-    auto column_start = [&](std::size_t c) { return c < groups ? grid->cell_begin[c * per_column] : std::uint32_t(n); };
     std::atomic<std::int64_t> total{0};
     for (std::size_t parity = 0; parity < 2; ++parity)
       parallel_for(static_cast<std::int64_t>((groups - parity + 1) / 2), threads, [&](std::int64_t k) {
         const std::size_t g = parity + 2 * static_cast<std::size_t>(k);
-        auto from = std::lower_bound(strayed.begin(), strayed.end(), column_start(g));
-        auto to = std::lower_bound(from, strayed.end(), column_start(std::min(g + 2, groups)));
+        auto from = std::lower_bound(strayed.begin(), strayed.end(), grid->column_begin(g));
+        auto to = std::lower_bound(from, strayed.end(), grid->column_begin(std::min(g + 2, groups)));
         std::int64_t count = 0;
         for (; from != to; ++from) count += unpark(*from, g);
         total.fetch_add(count, std::memory_order_relaxed);
@@ -235,11 +235,10 @@ std::int64_t patch_contact_list(ContactList<D>& list, SortedParticles<D>& sorted
   const float* frame_origin = sorted.frame_origin.data();
   auto group_of = [&](std::uint32_t i) -> std::size_t {
     if (!by_column) return 0;
-    const std::int64_t per_column = grid->cells_per_column();
     std::size_t low = 0, high = groups;  // the last column whose first slot is at or before i
     while (high - low > 1) {
       const std::size_t middle = (low + high) / 2;
-      (grid->cell_begin[middle * per_column] <= i ? low : high) = middle;
+      (grid->column_begin(middle) <= i ? low : high) = middle;
     }
     return low;
   };

@@ -102,12 +102,6 @@ VERLETPP_ALWAYS_INLINE Mask and_not(Mask a, Mask m) { return each_mask([&](int l
 
 #endif
 
-/// How many lanes of m are true.
-VERLETPP_ALWAYS_INLINE int true_lanes(Mask m) {
-  const int bits = m.bits();
-  return (bits & 1) + (bits >> 1 & 1) + (bits >> 2 & 1) + (bits >> 3);
-}
-
 /// Lane l = get(l).
 template <typename Get> VERLETPP_ALWAYS_INLINE Lanes lanes_of(Get get) {
   return Lanes::of(get(0), get(1), get(2), get(3));

@@ -23,8 +23,10 @@ template <int D> struct Grid {
   std::vector<std::uint32_t> sorted;       // slot -> particle row, by cell then row (a contact list's build takes it)
   std::vector<std::uint32_t> thread_counts;
 
-  /// Particles per column of cells along x (the colouring unit of the collision stage).
+  /// Cells per column of cells along x (the colouring unit of the collision stage).
   std::int64_t cells_per_column() const { return cell_count / dims[0]; }
+  /// The first slot of x column `column`; column dims[0] gives the slot count.
+  std::uint32_t column_begin(std::int64_t column) const { return cell_begin[column * cells_per_column()]; }
 };
 
 /// What the contact passes read, copied into grid order at the list's build so that they
