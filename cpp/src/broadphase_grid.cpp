@@ -75,7 +75,12 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   grid.cell_begin.assign(static_cast<std::size_t>(cells) + 1, 0);
   // Computed again in the fill rather than kept (4 bytes per particle less). Each
   // coordinate lies in the bounding box, so q fits 32 bits before the clamp.
-  auto cell_coordinate = [&](std::int64_t i, int k) {
+  // The lambdas hold copies, and each loop a copy of its own: the loops store through
+  // uint32_t pointers, which may alias the SIMD types (may_alias) and whatever a reference
+  // reaches, so GCC reloaded every constant and the position pointer in every iteration
+  // (360 particles in 340 cells took 8.4 us, now 2.2; 10,000 took 220 us, now 57).
+  const Eigen::Matrix<std::int32_t, D, 1> dims = grid.dims;
+  auto cell_coordinate = [=](std::int64_t i, int k) {
     return static_cast<std::int64_t>((double(position[i * D + k]) - double(lo[k])) * inverse);
   };
 #if VERLETPP_LANES_SSE2
@@ -83,7 +88,7 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   const __m128d lo_xy = _mm_setr_pd(double(lo[0]), double(lo[1])), inverse_xy = _mm_set1_pd(inverse);
   const __m128i top_xy = _mm_setr_epi32(grid.dims[0] - 1, grid.dims[1] - 1, 0, 0), none = _mm_setzero_si128();
 #endif
-  auto cell_index = [&](std::int64_t i) {
+  auto cell_index = [=](std::int64_t i) {
     std::int64_t c = 0;
     int k = 0;
 #if VERLETPP_LANES_SSE2
@@ -92,12 +97,12 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
     q = _mm_and_si128(q, _mm_cmpgt_epi32(q, none));  // max(q, 0)
     const __m128i over = _mm_cmpgt_epi32(q, top_xy);
     q = _mm_or_si128(_mm_and_si128(over, top_xy), _mm_andnot_si128(over, q));  // min(q, dims - 1)
-    c = std::int64_t{_mm_cvtsi128_si32(q)} * grid.dims[1] + _mm_cvtsi128_si32(_mm_srli_si128(q, 4));
+    c = std::int64_t{_mm_cvtsi128_si32(q)} * dims[1] + _mm_cvtsi128_si32(_mm_srli_si128(q, 4));
     k = 2;
 #endif
     for (; k < D; ++k) {
-      const std::int64_t q = std::min<std::int64_t>(std::max<std::int64_t>(cell_coordinate(i, k), 0), grid.dims[k] - 1);
-      c = c * grid.dims[k] + q;
+      const std::int64_t q = std::min<std::int64_t>(std::max<std::int64_t>(cell_coordinate(i, k), 0), dims[k] - 1);
+      c = c * dims[k] + q;
     }
     return static_cast<std::uint32_t>(c);
   };
@@ -108,9 +113,11 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
     // leaves each cell's start one entry up.
     std::vector<std::uint32_t>().swap(grid.thread_counts);
     std::uint32_t* begin = grid.cell_begin.data();
-    for (std::int64_t i = 0; i < n; ++i) ++begin[cell_index(i) + 1];
+    std::uint32_t* sorted = grid.sorted.data();
+    const auto cell_of = cell_index;
+    for (std::int64_t i = 0; i < n; ++i) ++begin[cell_of(i) + 1];
     for (std::int64_t c = 0; c < cells; ++c) begin[c + 1] += begin[c];
-    for (std::int64_t i = n - 1; i >= 0; --i) grid.sorted[--begin[cell_index(i) + 1]] = static_cast<std::uint32_t>(i);
+    for (std::int64_t i = n - 1; i >= 0; --i) sorted[--begin[cell_of(i) + 1]] = static_cast<std::uint32_t>(i);
     for (std::int64_t c = 0; c < cells; ++c) begin[c] = begin[c + 1];
     begin[cells] = static_cast<std::uint32_t>(n);
     return;
@@ -125,7 +132,8 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   auto block_counts = [&](std::int64_t t) { return grid.thread_counts.data() + static_cast<std::size_t>(cells) * t; };
   for_each_chunk(team, nt, [&](std::int64_t t) {
     std::uint32_t* counts = block_counts(t);
-    for (std::int64_t i = n * t / team, end = n * (t + 1) / team; i < end; ++i) ++counts[cell_index(i)];
+    const auto cell_of = cell_index;
+    for (std::int64_t i = n * t / team, end = n * (t + 1) / team; i < end; ++i) ++counts[cell_of(i)];
   });
   // Exclusive scan over (cell, block), in blocks of cells: each sums its cells, then offsets
   // them by the totals of the cell blocks before it.
@@ -150,8 +158,10 @@ void build_grid(Grid<D>& grid, const float* position, std::size_t count, float m
   });
   for_each_chunk(team, nt, [&](std::int64_t t) {
     std::uint32_t* counts = block_counts(t);
+    std::uint32_t* sorted = grid.sorted.data();
+    const auto cell_of = cell_index;
     for (std::int64_t i = n * t / team, end = n * (t + 1) / team; i < end; ++i)
-      grid.sorted[counts[cell_index(i)]++] = static_cast<std::uint32_t>(i);
+      sorted[counts[cell_of(i)]++] = static_cast<std::uint32_t>(i);
   });
   grid.cell_begin[static_cast<std::size_t>(cells)] = static_cast<std::uint32_t>(n);
 }
