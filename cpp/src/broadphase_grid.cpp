@@ -1,4 +1,5 @@
 // Broadphase: counting sort of particles into a uniform grid over their bounding box.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -22,11 +23,14 @@ template <int D> void bounding_box(const float* x, std::int64_t n, int threads, 
   const std::int64_t chunks = nt == 1 ? 1 : chunks_for(n, nt);
   std::vector<float> bounds(static_cast<std::size_t>(chunks) * 2 * D);
   for_each_chunk(chunks, nt, [&](std::int64_t c) {
-    float* a = bounds.data() + c * 2 * D;
-    float* b = a + D;
+    // In locals, written once: the running bounds in `bounds` would be stored and loaded
+    // again for every particle (x may alias them).
+    float a[D], b[D];
     for (int k = 0; k < D; ++k) a[k] = std::numeric_limits<float>::infinity(), b[k] = -a[k];
     for (std::int64_t i = n * c / chunks, end = n * (c + 1) / chunks; i < end; ++i)
       for (int k = 0; k < D; ++k) a[k] = std::min(a[k], x[i * D + k]), b[k] = std::max(b[k], x[i * D + k]);
+    std::copy(a, a + D, bounds.data() + c * 2 * D);
+    std::copy(b, b + D, bounds.data() + c * 2 * D + D);
   });
   for (int k = 0; k < D; ++k) lo[k] = std::numeric_limits<float>::infinity(), hi[k] = -lo[k];
   for (std::int64_t c = 0; c < chunks; ++c)
