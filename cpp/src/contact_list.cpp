@@ -649,8 +649,9 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
   const float* radius = sorted.radius.data();
   const float* motion = sorted.frame_motion.data();
   const Lanes zero = Lanes::all(0.0f), fall = Lanes::all(list.path_fall), path_margin = Lanes::all(kPathMargin);
-  auto kinds_of_four = [&](std::uint32_t e, std::uint8_t* out) VERLETPP_ALWAYS_INLINE_LAMBDA {
-    const PairContact<D>* c = list.pairs.data() + e;
+  const PairContact<D>* const pairs = list.pairs.data();
+  auto kinds_of_four = [=](std::uint32_t e, std::uint8_t* out) VERLETPP_ALWAYS_INLINE_LAMBDA {
+    const PairContact<D>* c = pairs + e;
     const std::uint32_t a[4] = {c[0].a, c[1].a, c[2].a, c[3].a}, b[4] = {c[0].b, c[1].b, c[2].b, c[3].b};
     auto by_a = [&](const float* v) VERLETPP_ALWAYS_INLINE_LAMBDA { return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return v[a[l]]; }); };
     auto by_b = [&](const float* v) VERLETPP_ALWAYS_INLINE_LAMBDA { return lanes_of([&](int l) VERLETPP_ALWAYS_INLINE_LAMBDA { return v[b[l]]; }); };
@@ -680,23 +681,32 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
       out[l] = (in >> l & 1) ? kInReach : (by_skins_in >> l & 1) ? kOutOfPaths : kOutOfSkins;
   };
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
-    const std::uint32_t begin = list.group_begin[g], end = list.group_begin[g + 1];
-    auto start_frame = [&](std::uint32_t f) {
-      if (new_frame) list.pairs[f].approach = list.pairs[f].max_normal_impulse = 0.0f;
+    // Copies whose addresses never escape: a byte store may alias anything, so GCC reloaded
+    // every pointer and constant reached through the closures after each four's kinds.
+    const auto four_kinds = kinds_of_four;
+    const bool starts_frame = new_frame;
+    PairContact<D>* const group_pairs = list.pairs.data();
+    std::uint8_t* const kinds = kind.data();
+    auto start_frame = [=](std::uint32_t f) {
+      if (starts_frame) group_pairs[f].approach = group_pairs[f].max_normal_impulse = 0.0f;
     };
+    const std::uint32_t begin = list.group_begin[g], end = list.group_begin[g + 1];
     std::uint32_t e = begin;
     for (; e + 4 <= end; e += 4) {
-      kinds_of_four(e, kind.data() + e);
+      four_kinds(e, kinds + e);
       for (std::uint32_t f = e; f < e + 4; ++f) start_frame(f);
     }
     for (; e < end; ++e) {
-      kind[e] = kind_of(list.pairs[e]);
+      kinds[e] = kind_of(group_pairs[e]);
       start_frame(e);
     }
+    std::uint32_t by_paths = 0, by_skins = 0;
     for (e = begin; e < end; ++e) {
-      path_parked[g] += kind[e] == kOutOfPaths;
-      skin_parked[g] += kind[e] == kOutOfSkins;
+      by_paths += kinds[e] == kOutOfPaths;
+      by_skins += kinds[e] == kOutOfSkins;
     }
+    path_parked[g] = by_paths;
+    skin_parked[g] = by_skins;
   }, /*min_items=*/2);
   // The paths pay where they park more pairs than half the slots: the check then tests
   // every such slot's path each substep (frames 20-27 of scene_library.pile: 100k in 2D,
@@ -710,39 +720,46 @@ void park_out_of_reach(ContactList<D>& list, SortedParticles<D>& sorted, float g
     park_none_by_paths(list, sorted);
     return;
   }
-  auto visited = [&](std::uint8_t k) { return k == kInReach || (k == kOutOfPaths && !list.parks_by_paths); };
+  const bool parks_by_paths = list.parks_by_paths;
+  auto visited = [parks_by_paths](std::uint8_t k) { return k == kInReach || (k == kOutOfPaths && !parks_by_paths); };
   parallel_for(static_cast<std::int64_t>(groups), nt, [&](std::int64_t g) {
     const std::uint32_t batched_for = list.batched_for(g);
+    const std::uint32_t group_end = list.group_begin[g + 1];
+    // Local pointers, for the byte stores' sake (as above).
+    PairContact<D>* const group_pairs = list.pairs.data();
+    std::uint8_t* const kinds = kind.data();
     // A kept list at rest is mostly parked as it was: its parked pairs already come last.
-    const std::uint8_t* first = kind.data() + list.group_begin[g];
-    const std::uint8_t* last = kind.data() + list.group_begin[g + 1];
-    const std::uint8_t* split = std::find_if_not(first, last, visited);
-    if (std::none_of(split, last, visited)) {
-      const std::uint32_t end = static_cast<std::uint32_t>(split - kind.data());
-      list.group_awake_end[g] = end;
-      if (split != last && end < batched_for) list.unbatch(g);
+    const std::uint32_t split =
+        static_cast<std::uint32_t>(std::find_if_not(kinds + list.group_begin[g], kinds + group_end, visited) - kinds);
+    if (std::none_of(kinds + split, kinds + group_end, visited)) {
+      list.group_awake_end[g] = split;
+      if (split != group_end && split < batched_for) list.unbatch(g);
       return;
     }
-    thread_local std::vector<PairContact<D>> parked;
-    thread_local std::vector<std::uint8_t> parked_kind;
-    parked.clear();
-    parked_kind.clear();
+    // The pairs before the first parked one stay where they are; from there, the visited
+    // move up and the parked go behind them, both in order.
+    thread_local std::vector<PairContact<D>> parked_scratch;
+    thread_local std::vector<std::uint8_t> parked_kind_scratch;
+    if (parked_scratch.size() < group_end - split) {
+      parked_scratch.resize(group_end - split);
+      parked_kind_scratch.resize(group_end - split);
+    }
+    PairContact<D>* const parked = parked_scratch.data();
+    std::uint8_t* const parked_kind = parked_kind_scratch.data();
+    std::uint32_t end = split, parked_count = 0;
     bool dropped = false;
-    std::uint32_t end = list.group_begin[g];
-    for (std::uint32_t e = list.group_begin[g]; e < list.group_begin[g + 1]; ++e) {
-      const PairContact<D>& c = list.pairs[e];
-      const bool in_reach = visited(kind[e]);
-      dropped |= !in_reach && e < batched_for;
-      if (in_reach) {
-        if (end != e) list.pairs[end] = c;  // until the first parked pair, each stays where it is
-        ++end;
+    for (std::uint32_t e = split; e < group_end; ++e) {
+      const std::uint8_t k = kinds[e];
+      if (visited(k)) {
+        group_pairs[end++] = group_pairs[e];
       } else {
-        parked.push_back(c);
-        parked_kind.push_back(kind[e]);
+        dropped |= e < batched_for;
+        parked[parked_count] = group_pairs[e];
+        parked_kind[parked_count++] = k;
       }
     }
-    std::copy(parked.begin(), parked.end(), list.pairs.begin() + end);
-    std::copy(parked_kind.begin(), parked_kind.end(), kind.begin() + end);
+    std::copy(parked, parked + parked_count, group_pairs + end);
+    std::copy(parked_kind, parked_kind + parked_count, kinds + end);
     list.group_awake_end[g] = end;
     if (dropped) list.unbatch(g);
   }, /*min_items=*/2);
