@@ -146,6 +146,18 @@ std::uint32_t batch_group(std::vector<Pair>& pairs, std::uint32_t begin, std::ui
   return batched;
 }
 
+/// A thread's scratch for batch_group, reached through a call: the library's thread_locals
+/// go through __tls_get_addr, which GCC called again at each use once batch_group was
+/// inlined (twice a pair); a reference from a call is one register.
+template <typename Pair> struct BatchScratch {
+  std::vector<Pair> original;
+  std::vector<std::uint32_t> full, tail, ordered;
+};
+template <typename Pair> [[gnu::noinline]] BatchScratch<Pair>& batch_scratch() {
+  thread_local BatchScratch<Pair> scratch;
+  return scratch;
+}
+
 }  // namespace
 
 template <int D> void form_batches(ContactList<D>& list, int threads) {
@@ -159,9 +171,9 @@ template <int D> void form_batches(ContactList<D>& list, int threads) {
     const std::uint32_t end = list.awake_end(g);
     // None of the pairs batched was taken out, and none came in: the order is as batched.
     if (list.group_batched_end[g] != ContactList<D>::kUnbatched && list.group_batched_for[g] == end) return;
-    thread_local std::vector<PairContact<D>> original;
-    thread_local std::vector<std::uint32_t> full, tail, ordered;
-    list.group_batched_end[g] = batch_group(list.pairs, list.group_begin[g], end, original, full, tail, ordered);
+    BatchScratch<PairContact<D>>& scratch = batch_scratch<PairContact<D>>();
+    list.group_batched_end[g] =
+        batch_group(list.pairs, list.group_begin[g], end, scratch.original, scratch.full, scratch.tail, scratch.ordered);
     list.group_batched_for[g] = end;
   }, /*min_items=*/2);
 }
