@@ -1236,30 +1236,37 @@ void keep_awake_first(ContactList<D>& list, const float* slot_inverse_mass, cons
   // Pairs already parked out of reach (park_out_of_reach) stay behind the rest; no parking
   // (empty) means every pair is in reach.
   if (list.group_awake_end.empty()) list.group_awake_end.assign(list.group_begin.begin() + 1, list.group_begin.end());
+  // Local pointers and bounds: the stores below (pairs, and bytes, which may alias
+  // anything) would make GCC reload them through `list` at every pair and slot.
+  PairContact<D>* const pairs = list.pairs.data();
   std::vector<PairContact<D>> resting;
   for (std::size_t g = 0; g < groups; ++g) {
     // Stable, so the awake pairs are solved in the order they were found.
     const std::uint32_t batched_for = list.batched_for(g);
     bool dropped = false;
     std::uint32_t end = list.group_begin[g];
+    const std::uint32_t awake_end = list.group_awake_end[g];
     resting.clear();
-    for (std::uint32_t p = list.group_begin[g]; p < list.group_awake_end[g]; ++p) {
-      const PairContact<D>& c = list.pairs[p];
+    for (std::uint32_t p = list.group_begin[g]; p < awake_end; ++p) {
+      const PairContact<D>& c = pairs[p];
       if (slot_inverse_mass[c.a] + slot_inverse_mass[c.b] > 0.0f) {
-        list.pairs[end++] = c;
+        pairs[end++] = c;
       } else {
         resting.push_back(c);
         dropped |= p < batched_for;
       }
     }
     if (dropped) list.unbatch(g);
-    std::copy(resting.begin(), resting.end(), list.pairs.begin() + end);
+    std::copy(resting.begin(), resting.end(), pairs + end);
     list.group_awake_end[g] = end;
   }
+  const std::uint32_t* const rows = list.rows.data();
+  const std::uint32_t slots = static_cast<std::uint32_t>(list.rows.size());
   list.awake_slots.clear();
-  list.awake_fours.assign((list.rows.size() + 3) / 4, 0);
-  for (std::uint32_t k = 0; k < list.rows.size(); ++k)
-    if (!asleep[list.rows[k]]) list.awake_slots.push_back(k), list.awake_fours[k / 4] = 1;
+  list.awake_fours.assign((slots + 3) / 4, 0);
+  std::uint8_t* const fours = list.awake_fours.data();
+  for (std::uint32_t k = 0; k < slots; ++k)
+    if (!asleep[rows[k]]) list.awake_slots.push_back(k), fours[k / 4] = 1;
 }
 
 template <int D>
